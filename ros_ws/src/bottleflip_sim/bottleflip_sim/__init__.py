@@ -1,0 +1,1 @@
+"""bottleflip simulator: scenario, robot model, PyBullet world (no ROS) and the sim node."""

@@ -1,0 +1,98 @@
+# The default bottleflip scenario: the world as data (DESIGN.md "Physical defaults").
+# Frames: world at the robot base, z up (REP 103). SI units throughout.
+robot:
+  profile: iiwa7            # iiwa7 (default, the paper's arm) | iiwa14 (see profiles below)
+  base_xyz: [0.0, 0.0, 0.0]
+  # Arm start configuration (rad): camera looking down over the start platform.
+  home_q: [0.0, 0.35, 0.0, -1.55, 0.0, 1.24, 0.0]
+  profiles:
+    # PyBullet ships only the iiwa 14 R820 geometry; these are datasheet limits
+    # applied to that geometry, an approximation stated as such.
+    iiwa7:
+      velocity_limits_deg_s: [98, 98, 100, 130, 140, 180, 180]
+      torque_limits_nm: [176, 176, 110, 110, 110, 40, 40]
+    iiwa14:
+      velocity_limits_deg_s: [85, 85, 100, 75, 130, 135, 135]
+      torque_limits_nm: [320, 320, 176, 176, 110, 40, 40]
+  # Acceleration limits used by the planners (rad/s^2); not a datasheet value.
+  acceleration_limits_rad_s2: [15, 15, 15, 15, 20, 20, 20]
+
+gripper:                    # WSG 50 with rubber finger pads
+  max_force_n: 80.0
+  max_width_m: 0.110
+  speed_m_s: 0.42           # finger opening speed (both fingers together), WSG 50 datasheet max
+  grip_force_n: 80.0        # force used for a throw grasp
+  pad_friction: 1.0         # rubber on plastic (dry), Coulomb coefficient
+  pad_spinning_friction: 0.002
+  mass_kg: 1.2
+
+bottle:                     # half-filled 0.5 l bottle (DESIGN.md)
+  mass_kg: 0.5
+  body_radius_m: 0.03
+  body_length_m: 0.14       # base at z = 0 of the bottle frame
+  neck_radius_m: 0.03       # sphere centred at z = 0.14
+  neck_z_m: 0.14
+  cap_radius_m: 0.01
+  cap_length_m: 0.04        # cylinder from z = 0.15 to z = 0.19 (top)
+  cap_z_m: 0.17             # cap cylinder centre
+  com_z_m: 0.03             # water settled low
+  inertia_com_kg_m2: [0.00105, 0.00105, 0.000225]   # Ixx, Iyy, Izz about the COM
+  friction: 0.8             # plastic on the platform
+  restitution: 0.0
+  # Default placement on the start platform (bottle frame, world) and the
+  # randomisation bounds used by scene resets with randomize_bottle.
+  default_xy_offset_m: [0.0, 0.0]
+  random_xy_offset_m: 0.05  # uniform in [-a, a] around the platform centre
+  random_yaw_rad: 3.14159
+
+start_platform:
+  center_xyz: [0.55, 0.0, 0.0]   # top centre
+  size_xyz: [0.20, 0.20, 0.75]   # the column reaches the floor
+  friction: 0.8
+
+target_platform:
+  center_xyz: [1.50, 0.0, 0.0]   # top centre
+  size_xyz: [0.20, 0.20, 0.75]
+  friction: 0.8
+
+floor:
+  z_m: -0.75
+  friction: 0.8
+
+camera:                     # wrist RGB-D camera, fixed to the gripper body
+  parent: gripper_body
+  # Pose of the camera optical frame C (z forward, x right, y down) in the
+  # gripper body frame; see robot_model.py for the frames.
+  xyz: [0.0, -0.065, 0.02]
+  rpy: [0.0, 0.0, 0.0]
+  width: 320
+  height: 240
+  fx: 277.0
+  fy: 277.0
+  cx: 159.5
+  cy: 119.5
+  near_m: 0.05
+  far_m: 3.0
+  depth_noise:
+    enabled: true
+    sigma_base_m: 0.0005     # sigma(z) = base + quad * z^2 (structured-light style)
+    sigma_quad_per_m: 0.0015
+    dropout_fraction: 0.01   # pixels set to NaN (invalid) at random
+
+sim:
+  physics_rate_hz: 1000
+  control_rate_hz: 1000
+  joint_state_rate_hz: 100
+  camera_rate_hz: 5
+  bottle_pose_rate_hz: 50
+  # Real-time factor: 1.0 = real time, k = k times real time, 0 = as fast as possible.
+  rate: 0.0
+  gravity_m_s2: 9.81
+  settle_speed_m_s: 0.01     # bottle at rest below this speed ...
+  settle_omega_rad_s: 0.1    # ... and this angular speed
+  max_flight_time_s: 3.0
+  max_settle_time_s: 3.0
+
+success:
+  upright_tolerance_deg: 10.0
+  flip_tolerance_deg: 60.0
