@@ -1,6 +1,8 @@
 # Sourced by every script and test: the one place that sets the Python venv,
 # library paths, the RMW and its transport, the domain id and the overlay.
 # Usage: source scripts/env.sh
+# Sourced scripts of ROS/colcon are not nounset-clean: relax -u while sourcing.
+case $- in *u*) _bf_nounset=1; set +u;; *) _bf_nounset=0;; esac
 _bf_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export BOTTLEFLIP_ROOT="$_bf_root"
 export BOTTLEFLIP_VENV="${BOTTLEFLIP_VENV:-$_bf_root/.venv}"
@@ -8,7 +10,7 @@ export BOTTLEFLIP_VENV="${BOTTLEFLIP_VENV:-$_bf_root/.venv}"
 if [ -f /opt/ros/jazzy/setup.bash ] && [ "${BOTTLEFLIP_USE_WHEELS:-0}" != 1 ]; then
   # apt ROS (e.g. the docker image): its own environment and real ros2 CLI.
   # shellcheck disable=SC1091
-  set +u; source /opt/ros/jazzy/setup.bash; set -u 2>/dev/null || true
+  source /opt/ros/jazzy/setup.bash
   export BOTTLEFLIP_ROS=apt
 else
   export BOTTLEFLIP_ROS=wheels
@@ -37,4 +39,5 @@ fi
 if ! command -v ros2 >/dev/null 2>&1 || [ "$(command -v ros2)" = "$_bf_root/scripts/bin/ros2" ]; then
   case ":$PATH:" in *":$_bf_root/scripts/bin:"*) ;; *) export PATH="$_bf_root/scripts/bin:$PATH";; esac
 fi
-unset _bf_root
+[ "$_bf_nounset" = 1 ] && set -u
+unset _bf_root _bf_nounset

@@ -8,7 +8,7 @@ geometry_msgs/PoseStamped pose
 # linear velocity (m/s) of the bottle's centre of mass.
 geometry_msgs/Twist velocity
 # Centre of mass position at release, world frame, metres.
-geometry_msgs/Point p_WBcm
+geometry_msgs/Point com_position
 # Time from release to the first contact with the target platform, s.
 float64 flight_time
 # Number of full flips in flight.

@@ -63,8 +63,12 @@ camera:                     # wrist RGB-D camera, fixed to the gripper body
   parent: gripper_body
   # Pose of the camera optical frame C (z forward, x right, y down) in the
   # gripper body frame; see robot_model.py for the frames.
-  xyz: [0.0, -0.065, 0.02]
-  rpy: [0.0, 0.0, 0.0]
+  # Mounted beside the gripper body 60 mm out from the flange and tilted 0.2 rad
+  # (roll) towards the fingers' centre line: from home_q the whole bottle is in
+  # view for every placement within +-5 cm of the start platform centre, and the
+  # finger tips no longer hide it (perception helper, bench_perception.py).
+  xyz: [0.0, -0.065, 0.06]
+  rpy: [-0.2, 0.0, 0.0]
   width: 320
   height: 240
   fx: 277.0

@@ -1,0 +1,185 @@
+"""PyBullet bodies of the scene: the bottle, platforms and the floor.
+
+No ROS import. The bottle is one multibody whose *base frame is the bottle
+frame B* (origin at the base-disc centre, z_B towards the cap). PyBullet keeps
+a base's pose and velocity at its inertial frame (the COM, at z_B = com_z_m),
+so read and write the bottle state through `bottle_pose`, `bottle_velocity`
+and `set_bottle_state`, never through the raw PyBullet calls.
+
+Frames: W = world (robot base, z up); B = bottle frame; Bcm = bottle COM with
+the orientation of B. Units: m, rad, s, kg.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+# Colours (RGBA): translucent blue body, white neck, red cap, so cameras see the cap.
+BOTTLE_BODY_RGBA = (0.2, 0.45, 0.95, 0.6)
+BOTTLE_NECK_RGBA = (0.85, 0.9, 1.0, 0.7)
+BOTTLE_CAP_RGBA = (0.9, 0.1, 0.1, 1.0)
+PLATFORM_RGBA = (0.55, 0.45, 0.35, 1.0)
+FLOOR_RGBA = (0.8, 0.8, 0.8, 1.0)
+
+
+def bottle_geometry(scenario) -> dict:
+    """Bottle primitive shapes in the bottle frame B (m), from scenario.bottle.
+
+    Returns dict with body_radius, body_length (cylinder z_B 0..body_length),
+    neck_radius, neck_z (sphere centre), cap_radius, cap_length, cap_z
+    (cylinder centre), com_z, mass (kg) and inertia (Ixx, Iyy, Izz about COM, kg m^2)."""
+    b = scenario.bottle
+    return dict(
+        body_radius=float(b['body_radius_m']),
+        body_length=float(b['body_length_m']),
+        neck_radius=float(b.get('neck_radius_m', b['body_radius_m'])),
+        neck_z=float(b.get('neck_z_m', b['body_length_m'])),
+        cap_radius=float(b.get('cap_radius_m', 0.01)),
+        cap_length=float(b.get('cap_length_m', 0.04)),
+        cap_z=float(b.get('cap_z_m', 0.17)),
+        com_z=float(b['com_z_m']),
+        mass=float(b['mass_kg']),
+        inertia=tuple(float(v) for v in b['inertia_com_kg_m2']),
+    )
+
+
+def create_bottle(client: int, scenario, pos_W, quat_W_xyzw=(0.0, 0.0, 0.0, 1.0)) -> int:
+    """Create the bottle multibody; returns its PyBullet body id.
+
+    pos_W: position of the bottle-frame origin B (base-disc centre) in world, m.
+    quat_W_xyzw: orientation of B in world (PyBullet order x, y, z, w).
+    Compound shape: body cylinder (z_B 0..body_length), neck sphere, cap
+    cylinder. COM at z_B = com_z_m, diagonal inertia about the COM from the
+    scenario, friction/restitution from scenario.bottle, zero damping."""
+    g = bottle_geometry(scenario)
+    shapes = [p.GEOM_CYLINDER, p.GEOM_SPHERE, p.GEOM_CYLINDER]
+    radii = [g['body_radius'], g['neck_radius'], g['cap_radius']]
+    lengths = [g['body_length'], 0.0, g['cap_length']]
+    frames = [[0, 0, g['body_length'] / 2], [0, 0, g['neck_z']], [0, 0, g['cap_z']]]
+    col = p.createCollisionShapeArray(shapeTypes=shapes, radii=radii, lengths=lengths,
+                                      collisionFramePositions=frames,
+                                      physicsClientId=client)
+    vis = p.createVisualShapeArray(shapeTypes=shapes, radii=radii, lengths=lengths,
+                                   visualFramePositions=frames,
+                                   physicsClientId=client)
+    com_B = [0.0, 0.0, g['com_z']]
+    body = p.createMultiBody(baseMass=g['mass'], baseCollisionShapeIndex=col,
+                             baseVisualShapeIndex=vis,
+                             basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1],
+                             baseInertialFramePosition=com_B,
+                             baseInertialFrameOrientation=[0, 0, 0, 1],
+                             physicsClientId=client)
+    b = scenario.bottle
+    p.changeDynamics(body, -1, mass=g['mass'], localInertiaDiagonal=list(g['inertia']),
+                     lateralFriction=float(b.get('friction', 0.8)),
+                     restitution=float(b.get('restitution', 0.0)),
+                     rollingFriction=0.0, spinningFriction=0.0,
+                     linearDamping=0.0, angularDamping=0.0,
+                     physicsClientId=client)
+    for i, rgba in enumerate((BOTTLE_BODY_RGBA, BOTTLE_NECK_RGBA, BOTTLE_CAP_RGBA)):
+        try:
+            p.changeVisualShape(body, -1, shapeIndex=i, rgbaColor=rgba, physicsClientId=client)
+        except TypeError:  # older PyBullet without shapeIndex: one colour for all
+            p.changeVisualShape(body, -1, rgbaColor=BOTTLE_BODY_RGBA, physicsClientId=client)
+            break
+    X_WB = np.eye(4)
+    X_WB[:3, :3] = np.asarray(p.getMatrixFromQuaternion(quat_W_xyzw)).reshape(3, 3)
+    X_WB[:3, 3] = np.asarray(pos_W, float)
+    set_bottle_state(client, body, X_WB, np.zeros(3), np.zeros(3), com_z=g['com_z'])
+    return body
+
+
+def _com_z(client: int, body: int) -> float:
+    """COM height in B (m): PyBullet's local inertial frame position of the base."""
+    return float(p.getDynamicsInfo(body, -1, physicsClientId=client)[3][2])
+
+
+def bottle_pose(client: int, body: int) -> np.ndarray:
+    """X_WB: 4x4 pose of the bottle frame B (base-disc centre) in world, m."""
+    pos_cm, quat = p.getBasePositionAndOrientation(body, physicsClientId=client)
+    R_WB = np.asarray(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+    X_WB = np.eye(4)
+    X_WB[:3, :3] = R_WB
+    X_WB[:3, 3] = np.asarray(pos_cm) - R_WB[:, 2] * _com_z(client, body)
+    return X_WB
+
+
+def bottle_com(client: int, body: int) -> np.ndarray:
+    """p_WBcm: COM position of the bottle in world, m."""
+    return np.asarray(p.getBasePositionAndOrientation(body, physicsClientId=client)[0], float)
+
+
+def bottle_velocity(client: int, body: int) -> tuple[np.ndarray, np.ndarray]:
+    """(w_WB rad/s, v_WBcm m/s): angular velocity and COM velocity, world frame."""
+    v, w = p.getBaseVelocity(body, physicsClientId=client)
+    return np.asarray(w, float), np.asarray(v, float)
+
+
+def set_bottle_state(client: int, body: int, X_WB: np.ndarray, w_WB, v_WBcm,
+                     com_z: float | None = None) -> None:
+    """Teleport the bottle: pose X_WB (4x4, B in world, m), angular velocity
+    w_WB (rad/s, world) and COM velocity v_WBcm (m/s, world).
+
+    Only for spawning free bottles (tests, benchmarks, scene resets): never
+    during a throw (DESIGN.md, honest physics)."""
+    X_WB = np.asarray(X_WB, float)
+    cz = _com_z(client, body) if com_z is None else com_z
+    p_WBcm = X_WB[:3, 3] + X_WB[:3, 2] * cz
+    quat = quat_from_R(X_WB[:3, :3])
+    p.resetBasePositionAndOrientation(body, p_WBcm.tolist(), quat, physicsClientId=client)
+    p.resetBaseVelocity(body, np.asarray(v_WBcm, float).tolist(),
+                        np.asarray(w_WB, float).tolist(), physicsClientId=client)
+
+
+def quat_from_R(R: np.ndarray) -> list:
+    """Quaternion (x, y, z, w) of a 3x3 rotation matrix (robust branch choice)."""
+    R = np.asarray(R, float)
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        w, x = 0.25 * s, (R[2, 1] - R[1, 2]) / s
+        y, z = (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        w, x = (R[2, 1] - R[1, 2]) / s, 0.25 * s
+        y, z = (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        w, x = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s
+        y, z = 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        w, x = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s
+        y, z = (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    q = np.array([x, y, z, w])
+    return (q / np.linalg.norm(q)).tolist()
+
+
+def create_platform(client: int, center_xyz_top, size_xyz, friction: float = 0.8,
+                    rgba=None, restitution: float = 0.0) -> int:
+    """Static box platform whose TOP face centre is at center_xyz_top (world, m);
+    size_xyz: full box extents (m). Returns the body id."""
+    half = np.asarray(size_xyz, float) / 2.0
+    c = np.asarray(center_xyz_top, float) - np.array([0.0, 0.0, half[2]])
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist(), physicsClientId=client)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half.tolist(),
+                              rgbaColor=list(rgba or PLATFORM_RGBA), physicsClientId=client)
+    body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col,
+                             baseVisualShapeIndex=vis, basePosition=c.tolist(),
+                             physicsClientId=client)
+    p.changeDynamics(body, -1, lateralFriction=float(friction), restitution=restitution,
+                     physicsClientId=client)
+    return body
+
+
+def create_floor(client: int, z: float, friction: float = 0.8, rgba=None) -> int:
+    """Static infinite floor plane whose surface is at height z (world, m)."""
+    col = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
+    vis = p.createVisualShape(p.GEOM_PLANE, rgbaColor=list(rgba or FLOOR_RGBA),
+                              physicsClientId=client)
+    body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col,
+                             baseVisualShapeIndex=vis, basePosition=[0.0, 0.0, float(z)],
+                             physicsClientId=client)
+    p.changeDynamics(body, -1, lateralFriction=float(friction), restitution=0.0,
+                     physicsClientId=client)
+    return body
