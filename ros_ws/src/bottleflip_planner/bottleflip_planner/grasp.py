@@ -86,7 +86,7 @@ class GraspPlan:
     time of the close command; solve_time: s (wall clock)."""
 
     traj: JointTrajectoryData
-    gripper_events: list
+    gripper_events: list      # dicts; 't' == 'time_from_start' (s)
     q_post_grasp: np.ndarray
     X_GB: np.ndarray
     t_close: float
@@ -513,11 +513,13 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
                                           f'at t = {tt:.3f} s')
 
     force = float(g['grip_force_n'])
+    # 't' and 'time_from_start' carry the same time (s): the planner's
+    # contract names 't', World/GripperEventData reads 'time_from_start'.
     events = [
-        {'t': 0.0, 'command': 'open', 'width_m': opt.open_width_m, 'force_n': force,
-         'is_release': False},
-        {'t': t_close, 'command': 'close', 'width_m': cap_width, 'force_n': force,
-         'is_release': False},
+        {'t': 0.0, 'time_from_start': 0.0, 'command': 'open', 'width_m': opt.open_width_m,
+         'force_n': force, 'is_release': False},
+        {'t': t_close, 'time_from_start': t_close, 'command': 'close', 'width_m': cap_width,
+         'force_n': force, 'is_release': False},
     ]
     return GraspPlan(traj=traj, gripper_events=events, q_post_grasp=Q_lift[-1].copy(), X_GB=X_GB,
                      t_close=t_close, solve_time=time.perf_counter() - t_wall, X_WG_grasp=X_WG,

@@ -118,7 +118,7 @@ def footprint_inside(p_WBo: np.ndarray, radius_m: float, top_center_W: np.ndarra
     top of size top_size_xy (m) centred at top_center_W."""
     d = np.abs(np.asarray(p_WBo, float)[:2] - np.asarray(top_center_W, float)[:2])
     half = np.asarray(top_size_xy, float)[:2] / 2.0
-    return bool(np.all(d + radius_m <= half))
+    return bool(np.all(d + radius_m <= half + 1e-9))
 
 
 def flip_count_ok(flip_angle_rad: float, flips: int, tolerance_rad: float) -> bool:

@@ -1,0 +1,1 @@
+"""Bottle cap perception (plain-Python algorithms) and its ROS node."""

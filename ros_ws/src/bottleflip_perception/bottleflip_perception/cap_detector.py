@@ -1,0 +1,248 @@
+"""Cap detection: depth image + camera pose -> cap top centre in world.
+
+Pipeline (goes past the paper's "closest point is the cap" assumption):
+1. check the image (shape, valid-pixel fraction) -> BAD_IMAGE with a reason;
+2. deproject every valid pixel with K and move it to world with X_WC;
+3. find the horizontal support planes (platform, floor), remove them, keep
+   what stands on the plane under it, take the largest connected cluster
+   (segmentation.py) -> NOT_VISIBLE if there is none;
+4. fit the known bottle shape (body cylinder + neck sphere + cap cylinder) by
+   robust least squares from an upright and two PCA hypotheses (bottle_fit.py),
+   keep the best, check it is bottle-shaped and the cap was seen;
+5. cap top centre = p_WB + cap_top_z * axis, covariance from the fit plus a
+   model-error floor; tilt = angle between the axis and world z.
+
+No ROS import. Frames: W world (z up), C camera optical, B bottle. Units: m, rad.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import yaml
+
+from bottleflip_sim.camera import CameraModel, project
+
+from .bottle_fit import BottleFit, BottleShape, fit_bottle, frame_from_axis, shape_sdf
+from .point_cloud import world_points
+from .segmentation import SegmentationParams, segment_object
+
+# Status codes: the same values as bottleflip_interfaces/msg/CapDetection.
+OK = 0
+NOT_VISIBLE = 1
+BAD_IMAGE = 2
+STALE_INPUT = 3
+STATUS_NAMES = {OK: 'ok', NOT_VISIBLE: 'not visible', BAD_IMAGE: 'bad image',
+                STALE_INPUT: 'stale input'}
+
+
+@dataclass
+class DetectorParams:
+    """Detector tunables (m, rad unless stated); see config/perception.yaml."""
+
+    min_valid_fraction: float = 0.2
+    max_fit_points: int = 1500
+    coarse_fit_points: int = 300
+    coarse_iterations: int = 12
+    fine_iterations: int = 30
+    min_sigma_m: float = 0.0005
+    model_error_m: float = 0.0005          # covariance floor for shape/model mismatch
+    min_inlier_fraction: float = 0.7
+    max_rms_m: float = 0.004
+    min_cap_points: int = 8
+    cap_point_band_m: float = 0.003
+    seed: int = 0
+    segmentation: SegmentationParams = field(default_factory=SegmentationParams)
+
+
+def load_detector_params(path: str | None = None, overrides: dict | None = None) -> DetectorParams:
+    """DetectorParams from a YAML file (the package's config/perception.yaml
+    when path is None and the file exists; the `detector` and `segmentation`
+    sections), with optional overrides of the same layout."""
+    raw: dict = {}
+    if path is None:
+        here = os.path.dirname(os.path.abspath(__file__))
+        cand = os.path.join(here, '..', 'config', 'perception.yaml')
+        path = cand if os.path.isfile(cand) else None
+    if path:
+        with open(path) as f:
+            raw = yaml.safe_load(f) or {}
+    for k, v in (overrides or {}).items():
+        raw.setdefault(k, {}).update(v)
+    det_keys = {f.name for f in fields(DetectorParams)} - {'segmentation'}
+    seg_keys = {f.name for f in fields(SegmentationParams)}
+    det = {k: v for k, v in (raw.get('detector') or {}).items() if k in det_keys}
+    seg = {k: v for k, v in (raw.get('segmentation') or {}).items() if k in seg_keys}
+    unknown = (set((raw.get('detector') or {})) - det_keys) | (set((raw.get('segmentation') or {})) - seg_keys)
+    if unknown:
+        raise ValueError(f'perception params: unknown fields {sorted(unknown)}')
+    return DetectorParams(segmentation=SegmentationParams(**seg), **det)
+
+
+@dataclass
+class CapDetection:
+    """Result for one frame (world frame W, m, rad).
+
+    p_W_cap: cap top centre; cov_cap: its 3x3 covariance (m^2); axis_W: unit
+    bottle axis base -> cap; tilt_rad: angle of the axis from world z;
+    X_WB: fitted bottle pose (yaw a convention); cov_tilt_rad2: 2x2 covariance
+    of the axis rotations about x_B, y_B; cap_points / bottle_points: points
+    on the cap / on the bottle used by the fit; timing_s: wall time."""
+
+    status: int
+    message: str
+    p_W_cap: np.ndarray | None = None
+    cov_cap: np.ndarray | None = None
+    axis_W: np.ndarray | None = None
+    tilt_rad: float = float('nan')
+    X_WB: np.ndarray | None = None
+    cov_tilt_rad2: np.ndarray | None = None
+    cap_points: int = 0
+    bottle_points: int = 0
+    fit_rms_m: float = float('nan')
+    timing_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == OK
+
+
+def _hypotheses(P: np.ndarray, n_up: np.ndarray, h: np.ndarray, shape: BottleShape) -> list:
+    """Initial poses X_WB (4x4) for the fit: upright on the plane, and the PCA
+    axis of the cluster in both directions."""
+    hyps = []
+    # Upright: the cap top is the highest part; the base sits on the plane.
+    h_top = np.percentile(h, 99.5)
+    top = h > h_top - 0.01
+    c_top = P[top].mean(axis=0)
+    X = np.eye(4)
+    X[:3, :3] = frame_from_axis(n_up)
+    X[:3, 3] = c_top - n_up * float(h[top].mean())
+    hyps.append(X)
+    # PCA axis (a lying or leaning bottle): centre on the visible-surface
+    # centroid, lowered towards the axis by about half a body radius.
+    m = P.mean(axis=0)
+    _, S, Vt = np.linalg.svd(P - m, full_matrices=False)
+    if S[0] > 1.5 * S[1]:
+        v = Vt[0]
+        for sgn in (1.0, -1.0):
+            a = sgn * v
+            X = np.eye(4)
+            X[:3, :3] = frame_from_axis(a)
+            X[:3, 3] = m - a * (0.5 * shape.height) - n_up * (0.5 * shape.body_radius)
+            hyps.append(X)
+    return hyps
+
+
+def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: BottleShape,
+               params: DetectorParams | None = None, rgb: np.ndarray | None = None) -> CapDetection:
+    """Detect the bottle and its cap in one depth image.
+
+    depth: HxW float (m along optical z; NaN or 0 = invalid), the camera's
+    model (K, size, range, noise), X_WC: 4x4 camera optical frame in world
+    (from joint states by forward kinematics), shape: the bottle's geometry.
+    rgb (optional HxWx3) is only checked for a size that matches the depth.
+    Never raises on bad input: the status and message say what was wrong."""
+    t0 = time.perf_counter()
+    prm = params or DetectorParams()
+
+    def done(det: CapDetection) -> CapDetection:
+        det.timing_s = time.perf_counter() - t0
+        return det
+
+    # 1. the image itself
+    if depth is None or not hasattr(depth, 'shape') or depth.ndim != 2:
+        return done(CapDetection(BAD_IMAGE, 'bad image: depth is not a 2-D array'))
+    if depth.shape != (model.height, model.width):
+        return done(CapDetection(BAD_IMAGE, f'bad image: depth is {depth.shape[1]}x{depth.shape[0]}, '
+                                 f'camera_info says {model.width}x{model.height}'))
+    if rgb is not None and tuple(rgb.shape[:2]) != depth.shape:
+        return done(CapDetection(BAD_IMAGE, f'bad image: colour {rgb.shape[1]}x{rgb.shape[0]} '
+                                 f'does not match depth {depth.shape[1]}x{depth.shape[0]}'))
+    X_WC = np.asarray(X_WC, float)
+    if X_WC.shape != (4, 4) or not np.all(np.isfinite(X_WC)):
+        return done(CapDetection(BAD_IMAGE, 'bad input: camera pose X_WC is not a finite 4x4'))
+    depth = np.asarray(depth, np.float32)
+    p_W_img, valid = world_points(depth, model, X_WC)
+    frac = float(valid.mean())
+    if frac < prm.min_valid_fraction:
+        return done(CapDetection(BAD_IMAGE, f'bad image: only {100 * frac:.1f} % valid depth pixels '
+                                 f'(need {100 * prm.min_valid_fraction:.0f} %)'))
+    with np.errstate(invalid='ignore'):
+        sigma_img = np.maximum(model.depth_sigma_m(np.where(valid, depth, 0.0)), prm.min_sigma_m)
+
+    # 2-3. planes out, the object cluster in
+    seg = segment_object(p_W_img, valid, sigma_img, prm.segmentation)
+    if seg.object_mask is None:
+        return done(CapDetection(NOT_VISIBLE, f'not visible: {seg.reason}'))
+    P_all = p_W_img[seg.object_mask]
+    sig_all = sigma_img[seg.object_mask]
+    n_obj = len(P_all)
+    rng = np.random.default_rng(prm.seed)
+    if n_obj > prm.max_fit_points:
+        sel = rng.choice(n_obj, prm.max_fit_points, replace=False)
+        P, sig = P_all[sel], sig_all[sel]
+    else:
+        P, sig = P_all, sig_all
+    n_up = seg.support.normal
+    h = seg.support.height(P)
+    touches_border = bool(seg.object_mask[0].any() or seg.object_mask[-1].any()
+                          or seg.object_mask[:, 0].any() or seg.object_mask[:, -1].any())
+
+    # 4. shape fit from several hypotheses, coarse then fine
+    hyps = _hypotheses(P, n_up, h, shape)
+    nc = min(prm.coarse_fit_points, len(P))
+    sub = rng.choice(len(P), nc, replace=False) if len(P) > nc else np.arange(len(P))
+    coarse = [fit_bottle(P[sub], sig[sub], shape, X0, max_iterations=prm.coarse_iterations)
+              for X0 in hyps]
+    best = min(coarse, key=lambda f: f.cost)
+    fit: BottleFit = fit_bottle(P, sig, shape, best.X_WB, max_iterations=prm.fine_iterations)
+
+    # Which points are on the cap (full cluster, not only the fit subset).
+    X_BW = np.linalg.inv(fit.X_WB)
+    p_B_all = P_all @ X_BW[:3, :3].T + X_BW[:3, 3]
+    d_cap = shape_sdf(p_B_all, shape, cap_only=True)
+    d_all = shape_sdf(p_B_all, shape)
+    on_cap = (np.abs(d_cap) < np.maximum(prm.cap_point_band_m, 3 * sig_all)) & \
+             (np.abs(d_all - d_cap) < 1e-9)
+    cap_points = int(on_cap.sum())
+    bottle_points = int(np.sum(np.abs(d_all) < np.maximum(prm.cap_point_band_m, 3 * sig_all)))
+
+    axis = fit.axis_W
+    tilt = float(np.arccos(np.clip(axis[2], -1.0, 1.0)))
+    p_cap = fit.point_W(shape.cap_top_z)
+    cov = fit.point_cov(shape.cap_top_z) + prm.model_error_m ** 2 * np.eye(3)
+    det = CapDetection(OK, '', p_W_cap=p_cap, cov_cap=cov, axis_W=axis, tilt_rad=tilt,
+                       X_WB=fit.X_WB, cov_tilt_rad2=fit.cov_pose[3:, 3:], cap_points=cap_points,
+                       bottle_points=bottle_points, fit_rms_m=fit.rms_m,
+                       extra=dict(object_points=n_obj, valid_fraction=frac,
+                                  inlier_fraction=fit.inlier_fraction, iterations=fit.iterations,
+                                  support_z_m=seg.support.z_m, touches_border=touches_border,
+                                  hypotheses=len(hyps)))
+    # 5. is it a bottle, and was its cap seen?
+    if fit.inlier_fraction < prm.min_inlier_fraction or fit.rms_m > prm.max_rms_m:
+        det.status = NOT_VISIBLE
+        det.message = (f'not visible: the object ({n_obj} points) is not bottle-shaped '
+                       f'(inliers {100 * fit.inlier_fraction:.0f} %, rms {1000 * fit.rms_m:.1f} mm)')
+        return done(det)
+    X_CW = np.linalg.inv(X_WC)
+    p_C_cap = X_CW[:3, :3] @ p_cap + X_CW[:3, 3]
+    in_view = False
+    if p_C_cap[2] > model.near_m:
+        u, v = project(p_C_cap, model)
+        in_view = bool(0 <= u <= model.width - 1 and 0 <= v <= model.height - 1)
+    if cap_points < prm.min_cap_points or not in_view:
+        det.status = NOT_VISIBLE
+        det.message = (f'not visible: bottle found ({bottle_points} points) but its cap is '
+                       f'{"out of view" if not in_view else "hidden"} ({cap_points} cap points, '
+                       f'need {prm.min_cap_points})')
+        return done(det)
+    sd = 1000 * np.sqrt(np.diag(cov))
+    det.message = (f'ok: cap at ({p_cap[0]:.4f}, {p_cap[1]:.4f}, {p_cap[2]:.4f}) m, '
+                   f'tilt {np.degrees(tilt):.1f} deg, sd ({sd[0]:.1f}, {sd[1]:.1f}, {sd[2]:.1f}) mm, '
+                   f'{cap_points} cap / {bottle_points} bottle points'
+                   + (', partial view (object at the image border)' if touches_border else ''))
+    return done(det)

@@ -1,0 +1,173 @@
+"""Support planes and the object cluster in a world-frame point cloud.
+
+The platforms and the floor are horizontal planes (scenario: world z up):
+they are found as peaks of the height histogram, refined by a least-squares
+plane fit (so a slightly tilted plane is still fitted), and removed. What
+stands on the highest plane under it, between `min_height_m` and
+`max_height_m`, is an object candidate; candidates are grouped into
+connected components in the image grid and the largest one wins.
+
+No ROS import. Frames: W = world; points in m.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+
+@dataclass
+class Plane:
+    """Plane n . p = offset (n unit, world, pointing up), with its inlier count."""
+
+    normal: np.ndarray
+    offset: float
+    inliers: int
+
+    def height(self, p_W: np.ndarray) -> np.ndarray:
+        """Signed distance (m) of world points p_W (..., 3) above the plane."""
+        return p_W @ self.normal - self.offset
+
+    @property
+    def z_m(self) -> float:
+        """Plane height (m) at the world origin's x, y."""
+        return self.offset / self.normal[2]
+
+
+@dataclass
+class SegmentationParams:
+    """Tunables (m unless stated). Loaded from the perception config YAML."""
+
+    plane_bin_m: float = 0.004
+    plane_min_points: int = 400
+    plane_max_tilt_rad: float = 0.26
+    plane_max_count: int = 3
+    plane_inlier_base_m: float = 0.002     # + 3 sigma(z) of the depth noise
+    min_height_m: float = 0.006            # above the support plane
+    max_height_m: float = 0.30
+    min_object_points: int = 60
+    max_object_extent_m: float = 0.25
+
+
+@dataclass
+class Segmentation:
+    """Result: planes found, object mask (HxW bool) and a reason if empty."""
+
+    planes: list = field(default_factory=list)
+    object_mask: np.ndarray | None = None
+    support: Plane | None = None
+    components: int = 0
+    reason: str = ''
+
+
+def _fit_plane(P: np.ndarray):
+    c = P.mean(axis=0)
+    _, _, Vt = np.linalg.svd(P - c, full_matrices=False)
+    n = Vt[2]
+    if n[2] < 0:
+        n = -n
+    return n, float(n @ c)
+
+
+def find_horizontal_planes(p_W: np.ndarray, sigma_m: np.ndarray,
+                           prm: SegmentationParams) -> tuple[list, np.ndarray]:
+    """Horizontal planes in points p_W (N, 3, world, m) with per-point depth
+    noise sigma_m (N, m). Returns (planes sorted high to low, plane label per
+    point: index into planes or -1)."""
+    N = len(p_W)
+    labels = np.full(N, -1, int)
+    planes: list[Plane] = []
+    if N < prm.plane_min_points:
+        return planes, labels
+    z = p_W[:, 2]
+    thr = prm.plane_inlier_base_m + 3.0 * sigma_m
+    free = np.ones(N, bool)
+    for _ in range(prm.plane_max_count):
+        zf = z[free]
+        if len(zf) < prm.plane_min_points:
+            break
+        lo, hi = float(zf.min()), float(zf.max())
+        nb = max(1, int(np.ceil((hi - lo) / prm.plane_bin_m)))
+        hist, edges = np.histogram(zf, bins=nb, range=(lo, lo + nb * prm.plane_bin_m))
+        # Peak of a 3-bin window (noise spreads a plane over neighbouring bins).
+        win = np.convolve(hist, np.ones(3), mode='same')
+        k = int(np.argmax(win))
+        if win[k] < prm.plane_min_points:
+            break
+        z_peak = 0.5 * (edges[k] + edges[k + 1])
+        band = free & (np.abs(z - z_peak) < 1.5 * prm.plane_bin_m + 2.0 * sigma_m)
+        n, off = _fit_plane(p_W[band])
+        for _refit in range(2):
+            d = p_W @ n - off
+            inl = free & (np.abs(d) < thr)
+            if inl.sum() < prm.plane_min_points:
+                break
+            n, off = _fit_plane(p_W[inl])
+        d = p_W @ n - off
+        inl = free & (np.abs(d) < thr)
+        tilt = float(np.arccos(np.clip(n[2], -1.0, 1.0)))
+        if inl.sum() < prm.plane_min_points or tilt > prm.plane_max_tilt_rad:
+            # Not a horizontal plane: take the band out of the search and go on.
+            free &= ~band
+            continue
+        labels[inl] = len(planes)
+        planes.append(Plane(normal=n, offset=off, inliers=int(inl.sum())))
+        free &= ~inl
+    order = sorted(range(len(planes)), key=lambda i: -planes[i].z_m)
+    remap = {old: new for new, old in enumerate(order)}
+    labels = np.array([remap.get(l, -1) for l in labels]) if planes else labels
+    return [planes[i] for i in order], labels
+
+
+def segment_object(p_W_img: np.ndarray, valid: np.ndarray, sigma_img: np.ndarray,
+                   prm: SegmentationParams) -> Segmentation:
+    """Object cluster of a world point image p_W_img (HxWx3, m) with validity
+    mask `valid` (HxW) and per-pixel depth noise sigma_img (HxW, m)."""
+    H, W = valid.shape
+    idx = np.flatnonzero(valid.ravel())
+    P = p_W_img.reshape(-1, 3)[idx]
+    sig = sigma_img.ravel()[idx]
+    planes, labels = find_horizontal_planes(P, sig, prm)
+    seg = Segmentation(planes=planes)
+    if not planes:
+        seg.reason = 'no support plane (platform) found'
+        return seg
+    # Height above the highest plane that lies below each point.
+    heights = np.stack([pl.height(P) for pl in planes], axis=1)   # N x nplanes
+    below = heights > -(prm.plane_inlier_base_m + 3.0 * sig)[:, None]
+    h = np.where(below, heights, np.inf).min(axis=1)
+    cand = (labels < 0) & (h > prm.min_height_m) & (h < prm.max_height_m)
+    mask = np.zeros(H * W, np.uint8)
+    mask[idx[cand]] = 1
+    mask = mask.reshape(H, W)
+    # Close 1-pixel holes (dropouts) so a bottle stays one component.
+    closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    ncomp, lab, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8)
+    seg.components = ncomp - 1
+    best, best_n = -1, 0
+    for c in range(1, ncomp):
+        if stats[c, cv2.CC_STAT_AREA] < prm.min_object_points:
+            continue
+        m = (lab == c) & (mask > 0)
+        n = int(m.sum())
+        if n < prm.min_object_points or n <= best_n:
+            continue
+        pts = p_W_img[m]
+        med = np.median(pts, axis=0)
+        if np.percentile(np.linalg.norm(pts - med, axis=1), 95) > prm.max_object_extent_m:
+            continue
+        best, best_n = c, n
+    if best < 0:
+        seg.reason = (f'no object above the support plane (z = {planes[0].z_m:.3f} m): '
+                      f'{seg.components} candidate regions, none with >= '
+                      f'{prm.min_object_points} points and extent <= {prm.max_object_extent_m} m')
+        return seg
+    obj = (lab == best) & (mask > 0)
+    # The support plane: the highest plane under most of the object's points.
+    P_obj = p_W_img[obj]
+    hs = np.stack([pl.height(P_obj) for pl in planes], axis=1)
+    under = np.median(hs, axis=0) > -prm.min_height_m
+    seg.support = planes[int(np.argmax(under))] if under.any() else planes[-1]
+    seg.object_mask = obj
+    return seg

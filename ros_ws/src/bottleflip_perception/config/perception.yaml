@@ -1,0 +1,26 @@
+# Perception tunables (m, rad unless stated). Loaded by
+# bottleflip_perception.cap_detector.load_detector_params; the scenario YAML
+# (bottleflip_sim/config) gives the camera and the bottle geometry.
+detector:
+  min_valid_fraction: 0.2     # fewer valid depth pixels -> bad image
+  max_fit_points: 1500        # object points used by the fine fit (random subset)
+  coarse_fit_points: 300      # points per hypothesis in the coarse fits
+  coarse_iterations: 12
+  fine_iterations: 30
+  min_sigma_m: 0.0005         # floor of the per-point depth noise used as weight
+  model_error_m: 0.0005       # added to the cap covariance (shape/tessellation mismatch)
+  min_inlier_fraction: 0.7    # of the fit residuals within 3 robust scales
+  max_rms_m: 0.004            # weighted rms residual of a bottle-shaped object
+  min_cap_points: 8           # fewer cap points -> cap hidden (not visible)
+  cap_point_band_m: 0.003
+  seed: 0
+segmentation:
+  plane_bin_m: 0.004          # height histogram bin for the support planes
+  plane_min_points: 400
+  plane_max_tilt_rad: 0.26
+  plane_max_count: 3
+  plane_inlier_base_m: 0.002  # + 3 sigma(z)
+  min_height_m: 0.006         # object points stand this far above their plane
+  max_height_m: 0.30
+  min_object_points: 60
+  max_object_extent_m: 0.25

@@ -1,0 +1,27 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'bottleflip_perception'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='bottleflip developers',
+    maintainer_email='dev@bottleflip.example.com',
+    description='Cap detection from the wrist RGB-D camera and joint states.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'perception_node = bottleflip_perception.perception_node:main',
+        ],
+    },
+)

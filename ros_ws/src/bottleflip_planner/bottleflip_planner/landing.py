@@ -1,0 +1,217 @@
+"""Landing condition of the bottle, derived from impact mechanics.
+
+No ROS import. Planar model in the throw's vertical plane (x = horizontal throw
+direction d_W, z = up, flip axis y = z x d, positive rotation = forward flip,
+top towards the target). The bottle is a rigid body with its spin inertia
+(not a point mass): I = Iyy about the COM, COM at height hc on the axis, base
+radius R.
+
+1. First contact on one rim edge (s = +1 leading/front edge if the bottle is
+   over-rotated, impact_angle > 0; s = -1 trailing edge if under-rotated).
+2. Plastic impact about that edge. If the friction cone holds, the angular
+   momentum about the contact point is conserved, L = I w + m (r x v)_y, and
+   the bottle pivots with w+ = L / (I + m |r|^2). If the required tangential
+   impulse exceeds mu * normal impulse, a sliding (Routh) impact is used.
+3. Rocking about the edge (energy conserved): it tips over the edge when the
+   COM passes above it (tilt alpha = atan(R / hc) from upright), otherwise it
+   rotates back onto the base; the flat impact transfers to the opposite edge
+   (angular momentum about the new edge: w' = e w, e = (I + m(hc^2 - R^2)) /
+   (I + m(hc^2 + R^2))), and so on until the energy is gone.
+
+`landing_outcome` returns stands / falls with an energy margin. The window of
+impact angles where the pure model predicts "stands" is corrected against
+PyBullet by `CALIBRATION` (see bench/results/release_landing_validation.json
+and the release helper's status file).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bottleflip_planner.flight import BottleParams
+
+
+@dataclass
+class LandingOutcome:
+    """Result of the landing model."""
+
+    stands: bool
+    margin: float              # >0 stands, <0 falls; min over phases of 1 - E_kin / E_barrier
+    reason: str                # 'stands', 'tips_forward', 'tips_backward', 'hop', ...
+    w_after_impact: float      # rad/s about the first edge (+ = forward)
+    first_edge: int            # +1 leading, -1 trailing
+    slid: bool                 # the first impact left the friction cone
+    max_tilt: float            # rad, largest |tilt| during rocking (capped at pi/2)
+    phases: list = field(default_factory=list)
+
+
+def _geom(params: BottleParams):
+    R = params.base_radius_m
+    hc = params.com_z_m
+    I = params.inertia_com_kg_m2[1]
+    m = params.mass_kg
+    return R, hc, I, m
+
+
+def _r_edge_to_com(theta: float, s: int, R: float, hc: float) -> np.ndarray:
+    """(x, z) vector from edge s to the COM at tilt theta (rad, + = top forward)."""
+    xb = np.array([math.cos(theta), -math.sin(theta)])
+    zb = np.array([math.sin(theta), math.cos(theta)])
+    return -s * R * xb + hc * zb
+
+
+def impact_about_edge(theta: float, s: int, vx: float, vz: float, w: float,
+                      params: BottleParams, mu: float) -> tuple[float, bool, np.ndarray]:
+    """Plastic impact of rim edge s at tilt theta (rad) with COM velocity
+    (vx, vz) m/s and spin w rad/s (planar). Returns (w+ rad/s, slid, v+ (2,))."""
+    R, hc, I, m = _geom(params)
+    r = _r_edge_to_com(theta, s, R, hc)
+    Ic = I + m * float(r @ r)
+    L = I * w + m * (r[1] * vx - r[0] * vz)
+    wp = L / Ic
+    vp = wp * np.array([r[1], -r[0]])
+    P = m * (vp - np.array([vx, vz]))
+    if P[1] > 0 and abs(P[0]) <= mu * P[1]:
+        return wp, False, vp
+    # sliding impact: impulse on the friction cone edge opposing the slip of the
+    # contact point; the normal impulse makes the contact's normal velocity zero.
+    v_c = np.array([vx, vz]) + w * np.array([-r[1], r[0]])     # contact point velocity
+    sigma = 1.0 if v_c[0] > 0 else -1.0
+    # unknown Pz; Px = -sigma mu Pz. rc = contact - COM = -r
+    rc = -r
+    dir_ = np.array([-sigma * mu, 1.0])
+    # v_c,z after = vz + Pz/m + (w + (rc x P)_y / I) * r[0]  (contact velocity z = v_z + w r_x)
+    torque_per_Pz = rc[1] * dir_[0] - rc[0] * dir_[1]
+    a = 1.0 / m + torque_per_Pz / I * r[0]
+    b = vz + w * r[0]
+    Pz = max(0.0, -b / a) if abs(a) > 1e-12 else 0.0
+    Pv = dir_ * Pz
+    vp = np.array([vx, vz]) + Pv / m
+    wp = w + torque_per_Pz * Pz / I
+    return wp, True, vp
+
+
+def _rock(theta0: float, w0: float, s: int, params: BottleParams, max_phases: int = 30):
+    """Rocking from tilt theta0 with w0 about edge s until rest or a tip-over.
+
+    Returns (stands, margin, reason, max_tilt, phases)."""
+    R, hc, I, m = _geom(params)
+    g = params.gravity_m_s2
+    rho = math.hypot(R, hc)
+    alpha = math.atan2(R, hc)
+    Ic = I + m * rho * rho
+    e_flat = (I + m * (hc * hc - R * R)) / Ic * CALIBRATION['flat_transfer_scale']
+    E_bar_flat = m * g * (rho - hc)      # barrier from flat to tipping, J
+    margin = math.inf
+    max_tilt = abs(theta0)
+    phases = []
+
+    def zc(theta, s_):
+        return s_ * R * math.sin(theta) + hc * math.cos(theta)
+
+    theta, w = theta0, w0
+    for _ in range(max_phases):
+        # COM height over edge s as a function of tilt; tipping at theta = s*alpha
+        z_now = zc(theta, s)
+        E = 0.5 * Ic * w * w
+        moving_out = (w * s > 0)         # towards the tipping point of edge s
+        beyond = (theta * s > alpha)     # already past the edge's vertical
+        if beyond:
+            # COM past the edge: needs to climb back over the top
+            need = m * g * (rho - z_now)
+            if moving_out or E < need:
+                phases.append(('tip', s, theta, w))
+                return False, -1.0 if moving_out else -(need - E) / max(need, 1e-12), \
+                    ('tips_forward' if s > 0 else 'tips_backward'), math.pi / 2, phases
+            E_flat = E - need + m * g * (rho - hc)
+        else:
+            if moving_out:
+                need = m * g * (rho - z_now)
+                margin = min(margin, 1.0 - E / max(need, 1e-12))
+                if E >= need:
+                    phases.append(('tip', s, theta, w))
+                    return False, margin, ('tips_forward' if s > 0 else 'tips_backward'), \
+                        math.pi / 2, phases
+                # max tilt reached: z(theta_max) = z_now + E / (m g)
+                zmax = z_now + E / (m * g)
+                max_tilt = max(max_tilt, alpha - math.acos(min(1.0, zmax / rho)))
+            E_flat = E + m * g * (z_now - hc)
+        # back onto the base: flat impact, transfer to the opposite edge
+        w_flat = math.sqrt(max(0.0, 2.0 * E_flat / Ic)) * (-s)
+        phases.append(('flat', s, theta, w_flat))
+        w_new = e_flat * w_flat
+        s = -s
+        theta = 0.0
+        w = w_new
+        E = 0.5 * Ic * w * w
+        margin = min(margin, 1.0 - E / E_bar_flat)
+        if E >= E_bar_flat:
+            return False, margin, ('tips_forward' if s > 0 else 'tips_backward'), math.pi / 2, \
+                phases
+        if E < 1e-4 * E_bar_flat:
+            return True, margin, 'stands', max_tilt, phases
+        max_tilt = max(max_tilt, alpha - math.acos(min(1.0, (hc + E / (m * g)) / rho)))
+    return True, margin, 'stands', max_tilt, phases
+
+
+def landing_outcome(impact_angle: float, vx: float, vz: float, w: float,
+                    params: BottleParams, mu: float = 0.8) -> LandingOutcome:
+    """Does the bottle stand after its first rim contact?
+
+    impact_angle: signed tilt (rad) of z_B from vertical about the flip axis at
+    first contact, + = over-rotated (leading edge first). vx: horizontal COM
+    velocity along the throw direction (m/s, + = towards the target); vz:
+    vertical COM velocity (m/s, negative = falling); w: pitch rate (rad/s,
+    + = forward flip). mu: rim-platform Coulomb friction."""
+    s = 1 if impact_angle >= 0.0 else -1
+    wp, slid, vp = impact_about_edge(impact_angle, s, vx, vz, w, params, mu)
+    R, hc, I, m = _geom(params)
+    r = _r_edge_to_com(impact_angle, s, R, hc)
+    # lift-off check right after the impact: normal force while pivoting
+    rho2 = float(r @ r)
+    Ic = I + m * rho2
+    N = m * (params.gravity_m_s2 - wp * wp * r[1] - m * params.gravity_m_s2 * r[0] ** 2 / Ic)
+    stands, margin, reason, max_tilt, phases = _rock(impact_angle, wp, s, params)
+    if N < 0.0 and stands:
+        reason = 'stands_after_hop'
+    return LandingOutcome(stands, margin, reason, wp, s, slid, max_tilt, phases)
+
+
+# Correction of the pure model against PyBullet (see `CALIBRATION` use in
+# `stable_window`). Filled in from the validation grid (status file, bench).
+CALIBRATION = {
+    'angle_offset_rad': 0.0,     # added to the impact angle before the model
+    'flat_transfer_scale': 1.0,  # multiplies the flat-impact edge-transfer ratio e
+    'margin_shrink': 0.0,        # required margin (model) for "stands" in planning
+}
+
+
+def calibrated_outcome(impact_angle, vx, vz, w, params, mu=0.8) -> LandingOutcome:
+    """`landing_outcome` with the simulator calibration applied (planner use)."""
+    return landing_outcome(impact_angle + CALIBRATION['angle_offset_rad'], vx, vz, w, params, mu)
+
+
+def stable_window(vx: float, vz: float, w: float, params: BottleParams, mu: float = 0.8,
+                  lo_rad: float = -0.6, hi_rad: float = 0.8, step_rad: float = math.radians(0.5),
+                  min_margin: float | None = None):
+    """Impact-angle window (rad) where the calibrated model predicts a stand for
+    the landing velocity (vx, vz m/s) and pitch rate w (rad/s).
+
+    Returns (lo, hi, centre) of the widest contiguous stable interval, or None."""
+    mm = CALIBRATION['margin_shrink'] if min_margin is None else min_margin
+    angles = np.arange(lo_rad, hi_rad + 1e-12, step_rad)
+    ok = [calibrated_outcome(a, vx, vz, w, params, mu) for a in angles]
+    flags = [o.stands and o.margin >= mm for o in ok]
+    best, cur = None, None
+    for a, f in zip(angles, flags):
+        if f:
+            cur = (cur[0], a) if cur else (a, a)
+            if best is None or cur[1] - cur[0] > best[1] - best[0]:
+                best = cur
+        else:
+            cur = None
+    if best is None:
+        return None
+    return best[0], best[1], 0.5 * (best[0] + best[1])

@@ -1,0 +1,170 @@
+"""The throw state machine, independent of how its steps are carried out.
+
+observe -> perceive -> plan grasp -> grasp + lift -> plan throw -> swing +
+timed release -> wait for the landing -> report.
+
+A backend performs each step: `InProcessBackend` (inprocess_backend.py) calls
+the libraries and a PyBullet World directly (campaigns, tests); the executive
+node's backend calls the ROS services of the other nodes. Both share this
+sequencer, so the logic a campaign measures is the logic the ROS stack runs.
+No ROS import.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+PHASES = ['reset', 'observe', 'perceive', 'plan_grasp', 'grasp', 'plan_throw', 'swing', 'landing', 'done']
+
+
+class PhaseFailed(RuntimeError):
+    """A phase failed; `phase` names it and str(e) gives the reason."""
+
+    def __init__(self, phase: str, reason: str):
+        super().__init__(reason)
+        self.phase = phase
+        self.reason = reason
+
+
+@dataclass
+class CapEstimate:
+    ok: bool
+    message: str
+    p_W_cap: np.ndarray | None = None      # cap top centre, world, m
+    axis_W: np.ndarray | None = None       # bottle axis (base -> cap), world
+    covariance: np.ndarray | None = None   # 3x3, m^2
+
+
+@dataclass
+class ThrowRequest:
+    p_W_target: np.ndarray | None = None   # None = the scenario's target
+    flips: int = 1
+    reset_scene: bool = True
+    randomize_bottle: bool = False
+    seed: int = 0
+
+
+@dataclass
+class ThrowReport:
+    success: bool = False
+    message: str = ''
+    phase: str = 'reset'                    # the phase the throw ended in ('done' on success)
+    cap: CapEstimate | None = None
+    release_planned: object = None          # ReleaseState
+    execution: object = None                # backend's execution result of the swing
+    outcome: object = None                  # ThrowOutcome data
+    phase_durations: dict = field(default_factory=dict)  # phase -> wall s
+    perceive_attempts: int = 0
+    plan_info: dict = field(default_factory=dict)
+    total_time: float = 0.0
+
+
+class ThrowBackend(Protocol):
+    def reset(self, request: ThrowRequest) -> dict: ...
+    def move_to_observe(self) -> None: ...
+    def perceive(self) -> CapEstimate: ...
+    def current_q(self) -> np.ndarray: ...
+    def plan_grasp(self, cap: CapEstimate, q_start: np.ndarray): ...
+    def execute_grasp(self, grasp_plan) -> None: ...
+    def plan_throw(self, p_W_target: np.ndarray, flips: int, q_start: np.ndarray): ...
+    def execute_throw(self, throw_plan, release_lead_s: float): ...
+
+
+@dataclass
+class SequenceOptions:
+    perceive_attempts: int = 3
+    # The gripper-open command goes out this much before the planned release:
+    # the time the fingers need to let go (measured in the simulator, see
+    # bench/bench_sim.py and the scenario's gripper.release_latency_s).
+    release_lead_s: float = 0.0
+    max_cap_std_m: float = 0.005            # refuse to grasp on a worse estimate
+
+
+def run_throw(backend: ThrowBackend, request: ThrowRequest, options: SequenceOptions | None = None,
+              on_phase: Callable[[str], None] | None = None) -> ThrowReport:
+    """Run one whole throw with `backend`. Never raises for a failed phase: the
+    report says which phase failed and why."""
+    opt = options or SequenceOptions()
+    rep = ThrowReport()
+    t_start = time.perf_counter()
+
+    def phase(name):
+        rep.phase = name
+        if on_phase:
+            on_phase(name)
+        return time.perf_counter()
+
+    def done(name, t0):
+        rep.phase_durations[name] = rep.phase_durations.get(name, 0.0) + time.perf_counter() - t0
+
+    try:
+        if request.reset_scene:
+            t0 = phase('reset')
+            backend.reset(request)
+            done('reset', t0)
+
+        t0 = phase('observe')
+        backend.move_to_observe()
+        done('observe', t0)
+
+        t0 = phase('perceive')
+        cap = None
+        for attempt in range(1, opt.perceive_attempts + 1):
+            rep.perceive_attempts = attempt
+            cap = backend.perceive()
+            if cap.ok and cap.covariance is not None:
+                std = math.sqrt(max(np.linalg.eigvalsh(np.asarray(cap.covariance)).max(), 0.0))
+                if std > opt.max_cap_std_m:
+                    cap = CapEstimate(False, f'cap estimate too uncertain: std {std * 1e3:.1f} mm > '
+                                             f'{opt.max_cap_std_m * 1e3:.1f} mm', cap.p_W_cap, cap.axis_W,
+                                      cap.covariance)
+            if cap.ok:
+                break
+        rep.cap = cap
+        done('perceive', t0)
+        if cap is None or not cap.ok:
+            raise PhaseFailed('perceive', f'no usable cap estimate after {rep.perceive_attempts} attempts: '
+                                          f'{cap.message if cap else "no answer"}')
+
+        t0 = phase('plan_grasp')
+        grasp = backend.plan_grasp(cap, backend.current_q())
+        done('plan_grasp', t0)
+
+        t0 = phase('grasp')
+        backend.execute_grasp(grasp)
+        done('grasp', t0)
+
+        t0 = phase('plan_throw')
+        throw_plan = backend.plan_throw(request.p_W_target, request.flips, backend.current_q())
+        rep.release_planned = getattr(throw_plan, 'release', None)
+        rep.plan_info = dict(getattr(throw_plan, 'info', {}) or {})
+        done('plan_throw', t0)
+
+        t0 = phase('swing')
+        execution = backend.execute_throw(throw_plan, opt.release_lead_s)
+        rep.execution = execution
+        rep.outcome = getattr(execution, 'outcome', None)
+        done('swing', t0)
+
+        rep.phase = 'landing'
+        out = rep.outcome
+        if out is None:
+            raise PhaseFailed('landing', 'no throw outcome reported')
+        if not out.success:
+            raise PhaseFailed('landing', f'throw failed: {out.failure_reason}')
+        rep.phase = 'done'
+        rep.success = True
+        rep.message = (f'success: landed {out.landing_error * 1e3:.1f} mm from the target centre, '
+                       f'tilt {math.degrees(out.tilt):.1f} deg, flip {math.degrees(out.flip_angle):.0f} deg')
+    except PhaseFailed as e:
+        rep.phase = e.phase
+        rep.success = False
+        rep.message = f'{e.phase} failed: {e.reason}'
+    rep.total_time = time.perf_counter() - t_start
+    if on_phase:
+        on_phase(rep.phase)
+    return rep

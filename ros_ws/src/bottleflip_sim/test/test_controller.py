@@ -1,0 +1,111 @@
+"""Controller and gripper tests: tracking of a fast swing within torque limits,
+velocity braking, finger coupling, grip force limit, finite finger speed."""
+import numpy as np
+import pybullet as p
+import pytest
+
+from bottleflip_sim.scenario import ARM_JOINT_NAMES, load_scenario
+from bottleflip_sim.trajectory import JointTrajectoryData
+from bottleflip_sim.world import World
+
+
+@pytest.fixture(scope='module')
+def world():
+    w = World(load_scenario(), rate=0.0)
+    yield w
+    w.close()
+
+
+def fast_swing(q0, amplitude_rad, vel_limits, fraction=0.9):
+    """Min-jerk out-and-back swing of every joint whose peak speed is
+    `fraction` of its limit (rad, rad/s)."""
+    amp = np.asarray(amplitude_rad, float)
+    T = float(np.max(1.875 * np.abs(amp) / (fraction * vel_limits)))
+    t = np.linspace(0, T, 9)
+    s = t / T
+    shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+    d = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
+    dd = (60 * s - 180 * s**2 + 120 * s**3) / T**2
+    q = q0 + np.outer(shape, amp)
+    tr_out = (t, q, np.outer(d, amp), np.outer(dd, amp))
+    t2 = np.concatenate([t, T + t[1:] + 0.05])
+    q2 = np.vstack([q, q[-1] - np.outer(shape[1:], amp)])
+    qd2 = np.vstack([tr_out[2], -np.outer(d[1:], amp)])
+    qdd2 = np.vstack([tr_out[3], -np.outer(dd[1:], amp)])
+    # hold 50 ms at the far end (a knot at rest)
+    t2 = np.concatenate([t, [T + 0.05], T + 0.05 + t[1:]])
+    q2 = np.vstack([q, q[-1], q[-1] - np.outer(shape[1:], amp)])
+    qd2 = np.vstack([tr_out[2], np.zeros(7), -np.outer(d[1:], amp)])
+    qdd2 = np.vstack([tr_out[3], np.zeros(7), -np.outer(dd[1:], amp)])
+    return JointTrajectoryData(ARM_JOINT_NAMES, t2, q2, qd2, qdd2)
+
+
+def test_fast_swing_tracks_within_10mrad_and_respects_torque_limits(world):
+    world.reset()
+    q0, _ = world.arm_state()
+    amp = np.array([0.8, 0.6, 0.8, 0.6, 0.8, 0.8, 0.8])
+    tr = fast_swing(q0, amp, world.sc.velocity_limits)
+    applied = []
+    world.step_hooks.append(lambda w: applied.append(
+        [s[3] for s in p.getJointStates(w.robot, w.arm_idx, physicsClientId=w.client)]))
+    try:
+        res = world.execute(tr, [])
+    finally:
+        world.step_hooks.clear()
+    assert res.success, res.message
+    assert res.max_tracking_error < 0.01                       # rad, peak speeds at 90 % of limits
+    tau = np.abs(np.asarray(applied))
+    assert np.all(tau <= world.sc.torque_limits * (1 + 1e-9))  # never above the profile's limits
+    assert np.abs(world.arm_state()[0] - q0).max() < 0.002     # back home
+
+
+def test_torques_clip_and_overspeed_brakes(world):
+    world.reset()
+    c = world.controller
+    q, qd = world.arm_state()
+    qf, qdf = world.gripper.state()
+    out = c.compute(q, qd, q + 1.0, qd, np.zeros(7), qf, qdf)   # 1 rad error on every joint
+    assert out.torque_saturated
+    assert np.all(np.abs(out.tau) <= world.sc.torque_limits + 1e-12)
+    over = np.zeros(7)
+    over[3] = world.sc.velocity_limits[3] * 1.2                   # joint 4 too fast, forwards
+    out = c.compute(q, over, q, over, np.zeros(7), qf, qdf)       # reference says keep going
+    assert out.velocity_limited
+    out_ok = c.compute(q, over * 0, q, over * 0, np.zeros(7), qf, qdf)
+    assert out.tau[3] < out_ok.tau[3] - 1.0                       # braking torque on joint 4 (N m)
+
+
+def _lift_bottle(world):
+    import test_world
+    return test_world.grasp_and_lift(world, hold_s=0.3)
+
+
+def test_grip_force_at_most_the_limit_and_fingers_symmetric(world):
+    world.reset()
+    _lift_bottle(world)
+    left, right = world.finger_idx
+    f_left = sum(cp[9] for cp in p.getContactPoints(world.bottle, world.robot, -1, left,
+                                                       physicsClientId=world.client))
+    f_right = sum(cp[9] for cp in p.getContactPoints(world.bottle, world.robot, -1, right,
+                                                        physicsClientId=world.client))
+    f_max = world.sc.gripper['max_force_n']
+    assert 0.8 * f_max < f_left < 1.05 * f_max               # squeezes with the commanded 80 N
+    assert 0.8 * f_max < f_right < 1.05 * f_max
+    q_f, _ = world.gripper.state()
+    assert abs(q_f[0] - q_f[1]) < 5e-4                         # jaws coupled (< 0.5 mm asymmetry)
+    assert abs(world.gripper.width() - 2 * world.sc.bottle['cap_radius_m']) < 1e-3
+
+
+def test_fingers_open_at_the_gripper_speed(world):
+    world.reset()
+    world.gripper.reset(0.02)
+    world.step(5)
+    t0 = world.t
+    world.gripper.open(0.08)
+    while world.gripper.width() < 0.02 + 0.95 * 0.06 and world.t - t0 < 1.0:
+        world.step()
+    t_open = world.t - t0
+    t_ideal = 0.95 * 0.06 / world.sc.gripper['speed_m_s']      # 0.136 s at 0.42 m/s
+    assert t_ideal * 0.95 < t_open < t_ideal * 1.2
+    world.step(300)
+    assert abs(world.gripper.width() - 0.08) < 1e-3
