@@ -40,9 +40,11 @@ class SegmentationParams:
     """Tunables (m unless stated). Loaded from the perception config YAML."""
 
     plane_bin_m: float = 0.004
-    plane_min_points: int = 400
+    plane_min_points: int = 400            # inliers in the full image
+    plane_search_points: int = 8000        # points the plane search looks at
     plane_max_tilt_rad: float = 0.26
     plane_max_count: int = 3
+    plane_min_extent_m: float = 0.08       # a support plane is at least this wide
     plane_inlier_base_m: float = 0.002     # + 3 sigma(z) of the depth noise
     min_height_m: float = 0.006            # above the support plane
     max_height_m: float = 0.30
@@ -62,30 +64,37 @@ class Segmentation:
 
 
 def _fit_plane(P: np.ndarray):
+    """(normal up, offset, in-plane extent m): least-squares plane of P and the
+    smaller of its two in-plane standard deviations times sqrt(12) (the width
+    of a uniformly covered strip)."""
     c = P.mean(axis=0)
-    _, _, Vt = np.linalg.svd(P - c, full_matrices=False)
-    n = Vt[2]
+    Q = P - c
+    lam, V = np.linalg.eigh(Q.T @ Q)
+    n = V[:, 0]
     if n[2] < 0:
         n = -n
-    return n, float(n @ c)
+    extent = float(np.sqrt(12.0 * max(lam[1], 0.0) / len(P)))
+    return n, float(n @ c), extent
 
 
-def find_horizontal_planes(p_W: np.ndarray, sigma_m: np.ndarray,
-                           prm: SegmentationParams) -> tuple[list, np.ndarray]:
+def find_horizontal_planes(p_W: np.ndarray, sigma_m: np.ndarray, prm: SegmentationParams,
+                           min_points: int | None = None) -> tuple[list, np.ndarray]:
     """Horizontal planes in points p_W (N, 3, world, m) with per-point depth
-    noise sigma_m (N, m). Returns (planes sorted high to low, plane label per
+    noise sigma_m (N, m); a plane needs min_points inliers (default
+    prm.plane_min_points). Returns (planes sorted high to low, plane label per
     point: index into planes or -1)."""
     N = len(p_W)
     labels = np.full(N, -1, int)
     planes: list[Plane] = []
-    if N < prm.plane_min_points:
+    min_pts = prm.plane_min_points if min_points is None else max(int(min_points), 10)
+    if N < min_pts:
         return planes, labels
     z = p_W[:, 2]
     thr = prm.plane_inlier_base_m + 3.0 * sigma_m
     free = np.ones(N, bool)
     for _ in range(prm.plane_max_count):
         zf = z[free]
-        if len(zf) < prm.plane_min_points:
+        if len(zf) < min_pts:
             break
         lo, hi = float(zf.min()), float(zf.max())
         nb = max(1, int(np.ceil((hi - lo) / prm.plane_bin_m)))
@@ -93,21 +102,23 @@ def find_horizontal_planes(p_W: np.ndarray, sigma_m: np.ndarray,
         # Peak of a 3-bin window (noise spreads a plane over neighbouring bins).
         win = np.convolve(hist, np.ones(3), mode='same')
         k = int(np.argmax(win))
-        if win[k] < prm.plane_min_points:
+        if win[k] < min_pts:
             break
         z_peak = 0.5 * (edges[k] + edges[k + 1])
         band = free & (np.abs(z - z_peak) < 1.5 * prm.plane_bin_m + 2.0 * sigma_m)
-        n, off = _fit_plane(p_W[band])
+        n, off, _ = _fit_plane(p_W[band])
         for _refit in range(2):
             d = p_W @ n - off
             inl = free & (np.abs(d) < thr)
-            if inl.sum() < prm.plane_min_points:
+            if inl.sum() < min_pts:
                 break
-            n, off = _fit_plane(p_W[inl])
+            n, off, extent = _fit_plane(p_W[inl])
         d = p_W @ n - off
         inl = free & (np.abs(d) < thr)
         tilt = float(np.arccos(np.clip(n[2], -1.0, 1.0)))
-        if inl.sum() < prm.plane_min_points or tilt > prm.plane_max_tilt_rad:
+        extent = _fit_plane(p_W[inl])[2] if inl.sum() >= 3 else 0.0
+        # A cap top or a lying bottle's flank is horizontal too, but small.
+        if inl.sum() < min_pts or tilt > prm.plane_max_tilt_rad or extent < prm.plane_min_extent_m:
             # Not a horizontal plane: take the band out of the search and go on.
             free &= ~band
             continue
@@ -115,8 +126,10 @@ def find_horizontal_planes(p_W: np.ndarray, sigma_m: np.ndarray,
         planes.append(Plane(normal=n, offset=off, inliers=int(inl.sum())))
         free &= ~inl
     order = sorted(range(len(planes)), key=lambda i: -planes[i].z_m)
-    remap = {old: new for new, old in enumerate(order)}
-    labels = np.array([remap.get(l, -1) for l in labels]) if planes else labels
+    if planes:
+        remap = np.full(len(planes) + 1, -1, int)
+        remap[np.asarray(order)] = np.arange(len(planes))
+        labels = remap[labels]   # label -1 picks the last entry, which stays -1
     return [planes[i] for i in order], labels
 
 
@@ -128,7 +141,13 @@ def segment_object(p_W_img: np.ndarray, valid: np.ndarray, sigma_img: np.ndarray
     idx = np.flatnonzero(valid.ravel())
     P = p_W_img.reshape(-1, 3)[idx]
     sig = sigma_img.ravel()[idx]
-    planes, labels = find_horizontal_planes(P, sig, prm)
+    # Planes from every k-th point (speed), labels for all points afterwards.
+    k = max(1, len(P) // prm.plane_search_points)
+    planes, _ = find_horizontal_planes(P[::k], sig[::k], prm, min_points=prm.plane_min_points // k)
+    thr = prm.plane_inlier_base_m + 3.0 * sig
+    labels = np.full(len(P), -1, int)
+    for i in range(len(planes) - 1, -1, -1):
+        labels[(np.abs(planes[i].height(P)) < thr)] = i
     seg = Segmentation(planes=planes)
     if not planes:
         seg.reason = 'no support plane (platform) found'

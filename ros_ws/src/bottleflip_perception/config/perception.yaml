@@ -16,9 +16,11 @@ detector:
   seed: 0
 segmentation:
   plane_bin_m: 0.004          # height histogram bin for the support planes
-  plane_min_points: 400
+  plane_min_points: 400       # inliers in the full image
+  plane_search_points: 8000   # points the plane search looks at (speed)
   plane_max_tilt_rad: 0.26
   plane_max_count: 3
+  plane_min_extent_m: 0.08    # narrower horizontal patches (a cap top) are not planes
   plane_inlier_base_m: 0.002  # + 3 sigma(z)
   min_height_m: 0.006         # object points stand this far above their plane
   max_height_m: 0.30

@@ -20,6 +20,7 @@ base-disc centre, z_B towards the cap). Units SI. No ROS import.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field, fields, replace
@@ -31,7 +32,7 @@ from bottleflip_sim import robot_model as rm
 from bottleflip_sim.scenario import ARM_JOINT_NAMES, Scenario
 from bottleflip_sim.trajectory import JointTrajectoryData
 
-from .ik import solve_ik
+from .ik import fk, solve_ik
 
 # Rest-to-rest quintic s(t) = 10 tau^3 - 15 tau^4 + 6 tau^5: peak ds/dtau and
 # |d2s/dtau2|.
@@ -41,6 +42,10 @@ QUINTIC_PEAK_ACC = 10.0 / math.sqrt(3.0)
 # against the platform top (the iiwa links are about 0.12-0.14 m across).
 LINK_RADIUS_M = 0.07
 ARM_LINKS_CHECKED = [f'lbr_iiwa_link_{i}' for i in range(3, 8)]
+# Geometric checks: one sample per this much joint travel (rad).
+CHECK_STEP_RAD = 0.01
+# Dense re-check of the timed trajectory (what the 1 kHz controller samples), s.
+CHECK_DT_S = 0.002
 
 
 class GraspInfeasible(ValueError):
@@ -73,6 +78,8 @@ class GraspOptions:
     bottle_height_tolerance_m: float = 0.05  # bottle base vs platform top height
     max_axis_tilt_deg: float = 30.0      # bottle axis vs vertical
     max_path_deviation_m: float = 0.002  # TCP from the axis line during the descent
+    retreat_height_m: float = 0.05       # if the direct approach collides: rise this far above
+                                         # the pre-grasp height first (straight up)
     x_G_sign: int | None = None          # +1 / -1 = x_G along +/- the chosen yaw; None = best
     seed: int = 0                        # IK restarts
 
@@ -136,6 +143,7 @@ def _box_points(center, size, n=(3, 3, 3)) -> np.ndarray:
     return np.stack([a.ravel() for a in g], axis=1)
 
 
+@functools.lru_cache(maxsize=16)
 def gripper_points(width_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Points of the gripper body and of the two fingers at opening width_m
     (pad-to-pad, m), in the gripper_body frame (m): (body_pts, finger_pts)."""
@@ -148,6 +156,12 @@ def gripper_points(width_m: float) -> tuple[np.ndarray, np.ndarray]:
         fingers.append(_box_points((xc, 0, zc), (rm.FINGER_THICK, rm.FINGER_DEPTH, rm.FINGER_LEN),
                                    (2, 3, 8)))
     return body, np.vstack(fingers)
+
+
+@functools.lru_cache(maxsize=16)
+def _gripper_cloud(width_m: float) -> np.ndarray:
+    body, fingers = gripper_points(width_m)
+    return np.vstack([body, fingers])
 
 
 def _grasp_frame(axis_W: np.ndarray, x_dir_W: np.ndarray) -> np.ndarray:
@@ -361,8 +375,7 @@ def _clearance(model, data, q, width_m, X_BW, geo, z_top, check_bottle):
     Platform: arm links (spheres) and gripper points above the platform top."""
     pin.framesForwardKinematics(model, data, q)
     X_WGb = data.oMf[model.getFrameId(rm.GRIPPER_BODY)]
-    body, fingers = gripper_points(width_m)
-    pts = np.vstack([body, fingers]) @ X_WGb.rotation.T + X_WGb.translation
+    pts = _gripper_cloud(float(width_m)) @ X_WGb.rotation.T + X_WGb.translation
     plat = float(np.min(pts[:, 2])) - z_top
     for name in ARM_LINKS_CHECKED:
         plat = min(plat, float(data.oMf[model.getFrameId(name)].translation[2]) - LINK_RADIUS_M - z_top)
@@ -382,6 +395,31 @@ def _clearance(model, data, q, width_m, X_BW, geo, z_top, check_bottle):
             dr = np.maximum(rad - geo['cap_r'], 0.0)
             bot = min(bot, float(np.min(np.hypot(dz, dr))))
     return bot, plat
+
+
+def _check_path(ctx, name, path: _SplinePath, widths, check_bottle: bool) -> float:
+    """Clearance along a joint path at finger widths `widths` (m): raises
+    GraspInfeasible on contact with the platform top or (check_bottle) the
+    bottle; returns the smallest bottle clearance (m)."""
+    model, data, X_BW, geo, z_top, opt = ctx
+    travel = float(np.max(np.abs(np.diff(path.Q, axis=0)).sum(axis=0)))   # rad, worst joint
+    n = max(20, int(math.ceil(travel / CHECK_STEP_RAD)), 4 * len(path.Q))
+    worst = math.inf
+    s_grid = np.linspace(0.0, 1.0, n)
+    Q, _, _ = path.eval(s_grid)
+    for s, q in zip(s_grid, Q):
+        for w in widths:
+            bot, plat = _clearance(model, data, q, w, X_BW, geo, z_top, check_bottle)
+            if plat < 0:
+                raise GraspInfeasible(f'{name}: robot {-plat * 1000:.1f} mm below the platform top '
+                                      f'at {100 * s:.0f}% of the segment')
+            if bot < opt.clearance_margin_m:
+                raise GraspInfeasible(f'{name}: open gripper (width {w * 1000:.0f} mm) within '
+                                      f'{bot * 1000:.1f} mm of the bottle (need '
+                                      f'{opt.clearance_margin_m * 1000:.1f} mm) at {100 * s:.0f}% '
+                                      f'of the segment')
+            worst = min(worst, bot)
+    return worst
 
 
 def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axis_W=None,
@@ -442,85 +480,118 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
     X_BW = np.linalg.inv(X_WB)
     X_GB = np.linalg.inv(X_WG) @ X_WB
 
-    # Descent and lift joint paths.
+    # Joint paths: (retreat,) approach, descent, lift. Clearance is geometry
+    # only, so each path is checked on a dense grid of its parameter s before
+    # it is timed.
+    width_open = opt.open_width_m
+    width_max = float(scenario.gripper['max_width_m'])
+    ctx = (model, data, X_BW, geo, z_top, opt)
     Q_desc, L_desc = _ik_line(model, X_WPre, X_WG, q_pre, lo, hi, opt, 'descent')
     q_grasp = Q_desc[-1]
+    p_desc = _SplinePath(Q_desc)
+    clear_desc = _check_path(ctx, 'descent', p_desc, (width_open,), True)
     X_WLift = X_WG.copy()
     X_WLift[2, 3] += opt.lift_height_m
     Q_lift, L_lift = _ik_line(model, X_WG, X_WLift, q_grasp, lo, hi, opt, 'lift')
+    p_lift = _SplinePath(Q_lift)
+    cap_width = 2 * geo['cap_r']
+    _check_path(ctx, 'lift', p_lift, (cap_width,), False)
+
+    # The gripper may start anywhere between closed and fully open.
+    widths_start = (width_open, width_max)
+    pre_segments = []
+    p_app = _SplinePath(np.array([q0, q_pre]))
+    try:
+        clear_app = _check_path(ctx, 'approach', p_app, widths_start, True)
+        pre_segments.append(('approach', p_app, 0.0, 'far'))
+    except GraspInfeasible as direct:
+        # Start near the bottle or low: first straight up, then across.
+        X_WS = fk(model, rm.TCP_FRAME, q0)
+        X_WR = X_WS.copy()
+        X_WR[2, 3] = max(X_WS[2, 3], X_WPre[2, 3]) + opt.retreat_height_m
+        try:
+            Q_ret, L_ret = _ik_line(model, X_WS, X_WR, q0, lo, hi, opt, 'retreat')
+            p_ret = _SplinePath(Q_ret)
+            c1 = _check_path(ctx, 'retreat', p_ret, widths_start, True)
+            p_app = _SplinePath(np.array([Q_ret[-1], q_pre]))
+            c2 = _check_path(ctx, 'approach', p_app, widths_start, True)
+        except GraspInfeasible as via:
+            raise GraspInfeasible(f'{direct.reason}; via a retreat: {via.reason}') from None
+        clear_app = min(c1, c2)
+        pre_segments += [('retreat', p_ret, L_ret, 'near'), ('approach', p_app, 0.0, 'far')]
 
     v_lim, a_lim = scenario.velocity_limits, scenario.acceleration_limits
     g = scenario.gripper
     speed = float(g['speed_m_s'])
-    t_open = opt.open_width_m / speed + 0.1   # worst case: opening from closed
-    p_app = _SplinePath(np.array([q0, q_pre]))
-    p_desc = _SplinePath(Q_desc)
-    p_lift = _SplinePath(Q_lift)
+    t_open = width_open / speed + 0.1   # worst case: opening from closed
     fa, fn = opt.approach_limit_fraction, opt.near_limit_fraction
-    T_app = _segment_duration(p_app, fa * v_lim, fa * a_lim, t_min=t_open)
+    plan_segments = []
+    for name, path, L, zone in pre_segments:
+        if zone == 'far':
+            T = _segment_duration(path, fa * v_lim, fa * a_lim)
+        else:
+            T = _segment_duration(path, fn * v_lim, fn * a_lim, L, opt.lift_speed_m_s,
+                                  opt.cartesian_accel_m_s2)
+        plan_segments.append((name, path, T))
+    # The fingers must be open before the descent starts.
+    T_pre = sum(T for _, _, T in plan_segments)
+    if T_pre < t_open:
+        name, path, T = plan_segments[-1]
+        plan_segments[-1] = (name, path, T + t_open - T_pre)
     T_desc = _segment_duration(p_desc, fn * v_lim, fn * a_lim, L_desc, opt.descent_speed_m_s,
                                opt.cartesian_accel_m_s2)
     T_lift = _segment_duration(p_lift, fn * v_lim, fn * a_lim, L_lift, opt.lift_speed_m_s,
                                opt.cartesian_accel_m_s2)
-    cap_width = 2 * geo['cap_r']
-    T_close = (opt.open_width_m - cap_width) / speed + opt.grip_settle_s
+    T_close = (width_open - cap_width) / speed + opt.grip_settle_s
+    plan_segments += [('descent', p_desc, T_desc), ('close', None, T_close), ('lift', p_lift, T_lift)]
 
     # Assemble knots (segments meet at rest, so junction knots coincide).
-    ts, qs, qds, qdds = [], [], [], []
+    ts, qs, qds, qdds = [np.zeros(1)], [q0[None]], [np.zeros((1, 7))], [np.zeros((1, 7))]
     t_off = 0.0
     segments = {}
-    for name, path, T in (('approach', p_app, T_app), ('descent', p_desc, T_desc)):
-        t, q, qd, qdd = _segment_knots(path, T, opt.knot_dt_s)
-        sl = slice(0, None) if not ts else slice(1, None)
-        ts.append(t[sl] + t_off), qs.append(q[sl]), qds.append(qd[sl]), qdds.append(qdd[sl])
+    for name, path, T in plan_segments:
+        if path is None:   # hold
+            t, q = np.array([0.0, T]), np.vstack([qs[-1][-1]] * 2)
+            qd = qdd = np.zeros((2, 7))
+        else:
+            t, q, qd, qdd = _segment_knots(path, T, opt.knot_dt_s)
+        ts.append(t[1:] + t_off), qs.append(q[1:]), qds.append(qd[1:]), qdds.append(qdd[1:])
         segments[name] = (t_off, t_off + T)
         t_off += T
-    t_close = t_off
-    segments['close'] = (t_close, t_close + T_close)
-    ts.append(np.array([t_close + T_close]))
-    qs.append(q_grasp[None]), qds.append(np.zeros((1, 7))), qdds.append(np.zeros((1, 7)))
-    t_off = t_close + T_close
-    t, q, qd, qdd = _segment_knots(p_lift, T_lift, opt.knot_dt_s)
-    ts.append(t[1:] + t_off), qs.append(q[1:]), qds.append(qd[1:]), qdds.append(qdd[1:])
-    segments['lift'] = (t_off, t_off + T_lift)
+    t_close = segments['close'][0]
     traj = JointTrajectoryData(list(ARM_JOINT_NAMES), np.concatenate(ts), np.vstack(qs),
                                np.vstack(qds), np.vstack(qdds),
                                meta={'source': 'grasp', 'segments': dict(segments)})
 
     # Checks on the executed (interpolated) motion, densely sampled.
-    min_clear = math.inf
     tcp_id = model.getFrameId(rm.TCP_FRAME)
-    for name, (ta, tb) in segments.items():
-        if name == 'close':
-            continue
-        for tt in np.linspace(ta, tb, max(20, int((tb - ta) / 0.01))):
-            qq, _, _ = traj.sample(float(tt))
-            width = opt.open_width_m
-            bot, plat = _clearance(model, data, qq, width, X_BW, geo, z_top,
-                                   check_bottle=(name != 'lift'))
-            if plat < 0:
-                raise GraspInfeasible(f'{name}: robot {-plat * 1000:.1f} mm below the platform top '
+    t_dense = np.arange(0.0, traj.duration, CHECK_DT_S)
+    ta, tb = segments['descent']
+    for tt in t_dense:
+        qq, qd, qdd = traj.sample(float(tt))
+        for what, val, lim in (('velocity', qd, v_lim), ('acceleration', qdd, a_lim)):
+            over = np.abs(val) / lim
+            if np.max(over) > 1.0 + 1e-6:
+                j = int(np.argmax(over))
+                raise GraspInfeasible(f'timing: {what} of {ARM_JOINT_NAMES[j]} = {val[j]:.3f} '
+                                      f'exceeds the limit {lim[j]:.3f} at t = {tt:.3f} s')
+        if ta <= tt <= tb:
+            pin.framesForwardKinematics(model, data, qq)
+            p_tcp = data.oMf[tcp_id].translation
+            dev = np.linalg.norm(np.cross(p_tcp - p_WBo, axis))
+            if dev > opt.max_path_deviation_m:
+                raise GraspInfeasible(f'descent: TCP {dev * 1000:.2f} mm off the bottle axis '
                                       f'at t = {tt:.3f} s')
-            if bot < opt.clearance_margin_m:
-                raise GraspInfeasible(f'{name}: open gripper within {bot * 1000:.1f} mm of the bottle '
-                                      f'(need {opt.clearance_margin_m * 1000:.1f} mm) at t = {tt:.3f} s')
-            min_clear = min(min_clear, bot)
-            if name == 'descent':
-                p_tcp = data.oMf[tcp_id].translation
-                dev = np.linalg.norm(np.cross(p_tcp - p_WBo, axis))
-                if dev > opt.max_path_deviation_m:
-                    raise GraspInfeasible(f'descent: TCP {dev * 1000:.2f} mm off the bottle axis '
-                                          f'at t = {tt:.3f} s')
 
     force = float(g['grip_force_n'])
     # 't' and 'time_from_start' carry the same time (s): the planner's
     # contract names 't', World/GripperEventData reads 'time_from_start'.
     events = [
-        {'t': 0.0, 'time_from_start': 0.0, 'command': 'open', 'width_m': opt.open_width_m,
+        {'t': 0.0, 'time_from_start': 0.0, 'command': 'open', 'width_m': width_open,
          'force_n': force, 'is_release': False},
         {'t': t_close, 'time_from_start': t_close, 'command': 'close', 'width_m': cap_width,
          'force_n': force, 'is_release': False},
     ]
     return GraspPlan(traj=traj, gripper_events=events, q_post_grasp=Q_lift[-1].copy(), X_GB=X_GB,
                      t_close=t_close, solve_time=time.perf_counter() - t_wall, X_WG_grasp=X_WG,
-                     X_WB=X_WB, segments=segments, min_clearance_m=min_clear)
+                     X_WB=X_WB, segments=segments, min_clearance_m=min(clear_app, clear_desc))

@@ -93,7 +93,8 @@ def impact_about_edge(theta: float, s: int, vx: float, vz: float, w: float,
     return wp, True, vp
 
 
-def _rock(theta0: float, w0: float, s: int, params: BottleParams, max_phases: int = 30):
+def _rock(theta0: float, w0: float, s: int, params: BottleParams, max_phases: int = 30,
+          e_scale: float = 1.0):
     """Rocking from tilt theta0 with w0 about edge s until rest or a tip-over.
 
     Returns (stands, margin, reason, max_tilt, phases)."""
@@ -102,7 +103,7 @@ def _rock(theta0: float, w0: float, s: int, params: BottleParams, max_phases: in
     rho = math.hypot(R, hc)
     alpha = math.atan2(R, hc)
     Ic = I + m * rho * rho
-    e_flat = (I + m * (hc * hc - R * R)) / Ic * CALIBRATION['flat_transfer_scale']
+    e_flat = (I + m * (hc * hc - R * R)) / Ic * e_scale
     E_bar_flat = m * g * (rho - hc)      # barrier from flat to tipping, J
     margin = math.inf
     max_tilt = abs(theta0)
@@ -157,14 +158,16 @@ def _rock(theta0: float, w0: float, s: int, params: BottleParams, max_phases: in
 
 
 def landing_outcome(impact_angle: float, vx: float, vz: float, w: float,
-                    params: BottleParams, mu: float = 0.8) -> LandingOutcome:
+                    params: BottleParams, mu: float = 0.8,
+                    e_scale: float = 1.0) -> LandingOutcome:
     """Does the bottle stand after its first rim contact?
 
     impact_angle: signed tilt (rad) of z_B from vertical about the flip axis at
     first contact, + = over-rotated (leading edge first). vx: horizontal COM
     velocity along the throw direction (m/s, + = towards the target); vz:
     vertical COM velocity (m/s, negative = falling); w: pitch rate (rad/s,
-    + = forward flip). mu: rim-platform Coulomb friction."""
+    + = forward flip). mu: rim-platform Coulomb friction. e_scale: factor on
+    the ideal flat-impact edge-transfer ratio (1 = pure model)."""
     s = 1 if impact_angle >= 0.0 else -1
     wp, slid, vp = impact_about_edge(impact_angle, s, vx, vz, w, params, mu)
     R, hc, I, m = _geom(params)
@@ -173,7 +176,8 @@ def landing_outcome(impact_angle: float, vx: float, vz: float, w: float,
     rho2 = float(r @ r)
     Ic = I + m * rho2
     N = m * (params.gravity_m_s2 - wp * wp * r[1] - m * params.gravity_m_s2 * r[0] ** 2 / Ic)
-    stands, margin, reason, max_tilt, phases = _rock(impact_angle, wp, s, params)
+    stands, margin, reason, max_tilt, phases = _rock(impact_angle, wp, s, params,
+                                                     e_scale=e_scale)
     if N < 0.0 and stands:
         reason = 'stands_after_hop'
     return LandingOutcome(stands, margin, reason, wp, s, slid, max_tilt, phases)
@@ -181,16 +185,26 @@ def landing_outcome(impact_angle: float, vx: float, vz: float, w: float,
 
 # Correction of the pure model against PyBullet (see `CALIBRATION` use in
 # `stable_window`). Filled in from the validation grid (status file, bench).
+# Fitted on the 1920-landing PyBullet grid of bench/bench_landing_validation.py
+# (impact angle -4..35 deg, vx 0.5..2, vz -2.5..-4 m/s, w 6..9 rad/s, mu 0.8):
+# pure model 92.6 % agreement; with this calibration 97.9 %. PyBullet's flat
+# (both-edge) impact dissipates less than the ideal plastic edge transfer
+# (e = 0.54 for the default bottle -> 0.67), which raises the lower edge of the
+# window for steep landings; the 0.5 deg offset trims the upper edge.
 CALIBRATION = {
-    'angle_offset_rad': 0.0,     # added to the impact angle before the model
-    'flat_transfer_scale': 1.0,  # multiplies the flat-impact edge-transfer ratio e
-    'margin_shrink': 0.0,        # required margin (model) for "stands" in planning
+    'angle_offset_rad': math.radians(0.5),  # added to the impact angle before the model
+    'flat_transfer_scale': 1.25,  # multiplies the flat-impact edge-transfer ratio e
+    'margin_shrink': 0.0,         # required model margin for "stands" in planning
+    # settled base centre minus first-contact point along the throw direction
+    # (pivot about the leading edge, then back onto the base): measured -27..-30 mm.
+    'settle_offset_m': -0.029,
 }
 
 
 def calibrated_outcome(impact_angle, vx, vz, w, params, mu=0.8) -> LandingOutcome:
     """`landing_outcome` with the simulator calibration applied (planner use)."""
-    return landing_outcome(impact_angle + CALIBRATION['angle_offset_rad'], vx, vz, w, params, mu)
+    return landing_outcome(impact_angle + CALIBRATION['angle_offset_rad'], vx, vz, w, params, mu,
+                           CALIBRATION['flat_transfer_scale'])
 
 
 def stable_window(vx: float, vz: float, w: float, params: BottleParams, mu: float = 0.8,

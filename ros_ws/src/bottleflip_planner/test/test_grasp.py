@@ -213,3 +213,32 @@ def test_sim_picks_up_and_holds_the_bottle(sc, offset_xy, yaw):
         assert world.X_GB()[2, 2] < -math.cos(math.radians(2.0))   # z_B = -z_G
     finally:
         world.close()
+
+
+def test_start_beside_the_bottle_retreats_first(sc, model):
+    """Start with the TCP 10 cm in front of the cap axis and 9 cm below the
+    cap top: the direct joint-space approach would sweep the open fingers
+    through the bottle, so the plan first rises straight up; the open
+    fingers (either width the gripper may start with) keep >= 3 mm clear."""
+    from bottleflip_planner.ik import solve_ik
+    X = fk(model, rm.TCP_FRAME, sc.home_q)
+    X[:3, 3] = [0.65, 0.0, 0.10]
+    q_low = solve_ik(model, rm.TCP_FRAME, X, sc.home_q).q
+    plan = plan_grasp(sc, np.array([0.55, 0.0, CAP_TOP_Z_B]), q_low)
+    assert list(plan.segments) == ['retreat', 'approach', 'descent', 'close', 'lift']
+    assert plan.min_clearance_m >= 0.003
+    ta, tb = plan.segments['retreat']
+    p0 = fk(model, rm.TCP_FRAME, plan.traj.sample(ta)[0])[:3, 3]
+    p1 = fk(model, rm.TCP_FRAME, plan.traj.sample(tb)[0])[:3, 3]
+    assert np.hypot(*(p1[:2] - p0[:2])) < 1e-4           # straight up
+    assert p1[2] >= CAP_TOP_Z_B - 0.01 + 0.12 + 0.05 - 1e-4  # above the pre-grasp height
+    _, qd, qdd = _dense(plan.traj)[1:]
+    assert np.max(np.abs(qd) / sc.velocity_limits) <= 1.0
+    assert np.max(np.abs(qdd) / sc.acceleration_limits) <= 1.0
+    # Without the retreat there is no collision-free plan: check the claim.
+    from bottleflip_planner import grasp as g
+    ctx = (model, model.createData(), np.linalg.inv(plan.X_WB), g.bottle_geometry(sc), 0.0,
+           GraspOptions())
+    q_pre = plan.traj.sample(plan.segments['descent'][0])[0]
+    with pytest.raises(GraspInfeasible, match='bottle'):
+        g._check_path(ctx, 'approach', g._SplinePath(np.array([q_low, q_pre])), (0.08, 0.11), True)

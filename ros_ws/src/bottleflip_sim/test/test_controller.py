@@ -1,5 +1,9 @@
 """Controller and gripper tests: tracking of a fast swing within torque limits,
-velocity braking, finger coupling, grip force limit, finite finger speed."""
+self-collision during a swing, velocity braking, finger coupling, grip force
+limit, finite finger speed."""
+import os
+import sys
+
 import numpy as np
 import pybullet as p
 import pytest
@@ -28,10 +32,6 @@ def fast_swing(q0, amplitude_rad, vel_limits, fraction=0.9):
     dd = (60 * s - 180 * s**2 + 120 * s**3) / T**2
     q = q0 + np.outer(shape, amp)
     tr_out = (t, q, np.outer(d, amp), np.outer(dd, amp))
-    t2 = np.concatenate([t, T + t[1:] + 0.05])
-    q2 = np.vstack([q, q[-1] - np.outer(shape[1:], amp)])
-    qd2 = np.vstack([tr_out[2], -np.outer(d[1:], amp)])
-    qdd2 = np.vstack([tr_out[3], -np.outer(dd[1:], amp)])
     # hold 50 ms at the far end (a knot at rest)
     t2 = np.concatenate([t, [T + 0.05], T + 0.05 + t[1:]])
     q2 = np.vstack([q, q[-1], q[-1] - np.outer(shape[1:], amp)])
@@ -40,23 +40,46 @@ def fast_swing(q0, amplitude_rad, vel_limits, fraction=0.9):
     return JointTrajectoryData(ARM_JOINT_NAMES, t2, q2, qd2, qdd2)
 
 
-def test_fast_swing_tracks_within_10mrad_and_respects_torque_limits(world):
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_fast_swing_tracks_within_2mrad_and_respects_torque_limits(world):
     world.reset()
     q0, _ = world.arm_state()
-    amp = np.array([0.8, 0.6, 0.8, 0.6, 0.8, 0.8, 0.8])
+    amp = np.array([1.0, -0.5, 0.8, 0.5, 0.8, -0.8, 0.8])
     tr = fast_swing(q0, amp, world.sc.velocity_limits)
-    applied = []
-    world.step_hooks.append(lambda w: applied.append(
-        [s[3] for s in p.getJointStates(w.robot, w.arm_idx, physicsClientId=w.client)]))
+    applied, contacts = [], []
+
+    def hook(w):
+        applied.append([s[3] for s in p.getJointStates(w.robot, w.arm_idx, physicsClientId=w.client)])
+        contacts.extend(w.robot_self_contacts())
+    world.step_hooks.append(hook)
     try:
         res = world.execute(tr, [])
     finally:
         world.step_hooks.clear()
     assert res.success, res.message
-    assert res.max_tracking_error < 0.01                       # rad, peak speeds at 90 % of limits
+    assert not contacts
+    assert res.max_tracking_error < 0.002                      # rad, peak speeds at 90 % of limits
     tau = np.abs(np.asarray(applied))
     assert np.all(tau <= world.sc.torque_limits * (1 + 1e-9))  # never above the profile's limits
     assert np.abs(world.arm_state()[0] - q0).max() < 0.002     # back home
+
+
+def test_self_collision_of_a_folding_wrist_shows_up(world):
+    """Joint 6 driven to 2.04 rad folds link 7 onto link 5: the contact must
+    exist in the simulation (and disturb the tracking)."""
+    world.reset()
+    q0, _ = world.arm_state()
+    tr = fast_swing(q0, np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.8, 0.0]), world.sc.velocity_limits)
+    contacts = set()
+    world.step_hooks.append(lambda w: contacts.update(w.robot_self_contacts()))
+    try:
+        res = world.execute(tr, [])
+    finally:
+        world.step_hooks.clear()
+    assert ('lbr_iiwa_link_5', 'lbr_iiwa_link_7') in contacts
+    assert res.max_tracking_error > 0.01                       # blocked by the contact (rad)
 
 
 def test_torques_clip_and_overspeed_brakes(world):

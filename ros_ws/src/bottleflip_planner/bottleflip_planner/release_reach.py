@@ -1,0 +1,85 @@
+"""How much of a release twist the arm can produce at a release pose: the
+largest scale s such that some configuration q puts the TCP at the release
+pose and some joint velocity |qd_i| <= qd_max_i gives the TCP s times the
+release spatial velocity. s >= 1 is necessary (not sufficient: the swing
+must also get there within the torque, grasp and clearance limits) for
+plan_swing to succeed. Used to map the reachable release region. No ROS.
+
+Frames: W world; G gripper_tcp; B bottle. Units SI.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from bottleflip_sim import robot_model as rm
+
+from .kinematics_casadi import CasadiKinematics
+
+_SOLVERS: dict = {}
+
+
+@dataclass
+class ReachResult:
+    """scale: largest feasible multiple of the release twist (0 if the pose
+    is unreachable); q (rad), qd (rad/s) at that optimum; success flag."""
+
+    scale: float
+    q: np.ndarray
+    qd: np.ndarray
+    success: bool
+
+
+def _solver(scenario, position_margin_rad):
+    key = (scenario.profile_name, repr(scenario.raw['robot']), position_margin_rad)
+    if key in _SOLVERS:
+        return _SOLVERS[key]
+    model = rm.pinocchio_model(scenario)
+    kin = CasadiKinematics(model)
+    q = ca.SX.sym('q', 7)
+    qd = ca.SX.sym('qd', 7)
+    s = ca.SX.sym('s')
+    P_R = ca.SX.sym('R', 3, 3)
+    P_p = ca.SX.sym('p', 3)
+    P_V = ca.SX.sym('V', 6)
+    P_q0 = ca.SX.sym('q0', 7)
+    R, p = kin.frame_pose(rm.TCP_FRAME)(q)
+    lin, ang = kin.frame_velocity(rm.TCP_FRAME)(q, qd)
+    E = ca.mtimes(P_R.T, R)
+    g = ca.vertcat(p - P_p, ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]) / 2,
+                   ca.vertcat(lin, ang) - s * P_V, ca.trace(E))
+    vmax = scenario.velocity_limits
+    f = -s + 1e-3 * ca.sumsqr(q - P_q0) + 1e-4 * ca.sumsqr(qd / vmax)
+    nlp = {'x': ca.vertcat(q, qd, s), 'p': ca.vertcat(ca.vec(P_R), P_p, P_V, P_q0), 'f': f, 'g': g}
+    solver = ca.nlpsol('reach', 'ipopt', nlp, {'ipopt': {'print_level': 0, 'max_iter': 200, 'sb': 'yes',
+                                                         'tol': 1e-7}, 'print_time': False})
+    lo = np.concatenate([model.lowerPositionLimit + position_margin_rad, -vmax, [0.0]])
+    hi = np.concatenate([model.upperPositionLimit - position_margin_rad, vmax, [50.0]])
+    lbg = np.concatenate([np.zeros(12), [1.0]])
+    ubg = np.concatenate([np.zeros(12), [np.inf]])
+    _SOLVERS[key] = (solver, lo, hi, lbg, ubg, model)
+    return _SOLVERS[key]
+
+
+def max_twist_scale(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w_WG: np.ndarray,
+                    q_seeds, position_margin_rad: float = 0.05) -> ReachResult:
+    """Largest s such that the TCP can be at X_WG (4x4, W) moving with
+    s * (v_WG m/s, w_WG rad/s) (W) within the joint position and velocity
+    limits of the scenario's profile. q_seeds: start configurations (rad)."""
+    solver, lo, hi, lbg, ubg, model = _solver(scenario, position_margin_rad)
+    best = ReachResult(0.0, np.asarray(q_seeds[0], float), np.zeros(7), False)
+    par = np.concatenate([np.asarray(X_WG)[:3, :3].T.ravel(), np.asarray(X_WG)[:3, 3], v_WG, w_WG,
+                          np.asarray(q_seeds[0], float)])
+    for q0 in q_seeds:
+        par[-7:] = q0
+        x0 = np.concatenate([np.clip(q0, lo[:7], hi[:7]), np.zeros(7), [0.5]])
+        sol = solver(x0=x0, p=par, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+        x = np.asarray(sol['x']).ravel()
+        G = np.asarray(sol['g']).ravel()
+        viol = max(np.max(np.abs(G[:12])), max(0.0, 1.0 - G[12]))
+        ok = viol < 1e-6
+        if ok and x[14] > best.scale:
+            best = ReachResult(float(x[14]), x[:7], x[7:14], True)
+    return best
