@@ -1,10 +1,21 @@
 #!/usr/bin/env python3
-"""Benchmark of the grasp planner: plan time and success over random cap
-positions on the start platform (uniform +-5 cm around its centre, random
-start configurations near home). Prints a table, writes bench/results/grasp.json.
+"""Benchmark of the grasp planner.
+
+1. Planning: plan time and success over N random cap positions on the start
+   platform (uniform +-5 cm around its centre, start configurations within
+   +-0.1 rad of home), for both robot profiles.
+2. Simulation (optional, M runs): the plan executed in the PyBullet World
+   (contact and friction only) for random bottle poses (+-5 cm, any yaw),
+   with the cap position given to the planner perturbed by Gaussian noise
+   (sigma 0, 2 and 4 mm per axis, a stand-in for perception error):
+   pick-up success (bottle lifted > 0.1 m and touching only the fingers),
+   slip during a 0.5 s hold, and the bottle origin in G vs. the plan.
+
+Prints tables, writes bench/results/grasp.json.
 
 Run: cd /work/main && source .venv/bin/activate && \
-     PYTHONPATH=ros_ws/src/bottleflip_sim:ros_ws/src/bottleflip_planner python bench/bench_grasp.py [N]
+     PYTHONPATH=ros_ws/src/bottleflip_sim:ros_ws/src/bottleflip_planner \
+     nice -n 10 python bench/bench_grasp.py [N=100] [M=10]
 """
 import json
 import os
@@ -20,9 +31,82 @@ from bottleflip_sim.scenario import load_scenario
 
 OFFSET_M = 0.05
 HOME_JITTER_RAD = 0.1
+CAP_NOISE_SIGMAS_M = (0.0, 0.002, 0.004)
+LIFT_SUCCESS_M = 0.1
+HOLD_STEPS = 500
 
 
-def main(n: int = 100, seed: int = 0) -> dict:
+def bench_sim(m: int, seed: int = 0) -> dict:
+    """Execute m grasps per noise level in the World; returns summary and runs."""
+    import math
+    from bottleflip_sim.world import World
+    sc = load_scenario()
+    world = World(sc)
+    rng = np.random.default_rng(seed + 1)
+    cap_top = sc.bottle['cap_z_m'] + sc.bottle['cap_length_m'] / 2
+    runs, summary = [], {}
+    try:
+        for sigma in CAP_NOISE_SIGMAS_M:
+            for i in range(m):
+                off = rng.uniform(-OFFSET_M, OFFSET_M, 2)
+                yaw = float(rng.uniform(-math.pi, math.pi))
+                X = np.eye(4)
+                X[:3, :3] = np.array([[math.cos(yaw), -math.sin(yaw), 0],
+                                      [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
+                X[:3, 3] = sc.p_W_start + [off[0], off[1], 0.0]
+                try:
+                    world.reset(bottle_pose=X)
+                except Exception as e:  # noqa: BLE001 - footprint off the platform edge
+                    runs.append({'sigma_m': sigma, 'i': i, 'success': False, 'reason': f'reset: {e}'})
+                    continue
+                X0 = world.bottle_pose()
+                noise = rng.normal(0.0, sigma, 3) if sigma > 0 else np.zeros(3)
+                p_cap = X0[:3, 3] + cap_top * X0[:3, 2] + noise
+                q, _ = world.arm_state()
+                row = {'sigma_m': sigma, 'i': i, 'offset_xy_m': off.tolist(), 'yaw_rad': yaw,
+                       'cap_error_m': noise.tolist()}
+                try:
+                    plan = plan_grasp(sc, p_cap, q)
+                except GraspInfeasible as e:
+                    row.update(success=False, reason=f'plan: {e.reason}')
+                    runs.append(row)
+                    continue
+                res = world.execute(plan.traj, plan.gripper_events)
+                world.step(HOLD_STEPS)
+                lift = float(world.bottle_pose()[2, 3] - X0[2, 3])
+                slip_m, slip_rad = world.slip_since_grasp()
+                contacts = world.bottle_contacts()
+                ok = bool(res.success and lift > LIFT_SUCCESS_M and contacts <= {'robot', 'finger'}
+                          and 'finger' in contacts)
+                X_GB = world.X_GB()
+                row.update(success=ok, reason='' if ok else f'{res.message}; lift {lift:.3f} m; '
+                           f'contacts {sorted(contacts)}', lift_m=lift, slip_m=slip_m,
+                           slip_rad=slip_rad, tracking_error_rad=res.max_tracking_error,
+                           p_GB_error_m=float(np.linalg.norm(X_GB[:3, 3] - plan.X_GB[:3, 3])),
+                           tilt_in_G_deg=float(np.degrees(np.arccos(np.clip(-X_GB[2, 2], -1, 1)))))
+                runs.append(row)
+    finally:
+        world.close()
+    print(f'\n{"cap noise mm":>12s} {"N":>3s} {"pick-up":>8s} {"slip max mm":>12s} '
+          f'{"p_GB err max mm":>16s} {"tilt max deg":>13s} {"track err max mrad":>19s}')
+    for sigma in CAP_NOISE_SIGMAS_M:
+        rs = [r for r in runs if r['sigma_m'] == sigma]
+        ok = [r for r in rs if r['success']]
+        mx = (lambda k: float(max(r[k] for r in ok)) if ok else float('nan'))
+        s = {'n': len(rs), 'pickup_rate': len(ok) / max(1, len(rs)), 'slip_max_m': mx('slip_m'),
+             'p_GB_error_max_m': mx('p_GB_error_m'), 'tilt_in_G_max_deg': mx('tilt_in_G_deg'),
+             'tracking_error_max_rad': mx('tracking_error_rad'),
+             'failures': [r['reason'] for r in rs if not r['success']][:10]}
+        summary[f'{sigma * 1000:.0f}mm'] = s
+        print(f'{sigma * 1000:12.0f} {s["n"]:3d} {100 * s["pickup_rate"]:7.0f}% '
+              f'{1000 * s["slip_max_m"]:12.2f} {1000 * s["p_GB_error_max_m"]:16.2f} '
+              f'{s["tilt_in_G_max_deg"]:13.2f} {1000 * s["tracking_error_max_rad"]:19.2f}')
+        for f in s['failures']:
+            print('   failure:', f)
+    return {'summary': summary, 'runs': runs}
+
+
+def main(n: int = 100, m: int = 10, seed: int = 0) -> dict:
     sc = load_scenario()
     model = rm.pinocchio_model(sc)
     rng = np.random.default_rng(seed)
@@ -70,6 +154,8 @@ def main(n: int = 100, seed: int = 0) -> dict:
             print('   failure:', f)
     out = {'benchmark': 'grasp', 'offset_m': OFFSET_M, 'home_jitter_rad': HOME_JITTER_RAD,
            'seed': seed, 'summary': summary, 'runs': rows}
+    if m > 0:
+        out['sim'] = bench_sim(m, seed)
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results', 'grasp.json')
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, 'w') as f:
@@ -79,4 +165,5 @@ def main(n: int = 100, seed: int = 0) -> dict:
 
 
 if __name__ == '__main__':
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 100)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 100,
+         int(sys.argv[2]) if len(sys.argv) > 2 else 10)

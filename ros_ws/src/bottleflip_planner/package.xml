@@ -15,6 +15,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>bottleflip_interfaces</exec_depend>
   <exec_depend>bottleflip_sim</exec_depend>
+  <exec_depend>bottleflip_perception</exec_depend>
   <!-- Python libraries from the venv (pip), not rosdep keys here. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

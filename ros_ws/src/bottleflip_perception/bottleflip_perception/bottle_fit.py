@@ -141,12 +141,14 @@ class BottleFit:
 
 
 def fit_bottle(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape, X_WB0: np.ndarray,
-               max_iterations: int = 30, cap_only: bool = False,
+               max_iterations: int = 30, cap_only: bool = False, fit_rotation: bool = True,
                robust_scale_min_m: float = 0.0015) -> BottleFit:
     """Robust Levenberg-Marquardt fit of the bottle shape to points p_W (N, 3,
     world, m) with per-point noise sigma_m (N, m), from the initial pose X_WB0
-    (4x4). cap_only fits the cap cylinder alone (the axis then comes mostly from
-    the initial pose's neighbourhood of the cap points)."""
+    (4x4). cap_only uses the cap cylinder alone as the shape; fit_rotation=False
+    keeps the axis of X_WB0 and fits the translation only (the pose covariance
+    then has zero rotation entries)."""
+    npar = 5 if fit_rotation else 3
     P = np.asarray(p_W, float)
     c = np.maximum(2.5 * np.asarray(sigma_m, float), robust_scale_min_m)
     o = X_WB0[:3, 3].astype(float).copy()
@@ -168,7 +170,7 @@ def fit_bottle(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape, X_WB0: 
     for it in range(1, max_iterations + 1):
         w = 1.0 / (1.0 + (d / c) ** 2)
         qxn = np.cross(q, n_W)
-        J = np.column_stack([-n_W, -(qxn @ R[:, 0]), -(qxn @ R[:, 1])])
+        J = np.column_stack([-n_W, -(qxn @ R[:, 0]), -(qxn @ R[:, 1])])[:, :npar]
         JtW = J.T * w
         A = JtW @ J
         b = -JtW @ d
@@ -176,7 +178,7 @@ def fit_bottle(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape, X_WB0: 
         for _ in range(8):
             step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-9), b)
             o_new = o + step[:3]
-            R_new = _rodrigues(step[3] * R[:, 0] + step[4] * R[:, 1]) @ R
+            R_new = _rodrigues(step[3] * R[:, 0] + step[4] * R[:, 1]) @ R if fit_rotation else R
             q_n, d_n, n_n = evaluate(o_new, R_new)
             cost_n = robust_cost(d_n)
             if cost_n <= cost:
@@ -185,7 +187,7 @@ def fit_bottle(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape, X_WB0: 
                 improved = True
                 break
             lam *= 10.0
-        if not improved or (np.linalg.norm(step[:3]) < 2e-6 and np.linalg.norm(step[3:]) < 2e-5):
+        if not improved or (np.linalg.norm(step[:3]) < 2e-6 and np.linalg.norm(step[3:]) <= 2e-5):
             converged = True
             break
     # Re-orthonormalise, keep the yaw convention of the axis.
@@ -195,14 +197,15 @@ def fit_bottle(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape, X_WB0: 
     q, d, n_W = evaluate(o, R)
     w = 1.0 / (1.0 + (d / c) ** 2)
     qxn = np.cross(q, n_W)
-    J = np.column_stack([-n_W, -(qxn @ R[:, 0]), -(qxn @ R[:, 1])])
+    J = np.column_stack([-n_W, -(qxn @ R[:, 0]), -(qxn @ R[:, 1])])[:, :npar]
     A = (J.T * w) @ J
-    dof = max(len(d) - 5, 1)
+    dof = max(len(d) - npar, 1)
     s2 = float(np.sum(w * d * d) / dof)
+    cov = np.zeros((5, 5))
     try:
-        cov = s2 * np.linalg.inv(A + 1e-12 * np.eye(5))
+        cov[:npar, :npar] = s2 * np.linalg.inv(A + 1e-12 * np.eye(npar))
     except np.linalg.LinAlgError:
-        cov = np.eye(5)
+        cov[:npar, :npar] = np.eye(npar)
     return BottleFit(X_WB=X, cov_pose=cov, rms_m=float(np.sqrt(np.sum(w * d * d) / np.sum(w))),
                      inlier_fraction=float(np.mean(np.abs(d) < 3 * c)),
                      cost=robust_cost(d), n_points=len(d), iterations=it, converged=converged)

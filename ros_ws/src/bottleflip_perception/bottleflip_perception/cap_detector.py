@@ -53,6 +53,8 @@ class DetectorParams:
     max_rms_m: float = 0.004
     min_cap_points: int = 8
     cap_point_band_m: float = 0.003
+    refine_cap: bool = True
+    cap_refine_max_shift_m: float = 0.005
     seed: int = 0
     segmentation: SegmentationParams = field(default_factory=SegmentationParams)
 
@@ -214,14 +216,30 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
     axis = fit.axis_W
     tilt = float(np.arccos(np.clip(axis[2], -1.0, 1.0)))
     p_cap = fit.point_W(shape.cap_top_z)
-    cov = fit.point_cov(shape.cap_top_z) + prm.model_error_m ** 2 * np.eye(3)
+    cov = fit.point_cov(shape.cap_top_z)
+    cap_fit = None
+    if prm.refine_cap and cap_points >= prm.min_cap_points:
+        # The cap alone, axis kept from the whole-bottle fit: the grasp target
+        # should not inherit the body's and neck's shape errors (a rendered or
+        # real bottle is never exactly the nominal primitives).
+        cap_fit = fit_bottle(P_all[on_cap], sig_all[on_cap], shape, fit.X_WB,
+                             max_iterations=prm.fine_iterations, cap_only=True, fit_rotation=False)
+        if cap_fit.converged and np.linalg.norm(cap_fit.X_WB[:3, 3] - fit.X_WB[:3, 3]) < prm.cap_refine_max_shift_m:
+            p_cap = cap_fit.point_W(shape.cap_top_z)
+            # Position from the cap, tilt uncertainty from the whole bottle.
+            cov_tilt = fit.point_cov(shape.cap_top_z) - fit.point_cov(0.0)
+            cov = cap_fit.point_cov(shape.cap_top_z) + np.clip(cov_tilt, 0.0, None) * np.eye(3)
+        else:
+            cap_fit = None
+    cov = cov + prm.model_error_m ** 2 * np.eye(3)
     det = CapDetection(OK, '', p_W_cap=p_cap, cov_cap=cov, axis_W=axis, tilt_rad=tilt,
                        X_WB=fit.X_WB, cov_tilt_rad2=fit.cov_pose[3:, 3:], cap_points=cap_points,
                        bottle_points=bottle_points, fit_rms_m=fit.rms_m,
                        extra=dict(object_points=n_obj, valid_fraction=frac,
                                   inlier_fraction=fit.inlier_fraction, iterations=fit.iterations,
                                   support_z_m=seg.support.z_m, touches_border=touches_border,
-                                  hypotheses=len(hyps)))
+                                  hypotheses=len(hyps), cap_refined=cap_fit is not None,
+                                  p_W_cap_bottle_fit=fit.point_W(shape.cap_top_z)))
     # 5. is it a bottle, and was its cap seen?
     if fit.inlier_fraction < prm.min_inlier_fraction or fit.rms_m > prm.max_rms_m:
         det.status = NOT_VISIBLE
@@ -232,8 +250,10 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
     p_C_cap = X_CW[:3, :3] @ p_cap + X_CW[:3, 3]
     in_view = False
     if p_C_cap[2] > model.near_m:
+        # In view if any part of the cap top can be: allow its projected radius.
         u, v = project(p_C_cap, model)
-        in_view = bool(0 <= u <= model.width - 1 and 0 <= v <= model.height - 1)
+        r_px = model.fx * shape.cap_radius / p_C_cap[2]
+        in_view = bool(-r_px <= u <= model.width - 1 + r_px and -r_px <= v <= model.height - 1 + r_px)
     if cap_points < prm.min_cap_points or not in_view:
         det.status = NOT_VISIBLE
         det.message = (f'not visible: bottle found ({bottle_points} points) but its cap is '

@@ -50,13 +50,26 @@ class SegmentationParams:
     max_height_m: float = 0.30
     min_object_points: int = 60
     max_object_extent_m: float = 0.25
+    max_candidates: int = 3                # clusters the detector tries, largest first
+    max_neighbour_gap_m: float = 0.02      # 3-D gap between neighbour pixels that cuts a cluster
+
+
+@dataclass
+class ObjectCandidate:
+    """One object cluster: pixel mask (HxW bool), its support plane, size."""
+
+    mask: np.ndarray
+    support: Plane
+    n_points: int
 
 
 @dataclass
 class Segmentation:
-    """Result: planes found, object mask (HxW bool) and a reason if empty."""
+    """Result: planes found, object candidates (largest first; object_mask and
+    support are the largest's) and a reason if there is none."""
 
     planes: list = field(default_factory=list)
+    candidates: list = field(default_factory=list)
     object_mask: np.ndarray | None = None
     support: Plane | None = None
     components: int = 0
@@ -160,33 +173,49 @@ def segment_object(p_W_img: np.ndarray, valid: np.ndarray, sigma_img: np.ndarray
     mask = np.zeros(H * W, np.uint8)
     mask[idx[cand]] = 1
     mask = mask.reshape(H, W)
-    # Close 1-pixel holes (dropouts) so a bottle stays one component.
+    # Cut the image grid where neighbouring points are far apart in 3-D (an
+    # occluding edge: a bottle in front of a platform wall is not one object).
+    jump = np.zeros((H, W), bool)
+    for dv, du in ((0, 1), (1, 0)):
+        a = p_W_img[:H - dv, :W - du]
+        b = p_W_img[dv:, du:]
+        both = (mask[:H - dv, :W - du] > 0) & (mask[dv:, du:] > 0)
+        with np.errstate(invalid='ignore'):
+            far = both & (np.linalg.norm(a - b, axis=2) > prm.max_neighbour_gap_m)
+        jump[:H - dv, :W - du] |= far
+        jump[dv:, du:] |= far
+    mask[jump] = 0
+    # Close 1-pixel holes (dropouts) so a bottle stays one component; the
+    # closing must not bridge the cuts just made.
     closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    closed[jump] = 0
     ncomp, lab, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8)
     seg.components = ncomp - 1
-    best, best_n = -1, 0
+    found = []
     for c in range(1, ncomp):
         if stats[c, cv2.CC_STAT_AREA] < prm.min_object_points:
             continue
         m = (lab == c) & (mask > 0)
         n = int(m.sum())
-        if n < prm.min_object_points or n <= best_n:
+        if n < prm.min_object_points:
             continue
         pts = p_W_img[m]
         med = np.median(pts, axis=0)
         if np.percentile(np.linalg.norm(pts - med, axis=1), 95) > prm.max_object_extent_m:
             continue
-        best, best_n = c, n
-    if best < 0:
+        found.append((n, c, m, pts))
+    if not found:
         seg.reason = (f'no object above the support plane (z = {planes[0].z_m:.3f} m): '
                       f'{seg.components} candidate regions, none with >= '
                       f'{prm.min_object_points} points and extent <= {prm.max_object_extent_m} m')
         return seg
-    obj = (lab == best) & (mask > 0)
-    # The support plane: the highest plane under most of the object's points.
-    P_obj = p_W_img[obj]
-    hs = np.stack([pl.height(P_obj) for pl in planes], axis=1)
-    under = np.median(hs, axis=0) > -prm.min_height_m
-    seg.support = planes[int(np.argmax(under))] if under.any() else planes[-1]
-    seg.object_mask = obj
+    found.sort(key=lambda t: -t[0])
+    for n, c, m, pts in found[:prm.max_candidates]:
+        # The support plane: the highest plane under most of the object's points.
+        hs = np.stack([pl.height(pts) for pl in planes], axis=1)
+        under = np.median(hs, axis=0) > -prm.min_height_m
+        support = planes[int(np.argmax(under))] if under.any() else planes[-1]
+        seg.candidates.append(ObjectCandidate(mask=m, support=support, n_points=n))
+    seg.object_mask = seg.candidates[0].mask
+    seg.support = seg.candidates[0].support
     return seg

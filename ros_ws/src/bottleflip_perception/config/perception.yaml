@@ -13,6 +13,8 @@ detector:
   max_rms_m: 0.004            # weighted rms residual of a bottle-shaped object
   min_cap_points: 8           # fewer cap points -> cap hidden (not visible)
   cap_point_band_m: 0.003
+  refine_cap: true            # final translation-only fit of the cap cylinder
+  cap_refine_max_shift_m: 0.005
   seed: 0
 segmentation:
   plane_bin_m: 0.004          # height histogram bin for the support planes
@@ -26,3 +28,5 @@ segmentation:
   max_height_m: 0.30
   min_object_points: 60
   max_object_extent_m: 0.25
+  max_candidates: 3           # clusters the detector tries (largest first)
+  max_neighbour_gap_m: 0.02   # 3-D gap between neighbouring pixels that cuts a cluster

@@ -30,7 +30,7 @@ import pinocchio as pin
 
 from bottleflip_sim import robot_model as rm
 from bottleflip_sim.scenario import ARM_JOINT_NAMES, Scenario
-from bottleflip_sim.trajectory import JointTrajectoryData
+from bottleflip_sim.trajectory import JointTrajectoryData, _quintic
 
 from .ik import fk, solve_ik
 
@@ -257,6 +257,18 @@ def _segment_knots(path: _SplinePath, T: float, knot_dt: float):
     qd = dq * (ds / T)[:, None]
     qdd = ddq * (ds**2 / T**2)[:, None] + dq * (dds / T**2)[:, None]
     return t, q, qd, qdd
+
+
+def sample_dense(traj: JointTrajectoryData, t: np.ndarray):
+    """(q, qd, qdd), each (len(t), n), of traj at times t (s), interpolated
+    exactly as JointTrajectoryData.sample does (quintic Hermite between knots
+    with qd and qdd), but vectorised. Times must lie in [t0, tN]."""
+    ts = traj.t
+    k = np.clip(np.searchsorted(ts, t, side='right') - 1, 0, len(ts) - 2)
+    h = (ts[k + 1] - ts[k])[:, None]
+    s = (np.asarray(t, float)[:, None] - ts[k][:, None]) / h
+    return _quintic(traj.q[k], traj.qd[k], traj.qdd[k], traj.q[k + 1], traj.qd[k + 1],
+                    traj.qdd[k + 1], h, s)
 
 
 # ---------------------------------------------------------------------------
@@ -564,24 +576,26 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
                                meta={'source': 'grasp', 'segments': dict(segments)})
 
     # Checks on the executed (interpolated) motion, densely sampled.
-    tcp_id = model.getFrameId(rm.TCP_FRAME)
     t_dense = np.arange(0.0, traj.duration, CHECK_DT_S)
+    q_d, qd_d, qdd_d = sample_dense(traj, t_dense)
+    for what, val, lim in (('velocity', qd_d, v_lim), ('acceleration', qdd_d, a_lim)):
+        over = np.abs(val) / lim
+        if np.max(over) > 1.0 + 1e-6:
+            i, j = np.unravel_index(int(np.argmax(over)), over.shape)
+            raise GraspInfeasible(f'timing: {what} of {ARM_JOINT_NAMES[j]} = {val[i, j]:.3f} '
+                                  f'exceeds the limit {lim[j]:.3f} at t = {t_dense[i]:.3f} s')
     ta, tb = segments['descent']
-    for tt in t_dense:
-        qq, qd, qdd = traj.sample(float(tt))
-        for what, val, lim in (('velocity', qd, v_lim), ('acceleration', qdd, a_lim)):
-            over = np.abs(val) / lim
-            if np.max(over) > 1.0 + 1e-6:
-                j = int(np.argmax(over))
-                raise GraspInfeasible(f'timing: {what} of {ARM_JOINT_NAMES[j]} = {val[j]:.3f} '
-                                      f'exceeds the limit {lim[j]:.3f} at t = {tt:.3f} s')
-        if ta <= tt <= tb:
-            pin.framesForwardKinematics(model, data, qq)
-            p_tcp = data.oMf[tcp_id].translation
-            dev = np.linalg.norm(np.cross(p_tcp - p_WBo, axis))
-            if dev > opt.max_path_deviation_m:
-                raise GraspInfeasible(f'descent: TCP {dev * 1000:.2f} mm off the bottle axis '
-                                      f'at t = {tt:.3f} s')
+    tcp_id = model.getFrameId(rm.TCP_FRAME)
+    in_desc = np.flatnonzero((t_dense >= ta) & (t_dense <= tb))
+    p_tcp = np.empty((len(in_desc), 3))
+    for n, i in enumerate(in_desc):
+        pin.framesForwardKinematics(model, data, q_d[i])
+        p_tcp[n] = data.oMf[tcp_id].translation
+    dev = np.linalg.norm(np.cross(p_tcp - p_WBo, axis), axis=1)
+    if dev.size and np.max(dev) > opt.max_path_deviation_m:
+        i = int(np.argmax(dev))
+        raise GraspInfeasible(f'descent: TCP {dev[i] * 1000:.2f} mm off the bottle axis '
+                              f'at t = {t_dense[in_desc[i]]:.3f} s')
 
     force = float(g['grip_force_n'])
     # 't' and 'time_from_start' carry the same time (s): the planner's

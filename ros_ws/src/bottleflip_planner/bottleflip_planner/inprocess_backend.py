@@ -53,10 +53,12 @@ class InProcessBackend:
     def reset(self, request: ThrowRequest) -> dict:
         self.last = {}
         try:
-            return self.world.reset(randomize=request.randomize_bottle, target_xyz=request.p_W_target,
-                                    seed=request.seed)
+            res = self.world.reset(randomize=request.randomize_bottle, target_xyz=request.p_W_target,
+                                   seed=request.seed)
         except ValueError as e:
             raise PhaseFailed('reset', str(e)) from None
+        self.last['X_WB_initial'] = res['X_WB']   # evaluation only (campaign records)
+        return res
 
     def current_q(self) -> np.ndarray:
         return self.world.arm_state()[0]

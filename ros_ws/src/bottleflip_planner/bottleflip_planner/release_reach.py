@@ -44,15 +44,16 @@ def _solver(scenario, position_margin_rad):
     P_R = ca.SX.sym('R', 3, 3)
     P_p = ca.SX.sym('p', 3)
     P_V = ca.SX.sym('V', 6)
+    P_V0 = ca.SX.sym('V0', 6)
     P_q0 = ca.SX.sym('q0', 7)
     R, p = kin.frame_pose(rm.TCP_FRAME)(q)
     lin, ang = kin.frame_velocity(rm.TCP_FRAME)(q, qd)
     E = ca.mtimes(P_R.T, R)
     g = ca.vertcat(p - P_p, ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]) / 2,
-                   ca.vertcat(lin, ang) - s * P_V, ca.trace(E))
+                   ca.vertcat(lin, ang) - P_V0 - s * P_V, ca.trace(E))
     vmax = scenario.velocity_limits
     f = -s + 1e-3 * ca.sumsqr(q - P_q0) + 1e-4 * ca.sumsqr(qd / vmax)
-    nlp = {'x': ca.vertcat(q, qd, s), 'p': ca.vertcat(ca.vec(P_R), P_p, P_V, P_q0), 'f': f, 'g': g}
+    nlp = {'x': ca.vertcat(q, qd, s), 'p': ca.vertcat(ca.vec(P_R), P_p, P_V0, P_V, P_q0), 'f': f, 'g': g}
     solver = ca.nlpsol('reach', 'ipopt', nlp, {'ipopt': {'print_level': 0, 'max_iter': 200, 'sb': 'yes',
                                                          'tol': 1e-7}, 'print_time': False})
     lo = np.concatenate([model.lowerPositionLimit + position_margin_rad, -vmax, [0.0]])
@@ -64,15 +65,26 @@ def _solver(scenario, position_margin_rad):
 
 
 def max_twist_scale(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w_WG: np.ndarray,
-                    q_seeds, position_margin_rad: float = 0.05) -> ReachResult:
-    """Largest s such that the TCP can be at X_WG (4x4, W) moving with
-    s * (v_WG m/s, w_WG rad/s) (W) within the joint position and velocity
-    limits of the scenario's profile. q_seeds: start configurations (rad)."""
+                    q_seeds, position_margin_rad: float = 0.05, v0_WG=None, w0_WG=None) -> ReachResult:
+    """Largest s such that the TCP can be at X_WG (4x4, W) moving with the
+    spatial velocity (v0_WG + s v_WG, w0_WG + s w_WG) (m/s, rad/s, W; v0, w0
+    default 0) within the joint position and velocity limits of the
+    scenario's profile. q_seeds: start configurations (rad)."""
     solver, lo, hi, lbg, ubg, model = _solver(scenario, position_margin_rad)
     best = ReachResult(0.0, np.asarray(q_seeds[0], float), np.zeros(7), False)
-    par = np.concatenate([np.asarray(X_WG)[:3, :3].T.ravel(), np.asarray(X_WG)[:3, 3], v_WG, w_WG,
+    par = np.concatenate([np.asarray(X_WG)[:3, :3].T.ravel(), np.asarray(X_WG)[:3, 3],
+                          np.zeros(3) if v0_WG is None else v0_WG, np.zeros(3) if w0_WG is None else w0_WG,
+                          v_WG, w_WG,
                           np.asarray(q_seeds[0], float)])
+    seeds = []
     for q0 in q_seeds:
+        # The pose error's saddle at a half turn: seed the wrist both ways.
+        q0 = np.asarray(q0, float)
+        seeds.append(q0)
+        q1 = q0.copy()
+        q1[6] = q0[6] - np.pi if q0[6] > 0 else q0[6] + np.pi
+        seeds.append(q1)
+    for q0 in seeds:
         par[-7:] = q0
         x0 = np.concatenate([np.clip(q0, lo[:7], hi[:7]), np.zeros(7), [0.5]])
         sol = solver(x0=x0, p=par, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)

@@ -1,0 +1,232 @@
+#!/usr/bin/env python3
+"""Evaluation campaigns of whole throws, headless.
+
+    python bench/evaluate.py --n 50 --workers 2                  # in-process, parallel workers
+    python bench/evaluate.py --n 10 --mode ros                   # through the ROS stack (/throw)
+    python bench/evaluate.py --n 200 --out results/campaign200 --report
+
+Every throw's record (scenario, plan, actual release, outcome, timings) is
+written as JSON lines and CSV under --out, with summary.json; --report builds
+the PNG plots and report.md (bench/report.py). Bottle placement and target are
+random (seeded per throw: same seed, same throw).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+for pkg in ('bottleflip_sim', 'bottleflip_planner', 'bottleflip_perception'):
+    sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', pkg))
+
+import numpy as np  # noqa: E402
+
+from bottleflip_planner import campaign  # noqa: E402
+
+_worker = {}
+
+
+def _init_worker(profile, scenario_path, video_dir):
+    os.nice(5)
+    from bottleflip_planner.inprocess_backend import InProcessBackend
+    from bottleflip_sim.scenario import load_scenario
+    sc = load_scenario(scenario_path or None)
+    if profile:
+        sc = sc.with_profile(profile)
+    _worker['backend'] = InProcessBackend(sc)
+    _worker['video_dir'] = video_dir
+
+
+def _run_task(task):
+    index, seed, target, video = task
+    backend = _worker['backend']
+    recorder = None
+    if video:
+        from bottleflip_sim.spectator import SpectatorRecorder
+        recorder = SpectatorRecorder(backend.world)
+        recorder.attach()
+    rec = campaign.run_one(backend, index, seed, None if target is None else np.asarray(target),
+                           randomize=True)
+    if recorder is not None:
+        recorder.detach()
+        path = os.path.join(_worker['video_dir'], f'throw_{index:04d}.gif')
+        recorder.save(path)
+        rec['video'] = path
+    return rec
+
+
+def progress(done, total, ok, t0, width=30):
+    frac = done / total if total else 1.0
+    bar = '#' * int(width * frac) + '.' * (width - int(width * frac))
+    el = time.time() - t0
+    eta = el / done * (total - done) if done else float('nan')
+    sys.stderr.write(f'\r[{bar}] {done}/{total}  success {ok}/{done}  {el:6.0f} s elapsed, ETA {eta:5.0f} s ')
+    sys.stderr.flush()
+    if done == total:
+        sys.stderr.write('\n')
+
+
+def make_tasks(n, seed0, region, videos):
+    rng = np.random.default_rng(seed0)
+    tasks = []
+    for i in range(n):
+        target = campaign.sample_target(rng, region)
+        tasks.append((i, seed0 * 100003 + i, target.tolist(), i in videos))
+    return tasks
+
+
+def run_inprocess(args, tasks):
+    records = []
+    t0 = time.time()
+    progress(0, len(tasks), 0, t0)
+    if args.workers <= 1:
+        _init_worker(args.profile, args.scenario, args.video_dir)
+        for t in tasks:
+            records.append(_run_task(t))
+            progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
+    else:
+        ctx = mp.get_context('spawn')
+        with ctx.Pool(args.workers, initializer=_init_worker,
+                      initargs=(args.profile, args.scenario, args.video_dir)) as pool:
+            for rec in pool.imap_unordered(_run_task, tasks):
+                records.append(rec)
+                progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
+    return sorted(records, key=lambda r: r['index'])
+
+
+def run_ros(args, tasks):
+    """Start the stack with start_all.sh, call /throw per task, stop the stack."""
+    env = dict(os.environ, FASTDDS_BUILTIN_TRANSPORTS='SHM')
+    env.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+    log_dir = os.path.join(args.out, 'ros_logs')
+    cmd = ['bash', os.path.join(ROOT, 'scripts', 'start_all.sh'), '--log-dir', log_dir]
+    if args.scenario:
+        cmd += ['--scenario', args.scenario]
+    stack = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             start_new_session=True)
+    records = []
+    try:
+        for line in stack.stdout:
+            sys.stderr.write('  ' + line)
+            if 'all nodes ready' in line:
+                break
+            if stack.poll() is not None:
+                raise RuntimeError('the ROS stack did not start')
+        import rclpy
+        from bottleflip_interfaces.srv import Throw
+        rclpy.init()
+        node = rclpy.create_node('bottleflip_evaluate')
+        cli = node.create_client(Throw, '/throw')
+        if not cli.wait_for_service(timeout_sec=30):
+            raise RuntimeError('/throw not available')
+        t0 = time.time()
+        for index, seed, target, _video in tasks:
+            req = Throw.Request()
+            req.target.header.frame_id = 'world'
+            req.target.pose.position.x, req.target.pose.position.y, req.target.pose.position.z = target
+            req.target.pose.orientation.w = 1.0
+            req.reset_scene, req.randomize_bottle, req.seed = True, True, seed
+            w0 = time.perf_counter()
+            fut = cli.call_async(req)
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=args.throw_timeout)
+            resp = fut.result()
+            rec = {'version': campaign.RECORD_VERSION, 'mode': 'ros', 'index': index, 'seed': seed,
+                   'target': target, 'target_distance_m': math.hypot(target[0], target[1]),
+                   'target_azimuth_deg': math.degrees(math.atan2(target[1], target[0])),
+                   'wall_time_s': time.perf_counter() - w0}
+            if resp is None:
+                rec.update(success=False, phase='timeout', failure_reason='timeout', message='no answer')
+            else:
+                o = resp.outcome
+                rec.update(success=resp.success, phase=resp.phase, message=resp.message,
+                           failure_reason='' if resp.success else (o.failure_reason or resp.phase),
+                           phase_durations_s=dict(zip(resp.phase_names, resp.phase_durations)),
+                           slip_translation_m=o.slip_translation, slip_rotation_rad=o.slip_rotation,
+                           outcome={'flip_angle': o.flip_angle, 'landing_error': o.landing_error, 'tilt': o.tilt,
+                                    'settle_time': o.settle_time, 'flight_time': o.flight_time,
+                                    'upright': o.upright, 'on_target': o.on_target, 'success': o.success,
+                                    'final_p_WB': [o.final_pose.position.x, o.final_pose.position.y,
+                                                   o.final_pose.position.z]})
+            records.append(rec)
+            progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    finally:
+        os.killpg(stack.pid, signal.SIGINT)
+        try:
+            stack.wait(30)
+        except subprocess.TimeoutExpired:
+            os.killpg(stack.pid, signal.SIGKILL)
+    return records
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--n', type=int, default=50)
+    ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--mode', choices=['inprocess', 'ros'], default='inprocess')
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--profile', default='', help='robot profile override (iiwa7 | iiwa14)')
+    ap.add_argument('--scenario', default='', help='scenario YAML (merged over the default)')
+    ap.add_argument('--distance', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['distance_m'])
+    ap.add_argument('--azimuth', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['azimuth_deg'])
+    ap.add_argument('--height', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['height_m'])
+    ap.add_argument('--video', type=int, nargs='*', default=[], help='throw indices to record as GIF')
+    ap.add_argument('--throw-timeout', type=float, default=300.0)
+    ap.add_argument('--out', default=os.path.join(ROOT, 'results', time.strftime('campaign-%Y%m%d-%H%M%S')))
+    ap.add_argument('--report', action='store_true', help='build report.md and plots from the records')
+    args = ap.parse_args(argv)
+    if args.n < 1:
+        ap.error('--n must be >= 1')
+    os.makedirs(args.out, exist_ok=True)
+    args.video_dir = os.path.join(args.out, 'videos')
+    if args.video:
+        os.makedirs(args.video_dir, exist_ok=True)
+    region = {'distance_m': tuple(args.distance), 'azimuth_deg': tuple(args.azimuth), 'height_m': tuple(args.height)}
+    tasks = make_tasks(args.n, args.seed, region, set(args.video))
+    t0 = time.time()
+    records = run_inprocess(args, tasks) if args.mode == 'inprocess' else run_ros(args, tasks)
+    paths = campaign.write_records(records, args.out)
+    summary = campaign.summarize(records)
+    summary.update(mode=args.mode, workers=args.workers, seed=args.seed, region=region,
+                   wall_time_total_s=time.time() - t0, command=' '.join(['python', 'bench/evaluate.py'] + (argv or sys.argv[1:])))
+    with open(os.path.join(args.out, 'summary.json'), 'w') as f:
+        json.dump(summary, f, indent=2)
+    print_summary(summary)
+    print(f'records: {paths["jsonl"]}  {paths["csv"]}')
+    if args.report:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import report
+        print('report:', report.build_report(args.out))
+    return 0
+
+
+def print_summary(s):
+    def fmt(st, scale=1.0, unit=''):
+        return '-' if not st else f'{st["median"] * scale:.3g} / {st["p95"] * scale:.3g} {unit}'
+    rows = [('throws', s['throws']), ('success rate', f'{(s["success_rate"] or 0) * 100:.1f} %'),
+            ('landing error median/p95', fmt(s['landing_error_m'], 1e3, 'mm')),
+            ('tilt median/p95', fmt(s['tilt_rad'], 180 / math.pi, 'deg')),
+            ('flip angle median/p95', fmt(s['flip_angle_rad'], 180 / math.pi, 'deg')),
+            ('cap error median/p95', fmt(s['cap_error_m'], 1e3, 'mm')),
+            ('slip at release median/p95', fmt(s['slip_translation_m'], 1e3, 'mm')),
+            ('release position error', fmt(s['release_position_error_m'], 1e3, 'mm')),
+            ('release velocity error', fmt(s['release_velocity_error_m_s'], 1, 'm/s')),
+            ('release omega error', fmt(s['release_omega_error_rad_s'], 1, 'rad/s')),
+            ('plan time', fmt(s['plan_time_s'], 1, 's')),
+            ('wall time per throw', fmt(s['wall_time_s'], 1, 's')),
+            ('sim time per throw', fmt(s['sim_time_s'], 1, 's')),
+            ('failure reasons', json.dumps(s['failure_reasons']))]
+    w = max(len(r[0]) for r in rows)
+    print('\n'.join(f'{k:<{w}}  {v}' for k, v in rows))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

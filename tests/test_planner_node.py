@@ -1,0 +1,89 @@
+"""The planner node across processes: the README's /plan_throw call, bad
+requests answered with their reasons, and the node keeps serving."""
+import math
+import time
+
+import pytest
+import yaml
+
+PLAN_THROW = 'bottleflip_interfaces/srv/PlanThrow'
+
+
+@pytest.fixture(scope='module')
+def planner(ros_module):
+    ros_module.start_node('bottleflip_planner', 'planner_node', name='planner')
+    ros_module.wait_for_service('/plan_throw', timeout=120)
+    ros_module.wait_for_service('/plan_grasp', timeout=30)
+    return ros_module
+
+
+def _throw_request(x, y=0.0, z=0.0, frame='world', qw=1.0, flips=1):
+    from bottleflip_interfaces.srv import PlanThrow
+    req = PlanThrow.Request()
+    req.target.header.frame_id = frame
+    req.target.pose.position.x, req.target.pose.position.y, req.target.pose.position.z = x, y, z
+    req.target.pose.orientation.w = qw
+    req.flips = flips
+    return req
+
+
+def test_readme_plan_throw_command(planner):
+    r = planner.ros2('service', 'call', '/plan_throw', PLAN_THROW,
+                     '{target: {header: {frame_id: world}, pose: {position: {x: 2.0}}}}', timeout=120)
+    assert r.returncode == 0, r.stderr
+    resp = yaml.safe_load(r.stdout.split('response:', 1)[1])
+    assert resp['success'] is True, resp['message']
+    pts = resp['trajectory']['points']
+    assert len(pts) >= 10
+    assert resp['trajectory']['joint_names'] == [f'lbr_iiwa_joint_{i}' for i in range(1, 8)]
+    t_rel = resp['release_time']['sec'] + resp['release_time']['nanosec'] * 1e-9
+    t_end = pts[-1]['time_from_start']['sec'] + pts[-1]['time_from_start']['nanosec'] * 1e-9
+    assert 0.1 < t_rel < t_end
+    rel = resp['release']
+    assert 0.3 < rel['flight_time'] < 1.5
+    assert abs(rel['landing_point']['x'] - 2.0) < 0.05
+    assert resp['solve_time'] < 10.0
+
+
+@pytest.mark.parametrize('kwargs,reason', [
+    (dict(x=float('nan')), 'NaN'),
+    (dict(x=2.0, qw=0.5), 'quaternion norm'),
+    (dict(x=2.0, frame='map'), "unknown frame 'map'"),
+    (dict(x=0.6), 'too close'),
+    (dict(x=8.0), 'too far'),
+    (dict(x=-2.0, y=0.1), 'behind the robot'),
+    (dict(x=2.0, flips=0), 'flips'),
+])
+def test_bad_plan_throw_requests_get_reasons(planner, kwargs, reason):
+    from bottleflip_interfaces.srv import PlanThrow
+    t0 = time.monotonic()
+    resp = planner.call(PlanThrow, '/plan_throw', _throw_request(**kwargs), timeout=60)
+    assert resp.success is False
+    assert reason in resp.message, resp.message
+    assert time.monotonic() - t0 < 10.0
+    assert planner.procs[0].alive()
+
+
+def test_unreachable_target_is_refused_with_reason(planner):
+    from bottleflip_interfaces.srv import PlanThrow
+    resp = planner.call(PlanThrow, '/plan_throw', _throw_request(3.9), timeout=60)
+    assert resp.success is False
+    assert resp.message.startswith('plan_throw refused'), resp.message
+    # and the node keeps serving a good request after it
+    resp = planner.call(PlanThrow, '/plan_throw', _throw_request(1.6, 0.3), timeout=60)
+    assert resp.success is True, resp.message
+    assert math.isfinite(resp.release.flight_time)
+
+
+def test_plan_grasp_bad_and_good(planner):
+    from bottleflip_interfaces.srv import PlanGrasp
+    req = PlanGrasp.Request()
+    req.cap_pose.header.frame_id = 'world'
+    req.cap_pose.pose.position.x, req.cap_pose.pose.position.z = 0.55, 0.19
+    req.cap_pose.pose.orientation.w = 1.0
+    resp = planner.call(PlanGrasp, '/plan_grasp', req, timeout=60)
+    assert resp.success is True, resp.message
+    assert len(resp.gripper_events) >= 2 and len(resp.post_grasp.position) == 7
+    req.cap_pose.pose.position.x = float('nan')
+    resp = planner.call(PlanGrasp, '/plan_grasp', req, timeout=60)
+    assert resp.success is False and 'NaN' in resp.message
