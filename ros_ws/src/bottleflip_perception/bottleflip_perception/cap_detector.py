@@ -180,28 +180,37 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
     seg = segment_object(p_W_img, valid, sigma_img, prm.segmentation)
     if seg.object_mask is None:
         return done(CapDetection(NOT_VISIBLE, f'not visible: {seg.reason}'))
-    P_all = p_W_img[seg.object_mask]
-    sig_all = sigma_img[seg.object_mask]
-    n_obj = len(P_all)
     rng = np.random.default_rng(prm.seed)
-    if n_obj > prm.max_fit_points:
-        sel = rng.choice(n_obj, prm.max_fit_points, replace=False)
-        P, sig = P_all[sel], sig_all[sel]
-    else:
-        P, sig = P_all, sig_all
-    n_up = seg.support.normal
-    h = seg.support.height(P)
-    touches_border = bool(seg.object_mask[0].any() or seg.object_mask[-1].any()
-                          or seg.object_mask[:, 0].any() or seg.object_mask[:, -1].any())
 
-    # 4. shape fit from several hypotheses, coarse then fine
-    hyps = _hypotheses(P, n_up, h, shape)
-    nc = min(prm.coarse_fit_points, len(P))
-    sub = rng.choice(len(P), nc, replace=False) if len(P) > nc else np.arange(len(P))
-    coarse = [fit_bottle(P[sub], sig[sub], shape, X0, max_iterations=prm.coarse_iterations)
-              for X0 in hyps]
-    best = min(coarse, key=lambda f: f.cost)
-    fit: BottleFit = fit_bottle(P, sig, shape, best.X_WB, max_iterations=prm.fine_iterations)
+    def coarse_candidate(cand):
+        P_all = p_W_img[cand.mask]
+        sig_all = sigma_img[cand.mask]
+        if len(P_all) > prm.max_fit_points:
+            sel = rng.choice(len(P_all), prm.max_fit_points, replace=False)
+            P, sig = P_all[sel], sig_all[sel]
+        else:
+            P, sig = P_all, sig_all
+        hyps = _hypotheses(P, cand.support.normal, cand.support.height(P), shape)
+        nc = min(prm.coarse_fit_points, len(P))
+        sub = rng.choice(len(P), nc, replace=False) if len(P) > nc else np.arange(len(P))
+        coarse = [fit_bottle(P[sub], sig[sub], shape, X0, max_iterations=prm.coarse_iterations)
+                  for X0 in hyps]
+        best = min(coarse, key=lambda f: f.cost)
+        plausible = best.inlier_fraction >= prm.min_inlier_fraction and best.rms_m <= prm.max_rms_m
+        return dict(cand=cand, P_all=P_all, sig_all=sig_all, P=P, sig=sig, coarse=best,
+                    plausible=plausible, hyps=len(hyps))
+
+    # 4. shape fit per candidate cluster (largest first) from several
+    # hypotheses, coarse; the largest bottle-shaped one is refined.
+    tried = [coarse_candidate(c) for c in seg.candidates]
+    good = [t for t in tried if t['plausible']]
+    pick = good[0] if good else tried[0]
+    P_all, sig_all, P, sig = pick['P_all'], pick['sig_all'], pick['P'], pick['sig']
+    mask = pick['cand'].mask
+    n_obj = len(P_all)
+    hyps = range(pick['hyps'])
+    touches_border = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+    fit: BottleFit = fit_bottle(P, sig, shape, pick['coarse'].X_WB, max_iterations=prm.fine_iterations)
 
     # Which points are on the cap (full cluster, not only the fit subset).
     X_BW = np.linalg.inv(fit.X_WB)
@@ -237,7 +246,7 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
                        bottle_points=bottle_points, fit_rms_m=fit.rms_m,
                        extra=dict(object_points=n_obj, valid_fraction=frac,
                                   inlier_fraction=fit.inlier_fraction, iterations=fit.iterations,
-                                  support_z_m=seg.support.z_m, touches_border=touches_border,
+                                  support_z_m=pick['cand'].support.z_m, candidates=len(tried), touches_border=touches_border,
                                   hypotheses=len(hyps), cap_refined=cap_fit is not None,
                                   p_W_cap_bottle_fit=fit.point_W(shape.cap_top_z)))
     # 5. is it a bottle, and was its cap seen?

@@ -144,9 +144,9 @@ def test_partial_view(scene, params):
     scene.place_upright()
     q = scene.sc.home_q.copy()
     results = []
-    for dq0 in (0.16, 0.30):
+    for joint, dq in ((5, -0.4), (0, 0.25)):
         q2 = q.copy()
-        q2[0] += dq0
+        q2[joint] += dq
         X_WC = scene.fk.X_WC(q2)
         scene.set_q(q2)
         _, depth = scene.render(rng=np.random.default_rng(4), noise=True)
@@ -156,4 +156,4 @@ def test_partial_view(scene, params):
     near, far = results
     assert near.status == OK and near.extra['touches_border'], near.message
     assert _err(near, scene) < 0.005
-    assert far.status == NOT_VISIBLE, far.message
+    assert far.status == NOT_VISIBLE and 'out of view' in far.message, far.message

@@ -77,6 +77,8 @@ class GraspOptions:
     platform_margin_m: float = 0.0       # cap axis may be this far outside the platform top
     bottle_height_tolerance_m: float = 0.05  # bottle base vs platform top height
     max_axis_tilt_deg: float = 30.0      # bottle axis vs vertical
+    snap_vertical_deg: float = 0.0       # axes tilted less than this are taken as vertical
+                                         # (a bottle standing on a flat top; 0 = off)
     max_path_deviation_m: float = 0.002  # TCP from the axis line during the descent
     retreat_height_m: float = 0.05       # if the direct approach collides: rise this far above
                                          # the pre-grasp height first (straight up)
@@ -102,6 +104,7 @@ class GraspPlan:
     X_WB: np.ndarray = field(default_factory=lambda: np.eye(4))
     segments: dict = field(default_factory=dict)  # name -> (t0, t1) s
     min_clearance_m: float = math.inf
+    x_G_sign: int = -1            # x_G = sign * (radial or yaw direction)
 
 
 # ---------------------------------------------------------------------------
@@ -323,6 +326,8 @@ def _check_inputs(scenario, p_W_cap, q_start, axis_W, yaw_W, opt, model):
             raise GraspInfeasible(f'axis_W: must be a finite non-zero 3-vector, got {axis_W!r}')
         a = a / np.linalg.norm(a)
     tilt = math.degrees(math.acos(float(np.clip(a[2], -1, 1))))
+    if tilt < opt.snap_vertical_deg:
+        a = np.array([0.0, 0.0, 1.0])
     if tilt > opt.max_axis_tilt_deg:
         raise GraspInfeasible(f'axis_W: bottle tilted {tilt:.1f} deg from vertical, '
                               f'allowed [0, {opt.max_axis_tilt_deg:.1f}] deg')
@@ -451,10 +456,8 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
     opt = _as_options(options)
     model = _model(scenario)
     p_cap, q0, axis, geo = _check_inputs(scenario, p_W_cap, q_start, axis_W, yaw_W, opt, model)
-    data = model.createData()
     lo = model.lowerPositionLimit + opt.joint_limit_margin_rad
     hi = model.upperPositionLimit - opt.joint_limit_margin_rad
-    z_top = float(scenario.p_W_start[2])
 
     # Bottle frame and grasp pose.
     p_WBo = p_cap - axis * geo['cap_top']
@@ -469,11 +472,9 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
         x_dir = np.array([math.cos(yaw_W), math.sin(yaw_W), 0.0])
     signs = [opt.x_G_sign] if opt.x_G_sign in (1, -1) else [-1, 1]
 
-    best = None
-    reasons = []
+    candidates, reasons = [], []
     for sign in signs:
         R_WG = _grasp_frame(axis, sign * x_dir)
-        X_WG = _pose(R_WG, p_WG)
         X_WPre = _pose(R_WG, p_WG + axis * opt.pregrasp_height_m)
         r = solve_ik(model, rm.TCP_FRAME, X_WPre, q0, lo, hi, restarts=12, seed=opt.seed)
         if not r.success:
@@ -481,12 +482,28 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
                            f'(error {r.pos_err_m * 1000:.1f} mm, {math.degrees(r.rot_err_rad):.2f} deg)')
             continue
         cost = float(np.max(np.abs(r.q - q0) / scenario.velocity_limits))
-        if best is None or cost < best[0]:
-            best = (cost, sign, R_WG, X_WG, X_WPre, r.q)
-    if best is None:
-        raise GraspInfeasible('; '.join(reasons))
-    _, sign, R_WG, X_WG, X_WPre, q_pre = best
+        candidates.append((cost, sign, R_WG, r.q))
+    for _, sign, R_WG, q_pre in sorted(candidates, key=lambda c: c[0]):
+        try:
+            plan = _plan_with_grasp_frame(scenario, model, opt, geo, q0, p_WBo, p_WG, axis, R_WG,
+                                          q_pre, lo, hi)
+        except GraspInfeasible as e:
+            reasons.append(f'x_G sign {sign:+d}: {e.reason}' if len(signs) > 1 else e.reason)
+            continue
+        plan.x_G_sign = sign
+        plan.solve_time = time.perf_counter() - t_wall
+        return plan
+    raise GraspInfeasible('; '.join(reasons))
 
+
+def _plan_with_grasp_frame(scenario, model, opt, geo, q0, p_WBo, p_WG, axis, R_WG, q_pre,
+                           lo, hi) -> GraspPlan:
+    """The motion for one grasp orientation R_WG (TCP at p_WG, W, m) whose
+    pre-grasp IK solution q_pre is known; raises GraspInfeasible."""
+    data = model.createData()
+    z_top = float(scenario.p_W_start[2])
+    X_WG = _pose(R_WG, p_WG)
+    X_WPre = _pose(R_WG, p_WG + axis * opt.pregrasp_height_m)
     R_WB = R_WG @ np.diag([1.0, -1.0, -1.0])     # x_B = x_G, z_B = -z_G = axis
     X_WB = _pose(R_WB, p_WBo)
     X_BW = np.linalg.inv(X_WB)
@@ -607,5 +624,5 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
          'force_n': force, 'is_release': False},
     ]
     return GraspPlan(traj=traj, gripper_events=events, q_post_grasp=Q_lift[-1].copy(), X_GB=X_GB,
-                     t_close=t_close, solve_time=time.perf_counter() - t_wall, X_WG_grasp=X_WG,
+                     t_close=t_close, solve_time=0.0, X_WG_grasp=X_WG,
                      X_WB=X_WB, segments=segments, min_clearance_m=min(clear_app, clear_desc))
