@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark of the grasp planner.
 
+0. IK: round trip of 500 random poses per sampling range (see bench_ik).
 1. Planning: plan time and success over N random cap positions on the start
    platform (uniform +-5 cm around its centre, start configurations within
    +-0.1 rad of home), for both robot profiles.
@@ -9,7 +10,8 @@
    with the cap position given to the planner perturbed by Gaussian noise
    (sigma 0, 2 and 4 mm per axis, a stand-in for perception error):
    pick-up success (bottle lifted > 0.1 m and touching only the fingers),
-   slip during a 0.5 s hold, and the bottle origin in G vs. the plan.
+   slip during a 0.5 s hold, and the bottle origin in G vs. the plan;
+   then a sweep of fixed cap position errors (the grasp's error envelope).
 
 Prints tables, writes bench/results/grasp.json.
 
@@ -34,6 +36,75 @@ HOME_JITTER_RAD = 0.1
 CAP_NOISE_SIGMAS_M = (0.0, 0.002, 0.004)
 LIFT_SUCCESS_M = 0.1
 HOLD_STEPS = 500
+
+
+def bench_ik(n: int = 500, seed: int = 0) -> dict:
+    """IK round trip: poses of random configurations (full joint ranges and
+    90 % of them) solved from home; success rate, iterations, time, errors."""
+    from bottleflip_planner.ik import solve_ik
+    sc = load_scenario()
+    model = rm.pinocchio_model(sc)
+    rng = np.random.default_rng(seed + 2)
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    mid, half = (lo + hi) / 2, (hi - lo) / 2
+    out = {}
+    print(f'\n{"IK sample range":>16s} {"N":>4s} {"success":>8s} {"iters mean":>11s} '
+          f'{"t mean ms":>10s} {"t max ms":>9s} {"pos err max":>12s} {"rot err max":>12s}')
+    for frac in (0.9, 1.0):
+        res = []
+        for _ in range(n):
+            X = fk(model, rm.TCP_FRAME, rng.uniform(mid - frac * half, mid + frac * half))
+            res.append(solve_ik(model, rm.TCP_FRAME, X, sc.home_q))
+        ok = [r for r in res if r.success]
+        s = {'n': n, 'success_rate': len(ok) / n,
+             'iterations_mean': float(np.mean([r.iterations for r in res])),
+             'time_mean_s': float(np.mean([r.solve_time_s for r in res])),
+             'time_max_s': float(np.max([r.solve_time_s for r in res])),
+             'pos_err_max_m': float(max(r.pos_err_m for r in ok)),
+             'rot_err_max_rad': float(max(r.rot_err_rad for r in ok))}
+        out[f'{int(frac * 100)}pct_range'] = s
+        print(f'{int(frac * 100):15d}% {n:4d} {100 * s["success_rate"]:7.1f}% {s["iterations_mean"]:11.1f} '
+              f'{1000 * s["time_mean_s"]:10.2f} {1000 * s["time_max_s"]:9.1f} '
+              f'{s["pos_err_max_m"]:12.1e} {s["rot_err_max_rad"]:12.1e}')
+    return out
+
+
+ENVELOPE_ERRORS_M = [(0, 0, -0.012), (0, 0, -0.006), (0, 0, 0.006), (0, 0, 0.012), (0, 0, 0.016),
+                     (0, 0.006, 0), (0, 0.012, 0), (0.015, 0, 0), (0.03, 0, 0)]
+
+
+def bench_envelope() -> list:
+    """Cap position error (W; the fingers close along x_G = -x_W here) vs.
+    the grasp the simulator makes: lift, bottle origin and tilt in G."""
+    import math
+    from bottleflip_sim.world import World
+    sc = load_scenario()
+    world = World(sc)
+    cap_top = sc.bottle['cap_z_m'] + sc.bottle['cap_length_m'] / 2
+    rows = []
+    print(f'\n{"cap error W mm":>20s} {"held":>5s} {"lift m":>7s} {"p_GB mm (x, y, z)":>22s} '
+          f'{"tilt in G deg":>14s}')
+    try:
+        for err in ENVELOPE_ERRORS_M:
+            world.reset()
+            X0 = world.bottle_pose()
+            q, _ = world.arm_state()
+            plan = plan_grasp(sc, X0[:3, 3] + cap_top * X0[:3, 2] + np.asarray(err, float), q)
+            res = world.execute(plan.traj, plan.gripper_events)
+            world.step(HOLD_STEPS)
+            lift = float(world.bottle_pose()[2, 3] - X0[2, 3])
+            X_GB = world.X_GB()
+            held = bool(res.success and lift > LIFT_SUCCESS_M and 'finger' in world.bottle_contacts()
+                        and 'start' not in world.bottle_contacts())
+            tilt = float(math.degrees(math.acos(float(np.clip(-X_GB[2, 2], -1, 1)))))
+            rows.append({'cap_error_W_m': list(err), 'held': held, 'lift_m': lift,
+                         'p_GB_m': X_GB[:3, 3].tolist(), 'tilt_in_G_deg': tilt})
+            e = ', '.join(f'{1000 * v:+.0f}' for v in err)
+            pg = ', '.join(f'{1000 * v:.1f}' for v in X_GB[:3, 3])
+            print(f'{e:>20s} {str(held):>5s} {lift:7.3f} {pg:>22s} {tilt:14.2f}')
+    finally:
+        world.close()
+    return rows
 
 
 def bench_sim(m: int, seed: int = 0) -> dict:
@@ -154,8 +225,10 @@ def main(n: int = 100, m: int = 10, seed: int = 0) -> dict:
             print('   failure:', f)
     out = {'benchmark': 'grasp', 'offset_m': OFFSET_M, 'home_jitter_rad': HOME_JITTER_RAD,
            'seed': seed, 'summary': summary, 'runs': rows}
+    out['ik'] = bench_ik(500, seed)
     if m > 0:
         out['sim'] = bench_sim(m, seed)
+        out['sim_error_envelope'] = bench_envelope()
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results', 'grasp.json')
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, 'w') as f:

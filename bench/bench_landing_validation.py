@@ -46,17 +46,32 @@ def sim_grid(sc, angles_deg, vxs, vzs, ws):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--quick', action='store_true')
+    ap.add_argument('--sense', choices=('forward', 'back', 'both'), default='both',
+                    help='flip sense of the spawned landings (back = backflip, w < 0)')
     args = ap.parse_args()
     sc = load_scenario()
     P = BottleParams.from_scenario(sc)
     mu = float(sc.bottle.get('friction', 0.8))
-    if args.quick:
-        angles, vxs, vzs, ws = np.arange(-4, 36, 2.0), [0.5, 1.5], [-2.5, -3.5], [8.0]
-    else:
-        angles, vxs, vzs, ws = np.arange(-4, 36, 1.0), [0.5, 1.0, 1.5, 2.0], \
-            [-2.5, -3.0, -3.5, -4.0], [6.0, 8.0, 9.0]
     t0 = time.time()
-    rows = sim_grid(sc, angles, vxs, vzs, ws)
+    rows = []
+    if args.sense in ('forward', 'both'):
+        if args.quick:
+            angles, vxs, vzs, ws = np.arange(-4, 36, 2.0), [0.5, 1.5], [-2.5, -3.5], [8.0]
+        else:
+            angles, vxs, vzs, ws = np.arange(-4, 36, 1.0), [0.5, 1.0, 1.5, 2.0], \
+                [-2.5, -3.0, -3.5, -4.0], [6.0, 8.0, 9.0]
+        rows += sim_grid(sc, angles, vxs, vzs, ws)
+    if args.sense in ('back', 'both'):
+        # backflips (w < 0): the stable landings are under-rotated, leading edge first (a > 0)
+        if args.quick:
+            angles, vxs, vzs, ws = np.arange(-10, 50, 3.0), [0.8, 1.5], [-3.5, -4.5], [-6.0]
+        else:
+            angles, vxs, vzs, ws = np.arange(-10, 50, 1.0), [0.5, 1.0, 1.5, 2.0], \
+                [-3.0, -4.0, -5.0], [-4.0, -6.0, -8.0]
+        rows += sim_grid(sc, angles, vxs, vzs, ws)
+    vxs = sorted({r['vx'] for r in rows})
+    vzs = sorted({r['vz'] for r in rows})
+    ws = sorted({r['w'] for r in rows})
     for r in rows:
         r['model_stands'] = bool(calibrated_outcome(math.radians(r['a_deg']), r['vx'], r['vz'],
                                                     r['w'], P, mu).stands)
@@ -66,8 +81,10 @@ def main():
         for vz in vzs:
             for w in ws:
                 sub = [r for r in rows if (r['vx'], r['vz'], r['w']) == (vx, vz, w)]
+                if not sub:
+                    continue
                 ag = np.mean([r['sim_stands'] == r['model_stands'] for r in sub])
-                sw = [r['a_deg'] for r in sub if r['sim_stands'] and r['a_deg'] >= 0]
+                sw = [r['a_deg'] for r in sub if r['sim_stands']]
                 mw = [r['a_deg'] for r in sub if r['model_stands']]
                 fmt = (lambda x: f'{min(x):5.1f}..{max(x):5.1f}' if x else '   none   ')
                 print(f'{vx:5.2f} {vz:5.2f} {w:4.1f} {ag:6.2f}  {fmt(sw)}       {fmt(mw)}')

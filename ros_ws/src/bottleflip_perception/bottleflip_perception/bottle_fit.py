@@ -49,6 +49,7 @@ class BottleShape:
 
     @property
     def height(self) -> float:
+        """Overall length of the bottle along z_B (m)."""
         return max(self.cap_top_z, self.neck_z + self.neck_radius, self.body_length)
 
 
@@ -72,15 +73,46 @@ def shape_sdf(p_B: np.ndarray, s: BottleShape, cap_only: bool = False) -> np.nda
     return np.minimum(np.minimum(body, neck), cap)
 
 
+def _capped_cylinder_sdf_grad(p: np.ndarray, radius: float, z0: float, z1: float):
+    """(sdf, unit gradient) of a capped cylinder along z_B (analytic)."""
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    rho = np.hypot(x, y)
+    dx = rho - radius
+    below = z0 - z
+    above = z - z1
+    dz = np.maximum(below, above)
+    sz = np.where(above >= below, 1.0, -1.0)
+    dxp, dzp = np.maximum(dx, 0.0), np.maximum(dz, 0.0)
+    out = np.hypot(dxp, dzp)
+    d = np.minimum(np.maximum(dx, dz), 0.0) + out
+    inside = out <= 0.0
+    safe = np.where(inside, 1.0, out)
+    wr = np.where(inside, (dx >= dz).astype(float), dxp / safe)
+    wz = np.where(inside, (dz > dx).astype(float), dzp / safe)
+    rs = np.where(rho > 1e-12, rho, 1.0)
+    ux = np.where(rho > 1e-12, x / rs, 1.0)
+    uy = np.where(rho > 1e-12, y / rs, 0.0)
+    g = np.column_stack([wr * ux, wr * uy, wz * sz])
+    return d, g
+
+
 def _sdf_and_normal(p_B: np.ndarray, s: BottleShape, cap_only: bool):
-    h = 1e-6
-    d = shape_sdf(p_B, s, cap_only)
-    g = np.empty_like(p_B)
-    for k in range(3):
-        q = p_B.copy()
-        q[:, k] += h
-        g[:, k] = (shape_sdf(q, s, cap_only) - d) / h
-    g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+    """(sdf (N,), unit outward normal (N, 3)) of the shape at p_B (bottle frame)."""
+    d, g = _capped_cylinder_sdf_grad(p_B, s.cap_radius, s.cap_z - 0.5 * s.cap_length,
+                                     s.cap_z + 0.5 * s.cap_length)
+    if cap_only:
+        return d, g
+    db, gb = _capped_cylinder_sdf_grad(p_B, s.body_radius, 0.0, s.body_length)
+    v = p_B - np.array([0.0, 0.0, s.neck_z])
+    r = np.linalg.norm(v, axis=1)
+    dn = r - s.neck_radius
+    gn = v / np.maximum(r, 1e-12)[:, None]
+    use_b = db < d
+    d = np.where(use_b, db, d)
+    g = np.where(use_b[:, None], gb, g)
+    use_n = dn < d
+    d = np.where(use_n, dn, d)
+    g = np.where(use_n[:, None], gn, g)
     return d, g
 
 
@@ -93,6 +125,20 @@ def frame_from_axis(axis_W: np.ndarray) -> np.ndarray:
     x = ref - a * (ref @ a)
     x /= np.linalg.norm(x)
     return np.column_stack([x, np.cross(a, x), a])
+
+
+def quat_xyzw_from_R(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w; ROS/PyBullet order) of a rotation matrix."""
+    R = np.asarray(R, float)
+    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
+    x = np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2
+    y = np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2
+    z = np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2
+    x = np.copysign(x, R[2, 1] - R[1, 2])
+    y = np.copysign(y, R[0, 2] - R[2, 0])
+    z = np.copysign(z, R[1, 0] - R[0, 1])
+    q = np.array([x, y, z, w])
+    return q / np.linalg.norm(q)
 
 
 def _rodrigues(w: np.ndarray) -> np.ndarray:
@@ -111,7 +157,8 @@ class BottleFit:
     X_WB: 4x4 pose of the bottle frame in world (yaw a convention).
     cov_pose: 5x5 covariance of (p_WB (3, m^2), rotations about x_B, y_B (rad^2)).
     rms_m: weighted rms residual; inlier_fraction: |r| < 3 scale; cost: mean
-    robust cost (m^2); n_points: points used."""
+    robust cost (m^2); n_points: points used; dilation_m: estimated uniform
+    surface offset (fit_dilation), else 0."""
 
     X_WB: np.ndarray
     cov_pose: np.ndarray
@@ -121,6 +168,7 @@ class BottleFit:
     n_points: int
     iterations: int
     converged: bool
+    dilation_m: float = 0.0
 
     @property
     def axis_W(self) -> np.ndarray:
@@ -142,70 +190,231 @@ class BottleFit:
 
 def fit_bottle(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape, X_WB0: np.ndarray,
                max_iterations: int = 30, cap_only: bool = False, fit_rotation: bool = True,
+               fit_dilation: bool = False, dilation_prior_m: float = 0.002,
                robust_scale_min_m: float = 0.0015) -> BottleFit:
     """Robust Levenberg-Marquardt fit of the bottle shape to points p_W (N, 3,
     world, m) with per-point noise sigma_m (N, m), from the initial pose X_WB0
-    (4x4). cap_only uses the cap cylinder alone as the shape; fit_rotation=False
-    keeps the axis of X_WB0 and fits the translation only (the pose covariance
-    then has zero rotation entries)."""
-    npar = 5 if fit_rotation else 3
+    (4x4).
+
+    cap_only uses the cap cylinder alone as the shape; fit_rotation=False keeps
+    the axis of X_WB0 and fits the translation only (the pose covariance then
+    has zero rotation entries); fit_dilation also estimates a uniform surface
+    offset (the shape grown by `dilation_m`, weak zero-mean prior of sd
+    dilation_prior_m): a sensor or renderer that shows surfaces a little
+    outside (or inside) the true ones then does not shift the centre."""
+    n_pose = 5 if fit_rotation else 3
+    npar = n_pose + (1 if fit_dilation else 0)
     P = np.asarray(p_W, float)
-    c = np.maximum(2.5 * np.asarray(sigma_m, float), robust_scale_min_m)
+    sig = np.asarray(sigma_m, float)
+    c = np.maximum(2.5 * sig, robust_scale_min_m)
+    prior_w = (float(np.median(sig)) / dilation_prior_m) if fit_dilation else 0.0
     o = X_WB0[:3, 3].astype(float).copy()
     R = X_WB0[:3, :3].astype(float).copy()
+    delta = 0.0
     lam = 1e-3
     converged = False
 
-    def evaluate(o, R):
+    def evaluate(o, R, delta):
         q = P - o
         d, n_B = _sdf_and_normal(q @ R, shape, cap_only)
-        return q, d, n_B @ R.T
+        return q, d - delta, n_B @ R.T
 
-    def robust_cost(d):
-        return float(np.mean(0.5 * c * c * np.log1p((d / c) ** 2)))
+    def robust_cost(d, delta):
+        return float(np.mean(0.5 * c * c * np.log1p((d / c) ** 2))
+                     + 0.5 * (prior_w * delta) ** 2 / len(d))
 
-    q, d, n_W = evaluate(o, R)
-    cost = robust_cost(d)
+    def jacobian(q, n_W, R):
+        qxn = np.cross(q, n_W)
+        cols = [-n_W]
+        if fit_rotation:
+            cols += [-(qxn @ R[:, 0])[:, None], -(qxn @ R[:, 1])[:, None]]
+        if fit_dilation:
+            cols.append(-np.ones((len(q), 1)))
+        return np.hstack(cols)
+
+    q, d, n_W = evaluate(o, R, delta)
+    cost = robust_cost(d, delta)
     it = 0
     for it in range(1, max_iterations + 1):
         w = 1.0 / (1.0 + (d / c) ** 2)
-        qxn = np.cross(q, n_W)
-        J = np.column_stack([-n_W, -(qxn @ R[:, 0]), -(qxn @ R[:, 1])])[:, :npar]
+        J = jacobian(q, n_W, R)
         JtW = J.T * w
         A = JtW @ J
         b = -JtW @ d
+        if fit_dilation:
+            A[-1, -1] += prior_w ** 2
+            b[-1] -= prior_w ** 2 * delta
         improved = False
         for _ in range(8):
             step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-9), b)
             o_new = o + step[:3]
             R_new = _rodrigues(step[3] * R[:, 0] + step[4] * R[:, 1]) @ R if fit_rotation else R
-            q_n, d_n, n_n = evaluate(o_new, R_new)
-            cost_n = robust_cost(d_n)
+            delta_new = delta + (step[-1] if fit_dilation else 0.0)
+            q_n, d_n, n_n = evaluate(o_new, R_new, delta_new)
+            cost_n = robust_cost(d_n, delta_new)
             if cost_n <= cost:
-                o, R, q, d, n_W, cost = o_new, R_new, q_n, d_n, n_n, cost_n
+                o, R, delta, q, d, n_W, cost = o_new, R_new, delta_new, q_n, d_n, n_n, cost_n
                 lam = max(lam * 0.3, 1e-7)
                 improved = True
                 break
             lam *= 10.0
-        if not improved or (np.linalg.norm(step[:3]) < 2e-6 and np.linalg.norm(step[3:]) <= 2e-5):
+        if not improved or np.linalg.norm(step[:3]) < 2e-6 and np.linalg.norm(step[3:]) <= 2e-5:
             converged = True
             break
     # Re-orthonormalise, keep the yaw convention of the axis.
     R = frame_from_axis(R[:, 2])
     X = np.eye(4)
     X[:3, :3], X[:3, 3] = R, o
-    q, d, n_W = evaluate(o, R)
+    q, d, n_W = evaluate(o, R, delta)
     w = 1.0 / (1.0 + (d / c) ** 2)
-    qxn = np.cross(q, n_W)
-    J = np.column_stack([-n_W, -(qxn @ R[:, 0]), -(qxn @ R[:, 1])])[:, :npar]
+    J = jacobian(q, n_W, R)
     A = (J.T * w) @ J
+    if fit_dilation:
+        A[-1, -1] += prior_w ** 2
     dof = max(len(d) - npar, 1)
     s2 = float(np.sum(w * d * d) / dof)
     cov = np.zeros((5, 5))
     try:
-        cov[:npar, :npar] = s2 * np.linalg.inv(A + 1e-12 * np.eye(npar))
+        full = s2 * np.linalg.inv(A + 1e-12 * np.eye(npar))
+        cov[:n_pose, :n_pose] = full[:n_pose, :n_pose]
     except np.linalg.LinAlgError:
-        cov[:npar, :npar] = np.eye(npar)
+        cov[:n_pose, :n_pose] = np.eye(n_pose)
     return BottleFit(X_WB=X, cov_pose=cov, rms_m=float(np.sqrt(np.sum(w * d * d) / np.sum(w))),
                      inlier_fraction=float(np.mean(np.abs(d) < 3 * c)),
-                     cost=robust_cost(d), n_points=len(d), iterations=it, converged=converged)
+                     cost=robust_cost(d, delta), n_points=len(d), iterations=it, converged=converged,
+                     dilation_m=float(delta))
+
+
+def _ray_capped_cylinder(o: np.ndarray, d: np.ndarray, radius: float, z0: float, z1: float):
+    """Entry distance along rays o + t d (bottle frame, d unit, (N, 3)) into a
+    capped cylinder about z_B; NaN where the ray misses it."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        # Slab z0 <= z <= z1.
+        ta = (z0 - o[:, 2]) / d[:, 2]
+        tb = (z1 - o[:, 2]) / d[:, 2]
+        t_slab_in, t_slab_out = np.minimum(ta, tb), np.maximum(ta, tb)
+        # Infinite cylinder x^2 + y^2 <= r^2.
+        a = d[:, 0] ** 2 + d[:, 1] ** 2
+        b = 2 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1])
+        c = o[:, 0] ** 2 + o[:, 1] ** 2 - radius ** 2
+        disc = b * b - 4 * a * c
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        t_cyl_in = np.where(a > 1e-12, (-b - sq) / (2 * a), -np.inf)
+        t_cyl_out = np.where(a > 1e-12, (-b + sq) / (2 * a), np.inf)
+        inside_axial = c <= 0
+        t_cyl_in = np.where((a <= 1e-12) & ~inside_axial, np.nan, t_cyl_in)
+        t_in = np.maximum(t_slab_in, t_cyl_in)
+        t_out = np.minimum(t_slab_out, t_cyl_out)
+        hit = (disc >= 0) & (t_in <= t_out) & (t_in > 0)
+    return np.where(hit, t_in, np.nan)
+
+
+def fit_cap_along_rays(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape,
+                       X_WB0: np.ndarray, p_W_camera: np.ndarray, fit_dilation: bool = True,
+                       dilation_prior_m: float = 0.002, max_iterations: int = 20,
+                       prior_cov_m2: np.ndarray | None = None,
+                       robust_scale_min_m: float = 0.0015) -> BottleFit:
+    """Translation (and optionally a uniform surface offset) of the cap cylinder
+    with the axis of X_WB0 kept, from depth residuals measured *along each
+    pixel's ray* (camera centre p_W_camera, world, m): the depth noise acts
+    along the ray, so unlike closest-point residuals this is not biased near
+    the cap's rims (where a noisy point is otherwise matched to the nearer
+    face). Rays that miss the predicted cap use the signed distance instead.
+    prior_cov_m2 (3x3, m^2): gaussian prior on the translation around X_WB0
+    (the whole-bottle fit): it fixes what the cap alone cannot see (e.g. the
+    position along the axis of a lying bottle whose cap end is hidden).
+    p_W (N, 3) world m, sigma_m (N,) m. Returns a BottleFit (rotation
+    covariance zero)."""
+    P = np.asarray(p_W, float)
+    cam = np.asarray(p_W_camera, float)
+    ray = P - cam
+    t_meas = np.linalg.norm(ray, axis=1)
+    dirs = ray / t_meas[:, None]
+    sig = np.asarray(sigma_m, float)
+    c = np.maximum(2.5 * sig, robust_scale_min_m)
+    R = X_WB0[:3, :3].astype(float).copy()
+    npar = 4 if fit_dilation else 3
+    s_ref = float(np.median(sig))
+    prior_w = s_ref / dilation_prior_m if fit_dilation else 0.0
+    Lam = np.zeros((3, 3)) if prior_cov_m2 is None else s_ref ** 2 * np.linalg.inv(prior_cov_m2)
+    x0 = X_WB0[:3, 3].astype(float).copy()
+    d_B = dirs @ R
+    z0c = shape.cap_z - 0.5 * shape.cap_length
+
+    def residual(x):
+        o = x[:3]
+        delta = x[3] if fit_dilation else 0.0
+        o_B = (cam - o) @ R
+        o_B = np.broadcast_to(o_B, d_B.shape)
+        t_mod = _ray_capped_cylinder(o_B, d_B, shape.cap_radius + delta, z0c - delta,
+                                     shape.cap_top_z + delta)
+        r = t_meas - t_mod
+        miss = ~np.isfinite(r)
+        if miss.any():
+            p_B = (P[miss] - o) @ R
+            r[miss] = _capped_cylinder_sdf(p_B, shape.cap_radius, z0c, shape.cap_top_z) - delta
+        return r
+
+    def cost_of(r, x):
+        pr = (prior_w * x[3]) ** 2 if fit_dilation else 0.0
+        dx = x[:3] - x0
+        pr += float(dx @ Lam @ dx)
+        return float(np.mean(0.5 * c * c * np.log1p((r / c) ** 2)) + 0.5 * pr / len(r))
+
+    x = np.zeros(npar)
+    x[:3] = X_WB0[:3, 3]
+    r = residual(x)
+    cost = cost_of(r, x)
+    lam, h, converged, it = 1e-3, 1e-6, False, 0
+    for it in range(1, max_iterations + 1):
+        w = 1.0 / (1.0 + (r / c) ** 2)
+        J = np.empty((len(r), npar))
+        for k in range(npar):
+            xk = x.copy()
+            xk[k] += h
+            J[:, k] = (residual(xk) - r) / h
+        JtW = J.T * w
+        A = JtW @ J
+        b = -JtW @ r
+        if fit_dilation:
+            A[3, 3] += prior_w ** 2
+            b[3] -= prior_w ** 2 * x[3]
+        A[:3, :3] += Lam
+        b[:3] -= Lam @ (x[:3] - x0)
+        improved = False
+        for _ in range(8):
+            step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), b)
+            x_new = x + step
+            r_new = residual(x_new)
+            cost_new = cost_of(r_new, x_new)
+            if cost_new <= cost:
+                x, r, cost = x_new, r_new, cost_new
+                lam = max(lam * 0.3, 1e-7)
+                improved = True
+                break
+            lam *= 10.0
+        if not improved or np.linalg.norm(step) < 2e-6:
+            converged = True
+            break
+    w = 1.0 / (1.0 + (r / c) ** 2)
+    J = np.empty((len(r), npar))
+    for k in range(npar):
+        xk = x.copy()
+        xk[k] += h
+        J[:, k] = (residual(xk) - r) / h
+    A = (J.T * w) @ J
+    if fit_dilation:
+        A[3, 3] += prior_w ** 2
+    A[:3, :3] += Lam
+    s2 = float(np.sum(w * r * r) / max(len(r) - npar, 1))
+    cov = np.zeros((5, 5))
+    try:
+        cov[:3, :3] = (s2 * np.linalg.inv(A + 1e-15 * np.eye(npar)))[:3, :3]
+    except np.linalg.LinAlgError:
+        cov[:3, :3] = np.eye(3)
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = R, x[:3]
+    return BottleFit(X_WB=X, cov_pose=cov, rms_m=float(np.sqrt(np.sum(w * r * r) / np.sum(w))),
+                     inlier_fraction=float(np.mean(np.abs(r) < 3 * c)), cost=cost, n_points=len(r),
+                     iterations=it, converged=converged,
+                     dilation_m=float(x[3]) if fit_dilation else 0.0)

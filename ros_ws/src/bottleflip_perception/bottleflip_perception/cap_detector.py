@@ -25,7 +25,8 @@ import yaml
 
 from bottleflip_sim.camera import CameraModel, project
 
-from .bottle_fit import BottleFit, BottleShape, fit_bottle, frame_from_axis, shape_sdf
+from .bottle_fit import (BottleFit, BottleShape, fit_bottle, fit_cap_along_rays, frame_from_axis,
+                         shape_sdf)
 from .point_cloud import world_points
 from .segmentation import SegmentationParams, segment_object
 
@@ -43,20 +44,45 @@ class DetectorParams:
     """Detector tunables (m, rad unless stated); see config/perception.yaml."""
 
     min_valid_fraction: float = 0.2
-    max_fit_points: int = 1500
-    coarse_fit_points: int = 300
+    max_fit_points: int = 1000
+    coarse_fit_points: int = 250
     coarse_iterations: int = 12
     fine_iterations: int = 30
     min_sigma_m: float = 0.0005
-    model_error_m: float = 0.0005          # covariance floor for shape/model mismatch
+    model_error_m: float = 0.0003          # covariance floor for shape/model mismatch
     min_inlier_fraction: float = 0.7
     max_rms_m: float = 0.004
     min_cap_points: int = 8
+    min_cap_points_out_of_view: int = 40
     cap_point_band_m: float = 0.003
+    early_accept_inlier_fraction: float = 0.97
+    early_accept_rms_m: float = 0.0015
     refine_cap: bool = True
     cap_refine_max_shift_m: float = 0.005
+    cap_fit_dilation: bool = True
+    cap_fit_along_rays: bool = True
+    cap_fit_max_points: int = 300
+    cap_prior_model_error_m: float = 0.002
+    cap_dilation_prior_m: float = 0.002
     seed: int = 0
     segmentation: SegmentationParams = field(default_factory=SegmentationParams)
+
+
+def default_params_path() -> str | None:
+    """The packaged config/perception.yaml (source tree or install space), or
+    None (then the DetectorParams defaults, which are the same values)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    cands = [os.path.join(here, '..', 'config', 'perception.yaml')]
+    try:  # installed: share/bottleflip_perception/config
+        from ament_index_python.packages import get_package_share_directory
+        cands.append(os.path.join(get_package_share_directory('bottleflip_perception'),
+                                  'config', 'perception.yaml'))
+    except Exception:  # noqa: BLE001 - no ament index outside a ROS environment
+        pass
+    for c in cands:
+        if os.path.isfile(c):
+            return os.path.abspath(c)
+    return None
 
 
 def load_detector_params(path: str | None = None, overrides: dict | None = None) -> DetectorParams:
@@ -65,9 +91,7 @@ def load_detector_params(path: str | None = None, overrides: dict | None = None)
     sections), with optional overrides of the same layout."""
     raw: dict = {}
     if path is None:
-        here = os.path.dirname(os.path.abspath(__file__))
-        cand = os.path.join(here, '..', 'config', 'perception.yaml')
-        path = cand if os.path.isfile(cand) else None
+        path = default_params_path()
     if path:
         with open(path) as f:
             raw = yaml.safe_load(f) or {}
@@ -77,7 +101,8 @@ def load_detector_params(path: str | None = None, overrides: dict | None = None)
     seg_keys = {f.name for f in fields(SegmentationParams)}
     det = {k: v for k, v in (raw.get('detector') or {}).items() if k in det_keys}
     seg = {k: v for k, v in (raw.get('segmentation') or {}).items() if k in seg_keys}
-    unknown = (set((raw.get('detector') or {})) - det_keys) | (set((raw.get('segmentation') or {})) - seg_keys)
+    unknown = ((set(raw.get('detector') or {}) - det_keys)
+               | (set(raw.get('segmentation') or {}) - seg_keys))
     if unknown:
         raise ValueError(f'perception params: unknown fields {sorted(unknown)}')
     return DetectorParams(segmentation=SegmentationParams(**seg), **det)
@@ -109,6 +134,7 @@ class CapDetection:
 
     @property
     def ok(self) -> bool:
+        """True when the cap was found (status OK)."""
         return self.status == OK
 
 
@@ -193,12 +219,18 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
         hyps = _hypotheses(P, cand.support.normal, cand.support.height(P), shape)
         nc = min(prm.coarse_fit_points, len(P))
         sub = rng.choice(len(P), nc, replace=False) if len(P) > nc else np.arange(len(P))
-        coarse = [fit_bottle(P[sub], sig[sub], shape, X0, max_iterations=prm.coarse_iterations)
-                  for X0 in hyps]
+        coarse = []
+        for X0 in hyps:
+            coarse.append(fit_bottle(P[sub], sig[sub], shape, X0, max_iterations=prm.coarse_iterations))
+            c0 = coarse[-1]
+            # The first (upright) hypothesis fitting this well settles it.
+            if (c0.inlier_fraction >= prm.early_accept_inlier_fraction
+                    and c0.rms_m <= prm.early_accept_rms_m):
+                break
         best = min(coarse, key=lambda f: f.cost)
         plausible = best.inlier_fraction >= prm.min_inlier_fraction and best.rms_m <= prm.max_rms_m
         return dict(cand=cand, P_all=P_all, sig_all=sig_all, P=P, sig=sig, coarse=best,
-                    plausible=plausible, hyps=len(hyps))
+                    plausible=plausible, hyps=len(coarse))
 
     # 4. shape fit per candidate cluster (largest first) from several
     # hypotheses, coarse; the largest bottle-shaped one is refined.
@@ -208,7 +240,6 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
     P_all, sig_all, P, sig = pick['P_all'], pick['sig_all'], pick['P'], pick['sig']
     mask = pick['cand'].mask
     n_obj = len(P_all)
-    hyps = range(pick['hyps'])
     touches_border = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
     fit: BottleFit = fit_bottle(P, sig, shape, pick['coarse'].X_WB, max_iterations=prm.fine_iterations)
 
@@ -230,14 +261,34 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
     if prm.refine_cap and cap_points >= prm.min_cap_points:
         # The cap alone, axis kept from the whole-bottle fit: the grasp target
         # should not inherit the body's and neck's shape errors (a rendered or
-        # real bottle is never exactly the nominal primitives).
-        cap_fit = fit_bottle(P_all[on_cap], sig_all[on_cap], shape, fit.X_WB,
-                             max_iterations=prm.fine_iterations, cap_only=True, fit_rotation=False)
-        if cap_fit.converged and np.linalg.norm(cap_fit.X_WB[:3, 3] - fit.X_WB[:3, 3]) < prm.cap_refine_max_shift_m:
+        # real bottle is never exactly the nominal primitives). Residuals along
+        # the pixel rays (the direction of the depth noise) and a uniform
+        # surface offset: unbiased at the cap's rims and against a sensor that
+        # shows surfaces slightly outside the true ones.
+        sel = np.flatnonzero(on_cap)
+        if len(sel) > prm.cap_fit_max_points:
+            sel = rng.choice(sel, prm.cap_fit_max_points, replace=False)
+        if prm.cap_fit_along_rays:
+            prior = fit.point_cov(shape.cap_z) + prm.cap_prior_model_error_m ** 2 * np.eye(3)
+            cap_fit = fit_cap_along_rays(P_all[sel], sig_all[sel], shape, fit.X_WB, X_WC[:3, 3],
+                                         fit_dilation=prm.cap_fit_dilation,
+                                         dilation_prior_m=prm.cap_dilation_prior_m,
+                                         max_iterations=prm.fine_iterations, prior_cov_m2=prior)
+        else:
+            cap_fit = fit_bottle(P_all[sel], sig_all[sel], shape, fit.X_WB,
+                                 max_iterations=prm.fine_iterations, cap_only=True, fit_rotation=False,
+                                 fit_dilation=prm.cap_fit_dilation,
+                                 dilation_prior_m=prm.cap_dilation_prior_m)
+        shift = float(np.linalg.norm(cap_fit.X_WB[:3, 3] - fit.X_WB[:3, 3]))
+        # (LM only accepts cost decreases: an unconverged result is still the best seen.)
+        if shift < prm.cap_refine_max_shift_m:
             p_cap = cap_fit.point_W(shape.cap_top_z)
-            # Position from the cap, tilt uncertainty from the whole bottle.
-            cov_tilt = fit.point_cov(shape.cap_top_z) - fit.point_cov(0.0)
-            cov = cap_fit.point_cov(shape.cap_top_z) + np.clip(cov_tilt, 0.0, None) * np.eye(3)
+            # Position from the cap fit; the axis uncertainty of the bottle fit
+            # acts through the lever from the cap's centre to its top.
+            R = fit.X_WB[:3, :3]
+            lever = (shape.cap_top_z - shape.cap_z) * R[:, 2]
+            G_rot = np.column_stack([np.cross(R[:, 0], lever), np.cross(R[:, 1], lever)])
+            cov = cap_fit.cov_pose[:3, :3] + G_rot @ fit.cov_pose[3:, 3:] @ G_rot.T
         else:
             cap_fit = None
     cov = cov + prm.model_error_m ** 2 * np.eye(3)
@@ -246,8 +297,10 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
                        bottle_points=bottle_points, fit_rms_m=fit.rms_m,
                        extra=dict(object_points=n_obj, valid_fraction=frac,
                                   inlier_fraction=fit.inlier_fraction, iterations=fit.iterations,
-                                  support_z_m=pick['cand'].support.z_m, candidates=len(tried), touches_border=touches_border,
-                                  hypotheses=len(hyps), cap_refined=cap_fit is not None,
+                                  support_z_m=pick['cand'].support.z_m, candidates=len(tried),
+                                  touches_border=touches_border,
+                                  hypotheses=pick['hyps'], cap_refined=cap_fit is not None,
+                                  cap_dilation_m=cap_fit.dilation_m if cap_fit is not None else None,
                                   p_W_cap_bottle_fit=fit.point_W(shape.cap_top_z)))
     # 5. is it a bottle, and was its cap seen?
     if fit.inlier_fraction < prm.min_inlier_fraction or fit.rms_m > prm.max_rms_m:
@@ -263,7 +316,10 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
         u, v = project(p_C_cap, model)
         r_px = model.fx * shape.cap_radius / p_C_cap[2]
         in_view = bool(-r_px <= u <= model.width - 1 + r_px and -r_px <= v <= model.height - 1 + r_px)
-    if cap_points < prm.min_cap_points or not in_view:
+    # The cap's top centre may be just outside the image while much of the cap
+    # is seen: trust the fit then (the message says so).
+    partly = not in_view and cap_points >= prm.min_cap_points_out_of_view
+    if cap_points < prm.min_cap_points or (not in_view and not partly):
         det.status = NOT_VISIBLE
         det.message = (f'not visible: bottle found ({bottle_points} points) but its cap is '
                        f'{"out of view" if not in_view else "hidden"} ({cap_points} cap points, '
@@ -273,5 +329,6 @@ def detect_cap(depth: np.ndarray, model: CameraModel, X_WC: np.ndarray, shape: B
     det.message = (f'ok: cap at ({p_cap[0]:.4f}, {p_cap[1]:.4f}, {p_cap[2]:.4f}) m, '
                    f'tilt {np.degrees(tilt):.1f} deg, sd ({sd[0]:.1f}, {sd[1]:.1f}, {sd[2]:.1f}) mm, '
                    f'{cap_points} cap / {bottle_points} bottle points'
-                   + (', partial view (object at the image border)' if touches_border else ''))
+                   + (', partial view (object at the image border)' if touches_border else '')
+                   + (', cap top centre outside the image' if partly else ''))
     return done(det)

@@ -157,33 +157,37 @@ def segment_object(p_W_img: np.ndarray, valid: np.ndarray, sigma_img: np.ndarray
     # Planes from every k-th point (speed), labels for all points afterwards.
     k = max(1, len(P) // prm.plane_search_points)
     planes, _ = find_horizontal_planes(P[::k], sig[::k], prm, min_points=prm.plane_min_points // k)
-    thr = prm.plane_inlier_base_m + 3.0 * sig
-    labels = np.full(len(P), -1, int)
-    for i in range(len(planes) - 1, -1, -1):
-        labels[(np.abs(planes[i].height(P)) < thr)] = i
     seg = Segmentation(planes=planes)
     if not planes:
         seg.reason = 'no support plane (platform) found'
         return seg
-    # Height above the highest plane that lies below each point.
-    heights = np.stack([pl.height(P) for pl in planes], axis=1)   # N x nplanes
-    below = heights > -(prm.plane_inlier_base_m + 3.0 * sig)[:, None]
-    h = np.where(below, heights, np.inf).min(axis=1)
-    cand = (labels < 0) & (h > prm.min_height_m) & (h < prm.max_height_m)
+    thr = prm.plane_inlier_base_m + 3.0 * sig
+    # Per plane (at most a few), not axis-1 reductions: those are slow in numpy.
+    on_plane = np.zeros(len(P), bool)
+    h = np.full(len(P), np.inf)          # height above the highest plane below the point
+    for pl in planes:
+        hp = pl.height(P)
+        on_plane |= np.abs(hp) < thr
+        h = np.where(hp > -thr, np.minimum(h, hp), h)
+    cand = ~on_plane & (h > prm.min_height_m) & (h < prm.max_height_m)
     mask = np.zeros(H * W, np.uint8)
     mask[idx[cand]] = 1
     mask = mask.reshape(H, W)
     # Cut the image grid where neighbouring points are far apart in 3-D (an
     # occluding edge: a bottle in front of a platform wall is not one object).
     jump = np.zeros((H, W), bool)
-    for dv, du in ((0, 1), (1, 0)):
-        a = p_W_img[:H - dv, :W - du]
-        b = p_W_img[dv:, du:]
-        both = (mask[:H - dv, :W - du] > 0) & (mask[dv:, du:] > 0)
-        with np.errstate(invalid='ignore'):
-            far = both & (np.linalg.norm(a - b, axis=2) > prm.max_neighbour_gap_m)
-        jump[:H - dv, :W - du] |= far
-        jump[dv:, du:] |= far
+    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    if len(rows):
+        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1   # bounding box
+        Pb, mb, jb = p_W_img[r0:r1, c0:c1], mask[r0:r1, c0:c1] > 0, jump[r0:r1, c0:c1]
+        h, w = mb.shape
+        gap2 = prm.max_neighbour_gap_m ** 2
+        for dv, du in ((0, 1), (1, 0)):
+            diff = Pb[:h - dv, :w - du] - Pb[dv:, du:]
+            with np.errstate(invalid='ignore'):
+                far = mb[:h - dv, :w - du] & mb[dv:, du:] & (np.einsum('ijk,ijk->ij', diff, diff) > gap2)
+            jb[:h - dv, :w - du] |= far
+            jb[dv:, du:] |= far
     mask[jump] = 0
     # Close 1-pixel holes (dropouts) so a bottle stays one component; the
     # closing must not bridge the cuts just made.

@@ -157,3 +157,39 @@ def test_partial_view(scene, params):
     assert near.status == OK and near.extra['touches_border'], near.message
     assert _err(near, scene) < 0.005
     assert far.status == NOT_VISIBLE and 'out of view' in far.message, far.message
+
+
+def test_tall_distractor_next_to_the_bottle(scene, params):
+    """A 26 cm tall box on the platform beside the bottle: its top is the
+    closest point and its cluster the largest; the detector still takes the
+    bottle-shaped cluster."""
+    half = [0.04, 0.04, 0.13]
+    pos = (scene.sc.p_W_start + [0.0, -0.09, half[2]]).tolist()
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=scene.client)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, physicsClientId=scene.client)
+    box = p.createMultiBody(0, col, vis, basePosition=pos, physicsClientId=scene.client)
+    try:
+        scene.place_upright(0.02, 0.04, 0.0)
+        _, depth = scene.render(rng=np.random.default_rng(7), noise=True)
+        det = detect_cap(depth, scene.model, scene.X_WC, scene.shape, params)
+        paper = detect_cap_paper(depth, scene.model, scene.X_WC)
+    finally:
+        p.removeBody(box, physicsClientId=scene.client)
+    assert det.status == OK, det.message
+    assert det.extra['candidates'] >= 2
+    assert _err(det, scene) < CAP_ERR_NOISE_ON_M
+    assert _err(paper, scene) > 0.05
+
+
+def test_home_view_sees_the_whole_bottle(scene, params):
+    """The scenario's camera mount: from home_q the bottle at each corner of
+    the +-random_xy_offset_m square is fully inside the image (not at the
+    border) and its cap is seen."""
+    a = float(scene.sc.bottle['random_xy_offset_m'])
+    for dx, dy in ((-a, -a), (-a, a), (a, -a), (a, a)):
+        scene.place_upright(dx, dy, 0.0)
+        _, depth = scene.render(noise=False)
+        det = detect_cap(depth, scene.model, scene.X_WC, scene.shape, params)
+        assert det.status == OK, (dx, dy, det.message)
+        assert not det.extra['touches_border'], (dx, dy)
+        assert det.cap_points > 50 and det.bottle_points > 1500, (dx, dy, det.cap_points, det.bottle_points)

@@ -75,8 +75,13 @@ class FreeBottleScene:
         p.resetBasePositionAndOrientation(self.platform, c.tolist(), [0, 0, 0, 1],
                                           physicsClientId=self.c)
 
-    def _in_contact(self) -> bool:
-        return len(p.getContactPoints(self.bottle, physicsClientId=self.c)) > 0
+    def _contact_body(self):
+        """Body id the bottle touches (target platform preferred), or None."""
+        cps = p.getContactPoints(self.bottle, physicsClientId=self.c)
+        if not cps:
+            return None
+        ids = {cp[2] for cp in cps}
+        return self.platform if self.platform in ids else ids.pop()
 
     def run(self, X_WB0, w_WB0, v_WBcm0, flip_dir_W=None, max_flight_s=3.0,
             max_settle_s=None) -> ThrowResult:
@@ -104,6 +109,7 @@ class FreeBottleScene:
         t_imp = None
         imp_angle = float('nan')
         t_rest = None
+        first_hit = None
         while True:
             p.stepSimulation(physicsClientId=self.c)
             t += dt
@@ -112,9 +118,11 @@ class FreeBottleScene:
                 a = tilt_about_flip_axis(X[:3, :3], d)
                 flip += (a - prev + math.pi) % (2 * math.pi) - math.pi
                 prev = a
-                if self._in_contact():
+                hit = self._contact_body()
+                if hit is not None:
                     t_imp = t
                     imp_angle = a
+                    first_hit = hit
                 elif t > max_flight_s:
                     break
                 continue
@@ -142,8 +150,8 @@ class FreeBottleScene:
             reason = 'no_contact'
         elif success:
             reason = 'success'
-        elif not on_top and not on_target:
-            reason = 'missed_platform' if upright or tilt > 1.0 else 'off_target'
+        elif first_hit != self.platform:
+            reason = 'missed_platform'
         elif not upright:
             reason = 'fell_over'
         elif not on_target:

@@ -9,6 +9,7 @@ matrices X_W<frame> in metres; joint angles in rad. No ROS import.
 """
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
@@ -50,17 +51,22 @@ class _Kin:
         self.fid = model.getFrameId(frame_name)
 
 
-_CACHE: dict = {}
+# Per-thread cache: pinocchio Data is scratch space, so concurrent service
+# callbacks must not share it.
+_LOCAL = threading.local()
 
 
 def _kin(model, frame_name: str) -> _Kin:
+    cache = getattr(_LOCAL, 'cache', None)
+    if cache is None:
+        cache = _LOCAL.cache = {}
     key = (id(model), frame_name)
-    k = _CACHE.get(key)
+    k = cache.get(key)
     if k is None or k.model is not model:
         k = _Kin(model, frame_name)
-        if len(_CACHE) > 32:
-            _CACHE.clear()
-        _CACHE[key] = k
+        if len(cache) > 32:
+            cache.clear()
+        cache[key] = k
     return k
 
 

@@ -56,39 +56,39 @@ def _geom(params: BottleParams):
 
 
 def _r_edge_to_com(theta: float, s: int, R: float, hc: float) -> np.ndarray:
-    """(x, z) vector from edge s to the COM at tilt theta (rad, + = top forward)."""
-    xb = np.array([math.cos(theta), -math.sin(theta)])
-    zb = np.array([math.sin(theta), math.cos(theta)])
-    return -s * R * xb + hc * zb
+    """(x, z) vector (m) from rim edge s to the COM at tilt theta (rad, + = top forward)."""
+    return np.array(_r_xz(theta, s, R, hc))
+
+
+def _r_xz(theta, s, R, hc):
+    c, sn = math.cos(theta), math.sin(theta)
+    return (-s * R * c + hc * sn, s * R * sn + hc * c)
 
 
 def impact_about_edge(theta: float, s: int, vx: float, vz: float, w: float,
                       params: BottleParams, mu: float) -> tuple[float, bool, np.ndarray]:
     """Plastic impact of rim edge s at tilt theta (rad) with COM velocity
-    (vx, vz) m/s and spin w rad/s (planar). Returns (w+ rad/s, slid, v+ (2,))."""
+    (vx, vz) m/s and spin w rad/s (planar). Returns (w+ rad/s, slid, v+ (2,) m/s)."""
     R, hc, I, m = _geom(params)
-    r = _r_edge_to_com(theta, s, R, hc)
-    Ic = I + m * float(r @ r)
-    L = I * w + m * (r[1] * vx - r[0] * vz)
+    rx, rz = _r_xz(theta, s, R, hc)
+    Ic = I + m * (rx * rx + rz * rz)
+    L = I * w + m * (rz * vx - rx * vz)
     wp = L / Ic
-    vp = wp * np.array([r[1], -r[0]])
-    P = m * (vp - np.array([vx, vz]))
-    if P[1] > 0 and abs(P[0]) <= mu * P[1]:
-        return wp, False, vp
+    vpx, vpz = wp * rz, -wp * rx
+    Px, Pz = m * (vpx - vx), m * (vpz - vz)
+    if Pz > 0 and abs(Px) <= mu * Pz:
+        return wp, False, np.array([vpx, vpz])
     # sliding impact: impulse on the friction cone edge opposing the slip of the
     # contact point; the normal impulse makes the contact's normal velocity zero.
-    v_c = np.array([vx, vz]) + w * np.array([-r[1], r[0]])     # contact point velocity
-    sigma = 1.0 if v_c[0] > 0 else -1.0
-    # unknown Pz; Px = -sigma mu Pz. rc = contact - COM = -r
-    rc = -r
-    dir_ = np.array([-sigma * mu, 1.0])
-    # v_c,z after = vz + Pz/m + (w + (rc x P)_y / I) * r[0]  (contact velocity z = v_z + w r_x)
-    torque_per_Pz = rc[1] * dir_[0] - rc[0] * dir_[1]
-    a = 1.0 / m + torque_per_Pz / I * r[0]
-    b = vz + w * r[0]
+    vcx = vx - w * rz                       # contact point velocity, x
+    sigma = 1.0 if vcx > 0 else -1.0
+    dx = -sigma * mu                        # impulse direction (dx, 1) per unit Pz
+    # rc = contact - COM = -r; angular impulse per Pz about the COM: (rc x d)_y
+    torque_per_Pz = (-rz) * dx - (-rx) * 1.0
+    a = 1.0 / m + torque_per_Pz / I * rx    # contact z-velocity = v_z + w r_x
+    b = vz + w * rx
     Pz = max(0.0, -b / a) if abs(a) > 1e-12 else 0.0
-    Pv = dir_ * Pz
-    vp = np.array([vx, vz]) + Pv / m
+    vp = np.array([vx + dx * Pz / m, vz + Pz / m])
     wp = w + torque_per_Pz * Pz / I
     return wp, True, vp
 
@@ -151,9 +151,11 @@ def _rock(theta0: float, w0: float, s: int, params: BottleParams, max_phases: in
         if E >= E_bar_flat:
             return False, margin, ('tips_forward' if s > 0 else 'tips_backward'), math.pi / 2, \
                 phases
-        if E < 1e-4 * E_bar_flat:
-            return True, margin, 'stands', max_tilt, phases
         max_tilt = max(max_tilt, alpha - math.acos(min(1.0, (hc + E / (m * g)) / rho)))
+        if abs(e_flat) < 1.0 or E < 1e-4 * E_bar_flat:
+            # below the barrier after a flat impact: every later rocking phase
+            # returns to flat with this energy and loses a factor e^2 more: it stands
+            return True, margin, 'stands', max_tilt, phases
     return True, margin, 'stands', max_tilt, phases
 
 
@@ -171,11 +173,10 @@ def landing_outcome(impact_angle: float, vx: float, vz: float, w: float,
     s = 1 if impact_angle >= 0.0 else -1
     wp, slid, vp = impact_about_edge(impact_angle, s, vx, vz, w, params, mu)
     R, hc, I, m = _geom(params)
-    r = _r_edge_to_com(impact_angle, s, R, hc)
+    rx, rz = _r_xz(impact_angle, s, R, hc)
     # lift-off check right after the impact: normal force while pivoting
-    rho2 = float(r @ r)
-    Ic = I + m * rho2
-    N = m * (params.gravity_m_s2 - wp * wp * r[1] - m * params.gravity_m_s2 * r[0] ** 2 / Ic)
+    Ic = I + m * (rx * rx + rz * rz)
+    N = m * (params.gravity_m_s2 - wp * wp * rz - m * params.gravity_m_s2 * rx * rx / Ic)
     stands, margin, reason, max_tilt, phases = _rock(impact_angle, wp, s, params,
                                                      e_scale=e_scale)
     if N < 0.0 and stands:
@@ -229,3 +230,33 @@ def stable_window(vx: float, vz: float, w: float, params: BottleParams, mu: floa
     if best is None:
         return None
     return best[0], best[1], 0.5 * (best[0] + best[1])
+
+
+def stable_window_near(a0: float, vx: float, vz: float, w: float, params: BottleParams,
+                       mu: float = 0.8, step_rad: float = math.radians(1.5),
+                       tol_rad: float = math.radians(0.1), max_rad: float = 1.0):
+    """Edges (lo, hi, centre) in rad of the calibrated stable window that
+    contains the impact angle a0 (rad), by stepping out from a0 and
+    bisecting to tol_rad; None if a0 itself is not stable. Landing state as in
+    `landing_outcome` (vx, vz m/s, w rad/s)."""
+    def ok(a):
+        return calibrated_outcome(a, vx, vz, w, params, mu).stands
+    if not ok(a0):
+        return None
+    edges = []
+    for sgn in (-1.0, 1.0):
+        inside, k = a0, 1
+        while True:
+            a = a0 + sgn * k * step_rad
+            if abs(a - a0) > max_rad or not ok(a):
+                break
+            inside, k = a, k + 1
+        outside = a0 + sgn * k * step_rad
+        while abs(outside - inside) > tol_rad:
+            mid = 0.5 * (inside + outside)
+            if ok(mid):
+                inside = mid
+            else:
+                outside = mid
+        edges.append(inside)
+    return edges[0], edges[1], 0.5 * (edges[0] + edges[1])

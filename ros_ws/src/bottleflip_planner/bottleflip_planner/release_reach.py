@@ -95,3 +95,124 @@ def max_twist_scale(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w_WG: np.ndarr
         if ok and x[14] > best.scale:
             best = ReachResult(float(x[14]), x[:7], x[7:14], True)
     return best
+
+
+_CONF_SOLVERS: dict = {}
+
+
+def _conf_solver(scenario, position_margin_rad):
+    key = (scenario.profile_name, repr(scenario.raw['robot']), position_margin_rad)
+    if key in _CONF_SOLVERS:
+        return _CONF_SOLVERS[key]
+    model = rm.pinocchio_model(scenario)
+    kin = CasadiKinematics(model)
+    q = ca.SX.sym('q', 7)
+    qd = ca.SX.sym('qd', 7)
+    r = ca.SX.sym('r')
+    P_R = ca.SX.sym('R', 3, 3)
+    P_p = ca.SX.sym('p', 3)
+    P_V = ca.SX.sym('V', 6)
+    P_q0 = ca.SX.sym('q0', 7)
+    R, p = kin.frame_pose(rm.TCP_FRAME)(q)
+    lin, ang = kin.frame_velocity(rm.TCP_FRAME)(q, qd)
+    E = ca.mtimes(P_R.T, R)
+    vmax = scenario.velocity_limits
+    g = ca.vertcat(p - P_p, ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]) / 2,
+                   ca.vertcat(lin, ang) - P_V, ca.trace(E), qd / vmax - r, qd / vmax + r)
+    f = r + 1e-3 * ca.sumsqr(q - P_q0) + 1e-3 * ca.sumsqr(qd / vmax)
+    nlp = {'x': ca.vertcat(q, qd, r), 'p': ca.vertcat(ca.vec(P_R), P_p, P_V, P_q0), 'f': f, 'g': g}
+    solver = ca.nlpsol('release_conf', 'ipopt', nlp,
+                       {'ipopt': {'print_level': 0, 'max_iter': 150, 'sb': 'yes', 'tol': 1e-8},
+                        'print_time': False})
+    lo = np.concatenate([model.lowerPositionLimit + position_margin_rad, -5 * vmax, [0.0]])
+    hi = np.concatenate([model.upperPositionLimit - position_margin_rad, 5 * vmax, [5.0]])
+    lbg = np.concatenate([np.zeros(12), [1.0], np.full(7, -np.inf), np.zeros(7)])
+    ubg = np.concatenate([np.zeros(12), [np.inf], np.zeros(7), np.full(7, np.inf)])
+    _CONF_SOLVERS[key] = (solver, lo, hi, lbg, ubg)
+    return _CONF_SOLVERS[key]
+
+
+def release_configuration(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w_WG: np.ndarray,
+                          q_seeds, position_margin_rad: float = 0.05):
+    """Configuration q (rad) and joint velocity qd (rad/s) that put the TCP at
+    X_WG (4x4, W) with spatial velocity (v_WG m/s, w_WG rad/s, W) using the
+    least max_i |qd_i| / qd_max_i (returned as `ratio`; > 1 means the
+    release twist exceeds the velocity limits there). Tries every seed (and
+    its wrist turned by pi); returns [(ratio, q, qd)] sorted, best first."""
+    solver, lo, hi, lbg, ubg = _conf_solver(scenario, position_margin_rad)
+    X_WG = np.asarray(X_WG, float)
+    out = []
+    for q0 in q_seeds:
+        q0 = np.asarray(q0, float)
+        q1 = q0.copy()
+        q1[6] = q0[6] - np.pi if q0[6] > 0 else q0[6] + np.pi
+        for s in (q0, q1):
+            par = np.concatenate([X_WG[:3, :3].T.ravel(), X_WG[:3, 3], v_WG, w_WG, s])
+            x0 = np.concatenate([np.clip(s, lo[:7], hi[:7]), np.zeros(7), [1.0]])
+            sol = solver(x0=x0, p=par, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+            x = np.asarray(sol['x']).ravel()
+            G = np.asarray(sol['g']).ravel()
+            if np.max(np.abs(G[:12])) < 1e-6 and G[12] > 0.999:
+                out.append((float(np.max(np.abs(x[7:14]) / scenario.velocity_limits)), x[:7], x[7:14]))
+    out.sort(key=lambda c: c[0])
+    return out
+
+
+def _min_max_ratio_nullspace(J: np.ndarray, V: np.ndarray, vmax: np.ndarray):
+    """qd = argmin max_i |qd_i|/vmax_i subject to J qd = V for a 6x7 J of
+    full rank (one-dimensional null space): a convex 1-D problem, solved by
+    ternary search. Returns (ratio, qd)."""
+    qd_p = np.linalg.lstsq(J, V, rcond=None)[0]
+    n = np.linalg.svd(J)[2][-1]
+    f = (lambda lam: np.max(np.abs(qd_p + lam * n) / vmax))
+    a, b = -50.0, 50.0
+    for _ in range(80):
+        m1, m2 = a + (b - a) / 3, b - (b - a) / 3
+        if f(m1) < f(m2):
+            b = m2
+        else:
+            a = m1
+    lam = (a + b) / 2
+    return f(lam), qd_p + lam * n
+
+
+def release_configuration_search(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w_WG: np.ndarray,
+                                 q_seeds, n_random: int = 24, n_refine: int = 3,
+                                 position_margin_rad: float = 0.05, seed: int = 0):
+    """Global-ish search for the release configuration with the least joint
+    velocity ratio: IK (Pinocchio DLS) from the given seeds and n_random
+    random ones, the best null-space joint velocity at each, then the
+    n_refine best refined by release_configuration. Returns
+    [(ratio, q, qd)] sorted, best first (ratio as in release_configuration)."""
+    import pinocchio as pin
+
+    from .ik import solve_ik
+    key = ('model', scenario.profile_name)
+    if key not in _CONF_SOLVERS:
+        _CONF_SOLVERS[key] = rm.pinocchio_model(scenario)
+    model = _CONF_SOLVERS[key]
+    data = model.createData()
+    fid = model.getFrameId(rm.TCP_FRAME)
+    lo = model.lowerPositionLimit + position_margin_rad
+    hi = model.upperPositionLimit - position_margin_rad
+    rng = np.random.default_rng(seed)
+    seeds = [np.asarray(s, float) for s in q_seeds] + [rng.uniform(lo, hi) for _ in range(n_random)]
+    V = np.concatenate([v_WG, w_WG])
+    vmax = scenario.velocity_limits
+    found = []
+    for s in seeds:
+        r = solve_ik(model, rm.TCP_FRAME, X_WG, np.clip(s, lo, hi), q_lower=lo, q_upper=hi,
+                     restarts=0, max_iter=60)
+        if not r.success:
+            continue
+        pin.computeJointJacobians(model, data, r.q)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        ratio, qd = _min_max_ratio_nullspace(J, V, vmax)
+        found.append((ratio, r.q, qd))
+    found.sort(key=lambda c: c[0])
+    out = []
+    for ratio, q, qd in found[:n_refine]:
+        ref = release_configuration(scenario, X_WG, v_WG, w_WG, [q], position_margin_rad)
+        out.extend(ref if ref else [(ratio, q, qd)])
+    out.sort(key=lambda c: c[0])
+    return out

@@ -87,7 +87,11 @@ class SwingOptions:
     check_dt_s: float = 0.002
     max_repairs: int = 2
     allow_bottle_yaw_flip: bool = True  # the bottle is axisymmetric: B and B*Rz(pi) are one state
-    max_iter: int = 400
+    max_iter: int = 250
+    max_cpu_time_s: float = 3.0         # per IPOPT solve
+    hessian_approximation: str = 'limited-memory'   # or 'exact' (fewer iterations, slower ones)
+    max_candidates: int = 2             # release configurations tried
+    n_random_seeds: int = 16            # random IK seeds of the release configuration search
     release_pos_tol_m: float = 1e-4
     release_rot_tol_rad: float = 1e-3
     release_vel_tol: float = 1e-3      # m/s and rad/s
@@ -145,6 +149,7 @@ class _SwingProblem:
 
     def __init__(self, scenario, X_GB, opts: SwingOptions):
         self.opts = opts
+        self.scenario = scenario.copy()
         self.model = rm.pinocchio_model(scenario)
         self.kin = CasadiKinematics(self.model)
         self.kin_b = CasadiKinematics(self.model, bottle_payload(scenario, X_GB))
@@ -290,8 +295,19 @@ class _SwingProblem:
         nlp = {'x': x, 'p': p, 'f': cost, 'g': G}
         ipopt = {'print_level': 0, 'max_iter': o.max_iter, 'tol': 1e-6,
                  'acceptable_tol': 1e-4, 'acceptable_iter': 5, 'constr_viol_tol': 1e-6,
-                 'mu_strategy': 'adaptive', 'sb': 'yes'}
+                 'mu_strategy': 'adaptive', 'sb': 'yes', 'max_cpu_time': o.max_cpu_time_s}
+        if o.hessian_approximation != 'exact':
+            ipopt['hessian_approximation'] = o.hessian_approximation
         self.solver = ca.nlpsol('swing', 'ipopt', nlp, {'ipopt': ipopt, 'print_time': False})
+        # Dense-check function: torques (held / released) and grasp utilisations at one sample.
+        qs, vs, as_ = ca.SX.sym('q', n), ca.SX.sym('qd', n), ca.SX.sym('qdd', n)
+        R, _ = pose(qs)
+        lin, ang = vel(qs, vs)
+        a_lin, a_ang = acc(qs, vs, as_)
+        F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
+        self.check_fn = ca.Function('check', [qs, vs, as_],
+                                    [rnea_b(qs, vs, as_), rnea(qs, vs, as_),
+                                     grasp_utilisation_squared(F, nG, self.cap)])
         self.G_fn = ca.Function('G', [x, p], [G])
 
     # -- packing --------------------------------------------------------------
@@ -352,59 +368,38 @@ def tcp_release_target(release: ReleaseState, X_GB: np.ndarray):
 
 
 def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: float,
-                dt: float, margins: dict) -> dict:
-    """Evaluate every limit along the interpolated trajectory every dt s.
-    Returns the worst values/ratios (ratios are demand / limit)."""
-    model = problem.model
-    data = model.createData()
-    kin_b_model = model.copy()
-    X_JG = model.frames[model.getFrameId(rm.TCP_FRAME)].placement
-    jid = model.frames[model.getFrameId(rm.TCP_FRAME)].parentJoint
-    Ib = pin.Inertia(problem.m_b, problem.p_Bcm, problem.I_Bcm)
-    kin_b_model.inertias[jid] = kin_b_model.inertias[jid] + (X_JG * _se3(problem.X_GB)).act(Ib)
-    data_b = kin_b_model.createData()
-    fid = model.getFrameId(rm.TCP_FRAME)
-    ts = np.arange(0.0, traj.duration + 1e-12, dt)
-    ts = np.unique(np.concatenate([ts, traj.t]))
-    res = {'max_velocity_ratio': 0.0, 'max_acceleration_ratio': 0.0, 'max_torque_ratio': 0.0,
-           'max_grasp_ratio': 0.0, 'max_grasp_friction_ratio': 0.0, 'max_grasp_normal_ratio': 0.0,
-           'max_grasp_pitch_ratio': 0.0, 'min_clearance_m': np.inf, 'min_clearance_pair': '',
-           'min_position_margin_rad': np.inf, 'n_samples': int(len(ts))}
-    Qs, Held = [], []
-    for t in ts:
-        q, qd, qdd = traj.sample(float(t))
-        held = t <= t_release + 1e-9
-        res['min_position_margin_rad'] = min(res['min_position_margin_rad'],
-                                             float(np.min(np.minimum(q - problem.qlo, problem.qhi - q))))
-        res['max_velocity_ratio'] = max(res['max_velocity_ratio'], float(np.max(np.abs(qd) / problem.vmax)))
-        res['max_acceleration_ratio'] = max(res['max_acceleration_ratio'],
-                                            float(np.max(np.abs(qdd) / problem.amax)))
-        if held:
-            tau = pin.rnea(kin_b_model, data_b, q, qd, qdd)
-        else:
-            tau = pin.rnea(model, data, q, qd, qdd)
-        res['max_torque_ratio'] = max(res['max_torque_ratio'], float(np.max(np.abs(tau) / problem.tmax)))
-        if held:
-            pin.forwardKinematics(model, data, q, qd, qdd)
-            pin.updateFramePlacements(model, data)
-            R = data.oMf[fid].rotation
-            V = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-            A = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-            F, nG = grasp_wrench_G(R, A.linear, V.angular, A.angular, problem.X_GB, problem.m_b,
-                                   problem.p_Bcm, problem.I_Bcm)
-            u = grasp_utilisation(F, nG, problem.cap)
-            res['max_grasp_friction_ratio'] = max(res['max_grasp_friction_ratio'], float(u[0]))
-            res['max_grasp_normal_ratio'] = max(res['max_grasp_normal_ratio'], float(u[1]))
-            res['max_grasp_pitch_ratio'] = max(res['max_grasp_pitch_ratio'], float(u[2]))
-            res['max_grasp_ratio'] = max(res['max_grasp_ratio'], float(u.max()))
-        Qs.append(q)
-        Held.append(held)
-    Qs, Held = np.array(Qs), np.array(Held)
+                dt: float) -> dict:
+    """Evaluate every limit along the interpolated trajectory (the simulator's
+    quintic Hermite) every dt s and at the knots: joint positions, velocities,
+    accelerations, torques (with the bottle until t_release, s), grasp
+    utilisation (until release) and clearances. Returns the worst values;
+    ratios are demand / limit."""
+    ts = np.unique(np.concatenate([np.arange(0.0, traj.duration + 1e-12, dt), traj.t]))
+    S = [traj.sample(float(t)) for t in ts]
+    Q = np.array([s[0] for s in S])
+    QD = np.array([s[1] for s in S])
+    QDD = np.array([s[2] for s in S])
+    held = ts <= t_release + 1e-9
+    n = len(ts)
+    tau_b, tau_f, u2 = (np.asarray(a) for a in problem.check_fn.map(n)(Q.T, QD.T, QDD.T))
+    tau = np.where(held[None, :], tau_b, tau_f)
+    u = np.sqrt(np.maximum(u2[:, held], 0.0)) if np.any(held) else np.zeros((3, 1))
+    res = {'n_samples': int(n),
+           'min_position_margin_rad': float(np.min(np.minimum(Q - problem.qlo, problem.qhi - Q))),
+           'max_velocity_ratio': float(np.max(np.abs(QD) / problem.vmax)),
+           'max_acceleration_ratio': float(np.max(np.abs(QDD) / problem.amax)),
+           'max_torque_ratio': float(np.max(np.abs(tau) / problem.tmax[:, None])),
+           'max_torque_nm': np.max(np.abs(tau), axis=1).tolist(),
+           'max_grasp_friction_ratio': float(u[0].max()),
+           'max_grasp_normal_ratio': float(u[1].max()),
+           'max_grasp_pitch_ratio': float(u[2].max()),
+           'max_grasp_ratio': float(u.max()),
+           'min_clearance_m': np.inf, 'min_clearance_pair': ''}
     for flag, cf in ((True, problem.clear_b), (False, problem.clear_nb)):
-        sel = Held == flag
+        sel = held == flag
         if not np.any(sel):
             continue
-        D = np.asarray(cf.fn.map(int(sel.sum()))(Qs[sel].T))
+        D = np.asarray(cf.fn.map(int(sel.sum()))(Q[sel].T))
         i, j = np.unravel_index(np.argmin(D), D.shape)
         if D[i, j] < res['min_clearance_m']:
             res['min_clearance_m'] = float(D[i, j])
@@ -433,25 +428,41 @@ def _violations(res: dict, p: _SwingProblem, o: SwingOptions) -> list:
 
 
 def _initial_guess(p: _SwingProblem, q_start, q_rel, qd_rel):
-    """Quintic swing from rest to the release state, quintic brake to rest;
-    the swing duration is the shortest candidate respecting the limits best."""
+    """Wind-up guess: rest-to-rest quintic from q_start to a wind-up
+    configuration q_w = q_rel - qd_rel T_b / 2, then a constant-acceleration
+    run-up of T_b to (q_rel, qd_rel), a coast at qd_rel, and a quintic brake
+    to rest. Knots are resampled on the NLP's grid."""
     o = p.opts
-    best = None
-    for T1 in (0.5, 0.7, 0.9, 1.2, 1.6):
-        if not o.swing_time_bounds_s[0] <= T1 <= o.swing_time_bounds_s[1]:
-            continue
-        ts = np.linspace(0, T1, p.n1 + 1)
-        q, qd, qdd = _quintic_segment(q_start, 0 * q_start, 0 * q_start, q_rel, qd_rel, 0 * q_rel, T1, ts)
-        ratio = max(np.max(np.abs(qd) / p.vmax), np.max(np.abs(qdd) / p.amax))
-        if best is None or ratio < best[0] - 0.05:
-            best = (ratio, T1, q, qd, qdd)
-    _, T1, q1, qd1, qdd1 = best
+    lo, hi = p.qlo + 0.05, p.qhi - 0.05
+    T_b = float(np.max(np.abs(qd_rel) / (0.5 * p.amax)))
+    T_b = max(T_b, 0.15)
+    q_w = np.clip(q_rel - qd_rel * T_b / 2, lo, hi)
+    T_a = float(np.max(np.abs(q_w - q_start) / (0.6 * p.vmax))) * 1.875 + 0.1
+    T1 = float(np.clip(T_a + T_b, o.swing_time_bounds_s[0] + 1e-3, o.swing_time_bounds_s[1] - 1e-3))
+    T_a = max(T1 - T_b, 0.05)
+    ts = np.linspace(0, T1, p.n1 + 1)
+    Q1, QD1, QDD1 = [], [], []
+    for t in ts:
+        if t <= T_a:
+            q, qd, qdd = _quintic_segment(q_start, 0 * q_start, 0 * q_start, q_w, 0 * q_w, 0 * q_w, T_a, [t])
+            q, qd, qdd = q[0], qd[0], qdd[0]
+        else:
+            tb = min(t - T_a, T_b)
+            # Constant acceleration from q_w at rest reaching q_rel, qd_rel at T_b (when q_w was not clipped).
+            acc = (qd_rel - 0) / T_b
+            q = q_w + 0.5 * acc * tb**2
+            qd = acc * tb
+            qdd = acc
+        Q1.append(q)
+        QD1.append(qd)
+        QDD1.append(qdd)
+    Q1[-1], QD1[-1] = q_rel, qd_rel
     T2 = float(np.clip(np.max(np.abs(qd_rel) / (0.5 * p.amax)), o.brake_time_bounds_s[0] + 0.05,
                        o.brake_time_bounds_s[1] - 0.05))
     hc = o.coast_s if p.nc else 0.0
     q_c = q_rel + qd_rel * hc
-    q_end = np.clip(q_c + qd_rel * T2 / 2, p.qlo + 0.05, p.qhi - 0.05)
-    parts_q, parts_qd, parts_qdd = [q1], [qd1], [qdd1]
+    q_end = np.clip(q_c + qd_rel * T2 / 2, lo, hi)
+    parts_q, parts_qd, parts_qdd = [np.array(Q1)], [np.array(QD1)], [np.array(QDD1)]
     if p.nc:
         parts_q.append(q_c[None])
         parts_qd.append(qd_rel[None])
@@ -461,32 +472,27 @@ def _initial_guess(p: _SwingProblem, q_start, q_rel, qd_rel):
     parts_q.append(q2)
     parts_qd.append(qd2)
     parts_qdd.append(qdd2)
-    Q = np.vstack(parts_q)
-    QD = np.vstack(parts_qd)
-    QDD = np.vstack(parts_qdd)
-    return Q, QD, QDD, T1 / p.n1, T2 / p.n2
+    return np.vstack(parts_q), np.vstack(parts_qd), np.vstack(parts_qdd), T1 / p.n1, T2 / p.n2
 
 
 def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
-    """IK solutions of the release TCP pose (both bottle yaws if allowed),
-    ranked by how much joint velocity the release twist needs."""
-    from .ik import solve_ik
+    """Release configurations (q, qd) for the release TCP pose and twist (both
+    bottle yaws if allowed) with the least joint-velocity ratio, ranked by
+    that ratio (plus a small preference for configurations near q_start)."""
+    from .release_reach import release_configuration_search
     yaws = [0.0, np.pi] if opts.allow_bottle_yaw_flip else [0.0]
     cands = []
-    lo = p.qlo + opts.position_margin_rad + 0.02
-    hi = p.qhi - opts.position_margin_rad - 0.02
     for yaw in yaws:
         rel = replace(release, X_WB=release.X_WB @ _rot_z(yaw))
         X_WG, v, w = tcp_release_target(rel, X_GB)
-        seeds = [q_start, home_q]
-        for s_i, seed in enumerate(seeds):
-            r = solve_ik(p.model, rm.TCP_FRAME, X_WG, seed, q_lower=lo, q_upper=hi,
-                         restarts=4, seed=s_i)
-            if not r.success:
+        found = release_configuration_search(p.scenario, X_WG, v, w, [q_start, home_q],
+                                             n_random=opts.n_random_seeds,
+                                             position_margin_rad=opts.position_margin_rad + 0.03)
+        for ratio, q, qd in found:
+            if any(np.linalg.norm(q - c[7]) < 1e-3 for c in cands):
                 continue
-            qd = _release_velocity_joints(p.model, r.q, np.concatenate([v, w]), p.vmax)
-            score = np.max(np.abs(qd) / p.vmax) + 0.05 * np.linalg.norm(r.q - q_start)
-            cands.append((score, yaw, rel, X_WG, v, w, r.q, qd))
+            score = ratio + 0.02 * np.linalg.norm(q - q_start)
+            cands.append((score, ratio, yaw, rel, X_WG, v, w, q, qd))
     cands.sort(key=lambda c: c[0])
     return cands
 
@@ -509,14 +515,15 @@ def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.nd
     t_build = time.perf_counter() - t0
     cands = _release_candidates(p, q_start, release, X_GB, opts, scenario.home_q)
     if not cands:
-        raise SwingInfeasible('release pose: the TCP pose X_WB X_BG is not reachable (IK failed)')
+        raise SwingInfeasible('release pose: the TCP pose X_WB X_BG is not reachable within the '
+                              'joint position limits')
     t_ik = time.perf_counter() - t0 - t_build
     last_reason = None
     n_solves = 0
-    for (score, yaw, rel, X_WG, v, w, q_rel, qd_rel) in cands[:2]:
-        if score > 3.0:
-            last_reason = (f'release velocity: needs {score:.2f} x the joint velocity limits '
-                           f'even at the release configuration')
+    for (score, ratio, yaw, rel, X_WG, v, w, q_rel, qd_rel) in cands[:opts.max_candidates]:
+        if ratio > opts.velocity_fraction:
+            last_reason = (f'joint velocity limit: the release twist needs {ratio:.2f} x the joint '
+                           f'velocity limits even at the best release configuration')
             continue
         caps = [ballistic_point_W(rel, X_GB[:3, :3].T @ -X_GB[:3, 3], t)
                 for t in (opts.coast_s / 2, opts.coast_s)]
@@ -544,7 +551,7 @@ def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.nd
             traj = JointTrajectoryData(list(ARM_JOINT_NAMES), t, Q, QD, QDD,
                                        meta={'source': 'swing.plan_swing'})
             t_rel = float(t[p.n1])
-            res = dense_check(p, traj, t_rel, opts.check_dt_s, margins)
+            res = dense_check(p, traj, t_rel, opts.check_dt_s)
             bad = _violations(res, p, opts)
             if not bad:
                 res.update({'ipopt_status': stats['return_status'], 'ipopt_iterations': stats['iter_count'],

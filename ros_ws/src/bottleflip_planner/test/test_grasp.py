@@ -199,8 +199,20 @@ def test_sim_picks_up_and_holds_the_bottle(sc, offset_xy, yaw):
         X0 = world.bottle_pose()
         q, _ = world.arm_state()
         plan = plan_grasp(sc, X0[:3, 3] + CAP_TOP_Z_B * X0[:3, 2], q)
+        t0 = world.t
+        first_touch = []
+
+        def watch(w):   # first robot contact with the bottle, and the bottle's motion until then
+            if not first_touch and 'robot' in w.bottle_contacts():
+                first_touch.append((w.t - t0, float(np.linalg.norm(w.bottle_pose()[:3, 3] - X0[:3, 3]))))
+        world.step_hooks.append(watch)
         res = world.execute(plan.traj, plan.gripper_events)
+        world.step_hooks.remove(watch)
         assert res.success, res.message
+        # Approach and descent touch nothing: the first contact comes after the
+        # close command, and the bottle has not moved before it (< 0.5 mm).
+        assert first_touch and first_touch[0][0] > plan.t_close
+        assert first_touch[0][1] < 0.0005
         world.step(500)
         X1 = world.bottle_pose()
         assert X1[2, 3] - X0[2, 3] > 0.1
@@ -242,3 +254,21 @@ def test_start_beside_the_bottle_retreats_first(sc, model):
     q_pre = plan.traj.sample(plan.segments['descent'][0])[0]
     with pytest.raises(GraspInfeasible, match='bottle'):
         g._check_path(ctx, 'approach', g._SplinePath(np.array([q_low, q_pre])), (0.08, 0.11), True)
+
+
+def test_x_G_sign_and_vertical_snap_options(sc, model):
+    p = np.array([0.55, 0.0, CAP_TOP_Z_B])
+    for sign in (+1, -1):
+        plan = plan_grasp(sc, p, sc.home_q, options={'x_G_sign': sign})
+        X = fk(model, rm.TCP_FRAME, plan.traj.sample(plan.t_close)[0])
+        assert plan.x_G_sign == sign
+        assert X[:3, 0] @ np.array([sign, 0.0, 0.0]) > 0.9999     # radial = +x here
+    # A 3 deg perceived tilt is used as given, or snapped to vertical below 5 deg.
+    tilt = math.radians(3.0)
+    axis = np.array([0.0, math.sin(tilt), math.cos(tilt)])
+    as_given = plan_grasp(sc, p, sc.home_q, axis_W=axis)
+    snapped = plan_grasp(sc, p, sc.home_q, axis_W=axis, options={'snap_vertical_deg': 5.0})
+    z_given = fk(model, rm.TCP_FRAME, as_given.traj.sample(as_given.t_close)[0])[:3, 2]
+    z_snap = fk(model, rm.TCP_FRAME, snapped.traj.sample(snapped.t_close)[0])[:3, 2]
+    assert abs(math.degrees(math.acos(-z_given[2])) - 3.0) < 0.01
+    assert math.degrees(math.acos(-z_snap[2])) < 0.01

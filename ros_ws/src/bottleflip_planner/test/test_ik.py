@@ -68,7 +68,6 @@ def test_unreachable_pose_reports_failure_and_error(model):
 
 
 def test_deterministic_given_seed(model):
-    q_home = load_scenario().home_q
     X = fk(model, TCP, np.array([1.0, -0.5, 0.3, 1.2, -0.4, 0.8, 0.2]))
     # A start far away forces restarts.
     q0 = np.array([-2.5, 1.5, 2.5, -1.9, 2.5, -1.9, 2.9])

@@ -41,6 +41,16 @@ def test_trailing_edge_falls_leading_window_stands():
         assert 15.0 <= math.degrees(win[1]) <= 35.0, f'upper edge {math.degrees(win[1]):.1f}'
 
 
+def test_backflip_window_is_under_rotated_leading_edge():
+    # backflip (w < 0): over-rotated = top tilted back = trailing edge first: falls;
+    # the stable window is under-rotated (tilt towards the target), leading edge first
+    for vx, vz, w in [(1.0, -4.5, -7.5), (1.5, -5.0, -6.0)]:
+        for a_deg in (-20, -10, -3):
+            assert not L.calibrated_outcome(math.radians(a_deg), vx, vz, w, P).stands
+        lo, hi, _ = L.stable_window(vx, vz, w, P)
+        assert math.radians(10) < lo < hi < math.radians(45), f'window {np.degrees([lo, hi])}'
+
+
 def test_window_moves_with_landing_velocity():
     hi = [L.stable_window(vx, -3.0, 8.0, P)[1] for vx in (0.5, 1.0, 1.5, 2.0)]
     assert all(np.diff(hi) < 0), f'upper edge should fall with vx: {np.degrees(hi)}'
@@ -51,8 +61,9 @@ def test_window_moves_with_landing_velocity():
 def test_model_agrees_with_pybullet_on_grid():
     rows = []
     with FreeBottleScene(SC, [1.5, 0.0, 0.0]) as scene:
-        for vx, vz, w in [(0.7, -3.0, 8.0), (1.5, -4.0, 8.0), (1.0, -4.5, 7.0)]:
-            for a_deg in np.arange(-6.0, 37.0, 3.0):
+        for vx, vz, w in [(0.7, -3.0, 8.0), (1.5, -4.0, 8.0), (1.0, -4.5, 7.0),
+                          (1.0, -4.5, -7.5), (1.5, -5.0, -6.0)]:      # forward and backflips
+            for a_deg in np.arange(-6.0, 46.0, 3.0):
                 X, wv, v = landing_spawn([1.5, 0, 0], [1, 0, 0], math.radians(a_deg), vx, vz, w, P)
                 r = scene.run(X, wv, v, max_settle_s=1.5)
                 sim = r.upright and r.on_target

@@ -3,18 +3,26 @@
     tau = ID(q, qd, qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)),  clipped to the
     profile's torque limits,
 
-where ID is PyBullet's inverse dynamics of the robot model (the held bottle is
-not in the model: the PD term absorbs it). Velocity limits are enforced on the
-measured state: a joint that is faster than its limit gets a braking
-acceleration instead of the reference. Joint angles in rad, velocities rad/s,
-torques N m, in the order of `ARM_JOINT_NAMES`. No ROS import.
+where ID is the recursive Newton-Euler inverse dynamics (Pinocchio) of the
+robot URDF - the same inertias PyBullet simulates (loaded with
+URDF_USE_INERTIA_FROM_FILE; test_controller.py checks they agree) - plus,
+while a grasp is held, the nominal payload: the bottle's mass and inertia at
+the nominal grasp, like the load data of a real KUKA controller (never the
+bottle's measured state). Velocity limits are enforced on the measured state:
+a joint faster than its limit gets a braking acceleration instead of the
+reference. Joint angles in rad, velocities rad/s, torques N m, in the order
+of `ARM_JOINT_NAMES`. No ROS import.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 import pybullet as p
+
+from .robot_model import TCP_FRAME, pinocchio_model
+from .scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES
 
 # Closed-loop natural frequency (rad/s) and damping ratio of the error dynamics.
 # 40 rad/s keeps the discrete loop (1 kHz, one step of delay) far from
@@ -44,16 +52,50 @@ class JointController:
     commands come from the gripper, here they only enter the dynamics."""
 
     def __init__(self, client: int, robot: int, arm_joint_indices: list, finger_joint_indices: list,
-                 torque_limits_nm: np.ndarray, velocity_limits_rad_s: np.ndarray,
-                 omega_rad_s: float = DEFAULT_OMEGA_RAD_S, zeta: float = DEFAULT_ZETA):
+                 scenario, omega_rad_s: float = DEFAULT_OMEGA_RAD_S, zeta: float = DEFAULT_ZETA):
         self.client = client
         self.robot = robot
         self.arm = list(arm_joint_indices)
         self.fingers = list(finger_joint_indices)
-        self.tau_max = np.asarray(torque_limits_nm, float)
-        self.qd_max = np.asarray(velocity_limits_rad_s, float)
+        self.tau_max = np.asarray(scenario.torque_limits, float)
+        self.qd_max = np.asarray(scenario.velocity_limits, float)
         self.kp = np.full(7, omega_rad_s ** 2)
         self.kd = np.full(7, 2.0 * zeta * omega_rad_s)
+        self.model = pinocchio_model(scenario, fingers_m=None)
+        self.data = self.model.createData()
+        names = ARM_JOINT_NAMES + FINGER_JOINT_NAMES
+        self._iq = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in names])
+        self._iv = np.array([self.model.joints[self.model.getJointId(n)].idx_v for n in names])
+        self._j7 = self.model.getJointId(ARM_JOINT_NAMES[-1])
+        self._inertia_j7 = self.model.inertias[self._j7].copy()
+        self._X_J7_G = self.model.frames[self.model.getFrameId(TCP_FRAME)].placement
+        self.payload_kg = 0.0
+        self._q = np.zeros(self.model.nq)
+        self._v = np.zeros(self.model.nv)
+        self._a = np.zeros(self.model.nv)
+
+    def set_payload(self, mass_kg: float, p_G_com: np.ndarray, I_com_G: np.ndarray) -> None:
+        """Payload held by the gripper: mass (kg), COM in the TCP frame G (m),
+        inertia about the COM in G axes (kg m^2)."""
+        Y_G = pin.Inertia(float(mass_kg), np.asarray(p_G_com, float), np.asarray(I_com_G, float))
+        self.model.inertias[self._j7] = self._inertia_j7 + self._X_J7_G.act(Y_G)
+        self.payload_kg = float(mass_kg)
+
+    def clear_payload(self) -> None:
+        """No payload (gripper empty)."""
+        self.model.inertias[self._j7] = self._inertia_j7.copy()
+        self.payload_kg = 0.0
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                         q_fingers: np.ndarray, qd_fingers: np.ndarray) -> np.ndarray:
+        """Arm torques (N m) realising qdd (rad/s^2) at (q, qd), fingers at rest
+        relative to the hand, payload included."""
+        self._q[self._iq] = np.concatenate([q, q_fingers])
+        self._v[self._iv] = np.concatenate([qd, qd_fingers])
+        self._a[:] = 0.0
+        self._a[self._iv[:7]] = qdd
+        tau = pin.rnea(self.model, self.data, self._q, self._v, self._a)
+        return np.asarray(tau)[self._iv[:7]]
 
     def disable_default_motors(self) -> None:
         """PyBullet gives every joint a velocity motor (target 0); switch them
@@ -71,12 +113,7 @@ class JointController:
         if np.any(over):
             excess = qd - np.sign(qd) * self.qd_max
             qdd_cmd = np.where(over, -VELOCITY_BRAKE_GAIN_1_S * excess, qdd_cmd)
-        q_all = np.concatenate([q, q_fingers]).tolist()
-        qd_all = np.concatenate([qd, qd_fingers]).tolist()
-        qdd_all = np.concatenate([qdd_cmd, np.zeros(len(self.fingers))]).tolist()
-        tau_all = p.calculateInverseDynamics(self.robot, q_all, qd_all, qdd_all,
-                                             physicsClientId=self.client)
-        tau = np.asarray(tau_all[:7], float)
+        tau = self.inverse_dynamics(q, qd, qdd_cmd, q_fingers, qd_fingers)
         tau_c = np.clip(tau, -self.tau_max, self.tau_max)
         return ControlOutput(tau=tau_c, torque_saturated=bool(np.any(tau_c != tau)),
                              velocity_limited=bool(np.any(over)))

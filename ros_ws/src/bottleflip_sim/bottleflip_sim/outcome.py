@@ -133,9 +133,10 @@ def is_at_rest(v_WBcm: np.ndarray, w_WB: np.ndarray, speed_m_s: float, omega_rad
 
 def classify(*, released: bool, dropped: bool, hit_robot: bool, settled: bool,
              on_target_platform: bool, footprint_ok: bool, upright: bool,
-             flip_ok: bool) -> tuple[bool, str]:
+             flip_ok: bool, on_floor: bool = False) -> tuple[bool, str]:
     """(success, failure_reason) from the measured facts, first failure in
-    the order of FAILURE_REASONS."""
+    the order of FAILURE_REASONS. A bottle still moving (e.g. rolling) on the
+    floor at the timeout has missed the platform rather than not settled."""
     if not released:
         return False, 'no_release'
     if dropped:
@@ -143,7 +144,7 @@ def classify(*, released: bool, dropped: bool, hit_robot: bool, settled: bool,
     if hit_robot:
         return False, 'hit_robot'
     if not settled:
-        return False, 'not_settled'
+        return False, 'missed_platform' if on_floor else 'not_settled'
     if not on_target_platform or (upright and not footprint_ok):
         return False, 'missed_platform'
     if not upright:
@@ -192,6 +193,7 @@ class ThrowMonitor:
         self.timed_out = False
         self.final: BottleState | None = None
         self.on_target_platform = False
+        self.on_floor = False
 
     def release(self, state: BottleState) -> None:
         """The release (open) command was issued with the bottle in `state`."""
@@ -246,6 +248,7 @@ class ThrowMonitor:
                 self.t_rest_start = float('nan')
             if not self.done and t - self.t_impact > self.max_settle_s:
                 self.on_target_platform = 'target' in touching and 'floor' not in touching
+                self.on_floor = 'floor' in touching
                 self._finish(state, timed_out=True)
 
     def _impact(self, t: float, touching: set) -> None:
@@ -287,5 +290,5 @@ class ThrowMonitor:
         out.success, out.failure_reason = classify(
             released=self.released, dropped=self.dropped, hit_robot=self.hit_robot,
             settled=settled, on_target_platform=self.on_target_platform,
-            footprint_ok=footprint_ok, upright=out.upright, flip_ok=flip_ok)
+            footprint_ok=footprint_ok, upright=out.upright, flip_ok=flip_ok, on_floor=self.on_floor)
         return out

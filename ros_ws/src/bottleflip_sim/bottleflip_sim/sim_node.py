@@ -266,7 +266,10 @@ class SimNode(Node):
             self.pub_pose.publish(m)
         if self.camera_period and t + 1e-9 >= nxt['cam']:
             nxt['cam'] = t + self.camera_period
-            self._publish_camera(world, t)
+            # Rendering is the expensive part of a step: skip it when nobody listens.
+            if (self.pub_rgb.get_subscription_count() or self.pub_depth.get_subscription_count()
+                    or self.pub_info.get_subscription_count()):
+                self._publish_camera(world, t)
 
     def _publish_camera(self, world: World, t: float) -> None:
         rgb, depth, _ = world.render_camera(noise=self.depth_noise)

@@ -29,7 +29,7 @@ from .gripper import Gripper
 from .outcome import BottleState, ThrowMonitor, ThrowOutcomeData
 from .robot_model import CAMERA_FRAME, FINGER_LINKS, TCP_FRAME, write_robot_urdf
 from .scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario, load_scenario
-from .trajectory import JointTrajectoryData, TrajectoryError
+from .trajectory import JointTrajectoryData, TrajectoryError, _cubic, _quintic
 
 # A trajectory must start within this distance (rad) of the arm's current
 # position: the controller would otherwise jump.
@@ -103,6 +103,38 @@ class ExecutionResult:
     log: dict = field(default_factory=dict)
 
 
+def sample_dense(traj: JointTrajectoryData, times: np.ndarray):
+    """Vectorised JointTrajectoryData.sample: (q, qd, qdd) arrays of shape
+    (len(times), n) at the times (s), with the same interpolation and the same
+    hold-at-the-ends rule (zero velocity and acceleration outside [t0, tN])."""
+    ts = traj.t
+    times = np.asarray(times, float)
+    n = traj.q.shape[1]
+    Q = np.empty((len(times), n))
+    QD = np.zeros((len(times), n))
+    QDD = np.zeros((len(times), n))
+    before = times <= ts[0]
+    after = times >= ts[-1]
+    Q[before] = traj.q[0]
+    Q[after & ~before] = traj.q[-1]
+    inside = ~(before | after)
+    if len(ts) > 1 and np.any(inside):
+        tt = times[inside]
+        k = np.searchsorted(ts, tt, side='right') - 1
+        h = (ts[k + 1] - ts[k])[:, None]
+        s = ((tt - ts[k])[:, None]) / h
+        q0, q1 = traj.q[k], traj.q[k + 1]
+        if traj.qd is None:
+            v = (q1 - q0) / h
+            Q[inside], QD[inside] = q0 + s * (q1 - q0), v
+        elif traj.qdd is not None:
+            Q[inside], QD[inside], QDD[inside] = _quintic(q0, traj.qd[k], traj.qdd[k], q1, traj.qd[k + 1],
+                                                          traj.qdd[k + 1], h, s)
+        else:
+            Q[inside], QD[inside], QDD[inside] = _cubic(q0, traj.qd[k], q1, traj.qd[k + 1], h, s)
+    return Q, QD, QDD
+
+
 def _rot_angle(R: np.ndarray) -> float:
     return float(math.acos(float(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
 
@@ -154,7 +186,10 @@ class World:
     def _load_robot(self) -> None:
         c = self.client
         self.urdf_path = write_robot_urdf(self.sc)
-        flags = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
+        # Inertias from the URDF (PyBullet would otherwise recompute them from
+        # the collision shapes): the sim then has the planner's dynamics.
+        flags = (p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
+                 | p.URDF_USE_INERTIA_FROM_FILE)
         base = self.sc.raw['robot'].get('base_xyz', [0.0, 0.0, 0.0])
         self.robot = p.loadURDF(self.urdf_path, basePosition=base, useFixedBase=True, flags=flags,
                                 physicsClientId=c)
@@ -180,8 +215,7 @@ class World:
         self.finger_link_ids = {self.link_index[n] for n in FINGER_LINKS}
         self.tcp_link = self.link_index[TCP_FRAME]
         self.camera_link = self.link_index[CAMERA_FRAME]
-        self.controller = JointController(c, self.robot, self.arm_idx, self.finger_idx,
-                                          self.sc.torque_limits, self.sc.velocity_limits)
+        self.controller = JointController(c, self.robot, self.arm_idx, self.finger_idx, self.sc)
         self.controller.disable_default_motors()
         self.gripper = Gripper(c, self.robot, self.finger_idx, g)
 
@@ -302,11 +336,13 @@ class World:
         for i, j in enumerate(self.arm_idx):
             p.resetJointState(self.robot, j, float(self.sc.home_q[i]), 0.0, physicsClientId=c)
         self.gripper.reset()
+        self.controller.clear_payload()
         self.q_hold = self.sc.home_q.copy()
         if self.bottle is not None:
             p.removeBody(self.bottle, physicsClientId=c)
         self.bottle = bodies.create_bottle(c, self.sc, X_WB[:3, 3],
                                            bodies.quat_from_R(X_WB[:3, :3]))
+        self.bottle_com_z = float(p.getDynamicsInfo(self.bottle, -1, physicsClientId=c)[3][2])
         # A new body may reuse an old id: undo any filter left by spawn_free_bottle.
         for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
             p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 1, physicsClientId=c)
@@ -341,7 +377,16 @@ class World:
 
     def bottle_pose(self) -> np.ndarray:
         """Ground truth X_WB (4x4, m). Evaluation only: perception must not use it."""
-        return bodies.bottle_pose(self.client, self.bottle)
+        return self._bottle_pose_com()[0]
+
+    def _bottle_pose_com(self) -> tuple[np.ndarray, np.ndarray]:
+        # Same convention as bodies.bottle_pose (base frame = COM), with the
+        # COM height cached: this runs every physics step of a throw.
+        pos_cm, quat = p.getBasePositionAndOrientation(self.bottle, physicsClientId=self.client)
+        X_WB = _pose(pos_cm, quat)
+        p_cm = np.asarray(pos_cm, float)
+        X_WB[:3, 3] = p_cm - X_WB[:3, 2] * self.bottle_com_z
+        return X_WB, p_cm
 
     def bottle_state(self) -> BottleState:
         """Ground truth bottle state now (world frame). Evaluation only.
@@ -350,9 +395,10 @@ class World:
         stored COM velocity is the mean over the last step, the velocity at
         t - dt/2. Adding gravity's half step gives the velocity at t, the one
         whose ballistic parabola the simulated flight follows exactly."""
-        w, v = bodies.bottle_velocity(self.client, self.bottle)
-        return BottleState(self.bottle_pose(), w, v + self.g_W * (0.5 * self.dt),
-                           bodies.bottle_com(self.client, self.bottle), self.t)
+        v, w = p.getBaseVelocity(self.bottle, physicsClientId=self.client)
+        X_WB, p_cm = self._bottle_pose_com()
+        return BottleState(X_WB, np.asarray(w, float), np.asarray(v, float) + self.g_W * (0.5 * self.dt),
+                           p_cm, self.t)
 
     def X_GB(self) -> np.ndarray:
         """Bottle frame B in the gripper TCP frame G (4x4), ground truth."""
@@ -492,14 +538,27 @@ class World:
             self._control_step(self.q_hold, z, z)
             self._update_grip()
 
+    def nominal_payload(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """Bottle as a payload at the nominal cap grasp (TCP at z_B = cap top
+        - 10 mm, z_B = -z_G): (mass kg, COM in G m, inertia about the COM in G
+        axes kg m^2), for the controller's load data."""
+        b = self.sc.bottle
+        z_tcp_B = float(b['cap_z_m']) + float(b['cap_length_m']) / 2.0 - 0.01
+        p_G_com = np.array([0.0, 0.0, z_tcp_B - float(b['com_z_m'])])
+        R_GB = np.diag([1.0, -1.0, -1.0])
+        I_G = R_GB @ np.diag(b['inertia_com_kg_m2']) @ R_GB.T
+        return float(b['mass_kg']), p_G_com, I_G
+
     def _update_grip(self) -> None:
         if self.gripper.command.mode == 'close' and self.X_GB_grasp is None and self.gripper.is_holding():
             if 'finger' in self.bottle_contacts():
                 self.X_GB_grasp = self.X_GB()
                 self._holding = True
-        if self.gripper.command.mode == 'open' and self.X_GB_grasp is not None:
+                self.controller.set_payload(*self.nominal_payload())
+        if self.gripper.command.mode == 'open' and (self.X_GB_grasp is not None or self.controller.payload_kg):
             self.X_GB_grasp = None
             self._holding = False
+            self.controller.clear_payload()
 
     # ---- validation ----------------------------------------------------------------------
     def validate_trajectory(self, traj: JointTrajectoryData) -> JointTrajectoryData:
@@ -523,21 +582,22 @@ class World:
                                   f'{d[j]:.4f} rad from the current {q_now[j]:.4f} rad '
                                   f'(tolerance {START_TOLERANCE_RAD} rad)')
         vmax = self.sc.velocity_limits * (1 + SAMPLED_VELOCITY_MARGIN)
-        for t in np.arange(tr.t[0], tr.t[-1], self.dt):
-            q, qd, _ = tr.sample(float(t))
-            bad = np.flatnonzero(np.abs(qd) > vmax)
-            if bad.size:
-                j = int(bad[0])
-                k = int(np.searchsorted(tr.t, t, side='right') - 1)
-                raise TrajectoryError(f'segment {k}->{k + 1} (t={t:.3f} s): interpolated velocity of '
-                                      f'{ARM_JOINT_NAMES[j]} = {qd[j]:.3f} rad/s exceeds the limit '
-                                      f'{self.sc.velocity_limits[j]:.3f} rad/s')
-            bad = np.flatnonzero((q < self.q_lower - 1e-6) | (q > self.q_upper + 1e-6))
-            if bad.size:
-                j = int(bad[0])
-                raise TrajectoryError(f't={t:.3f} s: interpolated position of {ARM_JOINT_NAMES[j]} = '
-                                      f'{q[j]:.4f} rad outside [{self.q_lower[j]:.4f}, '
-                                      f'{self.q_upper[j]:.4f}]')
+        times = np.arange(tr.t[0], tr.t[-1], self.dt)
+        Q, QD, _ = sample_dense(tr, times)
+        bad_v = np.abs(QD) > vmax
+        bad_q = (Q < self.q_lower - 1e-6) | (Q > self.q_upper + 1e-6)
+        if np.any(bad_v):
+            i, j = (int(v) for v in np.argwhere(bad_v)[0])
+            t = times[i]
+            k = int(np.searchsorted(tr.t, t, side='right') - 1)
+            raise TrajectoryError(f'segment {k}->{k + 1} (t={t:.3f} s): interpolated velocity of '
+                                  f'{ARM_JOINT_NAMES[j]} = {QD[i, j]:.3f} rad/s exceeds the limit '
+                                  f'{self.sc.velocity_limits[j]:.3f} rad/s')
+        if np.any(bad_q):
+            i, j = (int(v) for v in np.argwhere(bad_q)[0])
+            raise TrajectoryError(f't={times[i]:.3f} s: interpolated position of {ARM_JOINT_NAMES[j]} = '
+                                  f'{Q[i, j]:.4f} rad outside [{self.q_lower[j]:.4f}, '
+                                  f'{self.q_upper[j]:.4f}]')
         return tr
 
     def _validate_events(self, events) -> list:
@@ -591,6 +651,8 @@ class World:
         pending = list(events)
         t_end = max(tr.duration, max((e.time_from_start for e in pending), default=0.0))
         n_steps = int(round(t_end / self.dt)) + 1
+        # References of every control step at once (the loop only indexes them).
+        Q_ref, QD_ref, QDD_ref = sample_dense(tr, np.arange(n_steps) * self.dt)
         release_q_err_pending = False
         no_finger_s = 0.0
         k = 0
@@ -610,8 +672,8 @@ class World:
                                 monitor.mark_dropped()
                         release_q_err_pending = True
                     self.gripper.open(ev.width_m if ev.width_m > 0 else None, ev.force_n or None)
-            q_ref, qd_ref, qdd_ref = tr.sample(t_rel)
-            q, out = self._control_step(q_ref, qd_ref, qdd_ref)
+            q_ref = Q_ref[k]
+            q, out = self._control_step(q_ref, QD_ref[k], QDD_ref[k])
             err = float(np.max(np.abs(q_ref - q)))
             res.max_tracking_error = max(res.max_tracking_error, err)
             res.torque_saturated_steps += out.torque_saturated
@@ -622,7 +684,7 @@ class World:
                 no_finger_s = 0.0 if 'finger' in touching else no_finger_s + self.dt
                 if no_finger_s >= DROP_DETECT_S:
                     monitor.mark_dropped()
-            if monitor is not None:
+            if monitor is not None and monitor.released:
                 monitor.update(self.bottle_state(), self.dt, touching)
             if release_q_err_pending and 'robot' not in touching:
                 res.release_tracking_error = err

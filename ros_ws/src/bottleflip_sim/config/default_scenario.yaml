@@ -25,6 +25,9 @@ gripper:                    # WSG 50 with rubber finger pads
   pad_friction: 1.0         # rubber on plastic (dry), Coulomb coefficient
   pad_spinning_friction: 0.002
   mass_kg: 1.2
+  # Open command -> bottle free of the pads, measured in the simulator (bench/bench_sim.py).
+  # The executive sends the release open this much before the planned release instant.
+  release_latency_s: 0.005
 
 bottle:                     # half-filled 0.5 l bottle (DESIGN.md)
   mass_kg: 0.5

@@ -82,6 +82,22 @@ def test_self_collision_of_a_folding_wrist_shows_up(world):
     assert res.max_tracking_error > 0.01                       # blocked by the contact (rad)
 
 
+def test_dense_sampling_matches_trajectory_sample():
+    from bottleflip_sim.world import sample_dense
+    rng = np.random.default_rng(1)
+    t = np.array([0.1, 0.4, 0.9, 1.5])
+    q = rng.normal(size=(4, 7))
+    for qd, qdd in ((None, None), (rng.normal(size=(4, 7)), None),
+                    (rng.normal(size=(4, 7)), rng.normal(size=(4, 7)))):
+        tr = JointTrajectoryData(ARM_JOINT_NAMES, t, q, qd, qdd)
+        times = np.linspace(0.0, 1.7, 171)
+        Q, QD, QDD = sample_dense(tr, times)
+        for i, ti in enumerate(times):
+            q1, qd1, qdd1 = tr.sample(float(ti))
+            assert np.abs(Q[i] - q1).max() < 1e-12 and np.abs(QD[i] - qd1).max() < 1e-9
+            assert np.abs(QDD[i] - qdd1).max() < 1e-6
+
+
 def test_torques_clip_and_overspeed_brakes(world):
     world.reset()
     c = world.controller
@@ -132,3 +148,27 @@ def test_fingers_open_at_the_gripper_speed(world):
     assert t_ideal * 0.95 < t_open < t_ideal * 1.2
     world.step(300)
     assert abs(world.gripper.width() - 0.08) < 1e-3
+
+
+def test_controller_dynamics_equal_the_simulated_robot(world):
+    """Pinocchio RNEA of the controller vs. PyBullet's own inverse dynamics of
+    the simulated robot (no payload): same URDF inertias, torques within 1e-6 N m."""
+    world.reset()
+    c = world.controller
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, qd, qdd = rng.uniform(-1, 1, 7), rng.uniform(-1, 1, 7), rng.uniform(-3, 3, 7)
+        qf = np.array([0.012, 0.012])
+        tau_pin = c.inverse_dynamics(q, qd, qdd, qf, np.zeros(2))
+        tau_pb = np.asarray(p.calculateInverseDynamics(
+            world.robot, np.r_[q, qf].tolist(), np.r_[qd, 0, 0].tolist(), np.r_[qdd, 0, 0].tolist(),
+            physicsClientId=world.client))[:7]
+        assert np.abs(tau_pin - tau_pb).max() < 1e-6
+    m, p_G, I_G = world.nominal_payload()
+    c.set_payload(m, p_G, I_G)
+    q = world.sc.home_q
+    dtau = c.inverse_dynamics(q, np.zeros(7), np.zeros(7), qf, np.zeros(2))
+    c.clear_payload()
+    dtau -= c.inverse_dynamics(q, np.zeros(7), np.zeros(7), qf, np.zeros(2))
+    # Static load of 0.5 kg hanging ~0.45 m in front of joint 2's axis: about m g 0.45 = 2.2 N m.
+    assert 1.5 < abs(dtau[1]) < 3.0

@@ -58,6 +58,7 @@ def test_classify_order():
                              ('footprint_ok', False, 'missed_platform'),
                              ('upright', False, 'fell_over'), ('flip_ok', False, 'wrong_flip_count')):
         assert classify(**{**ok, key: val}) == (False, reason)
+    assert classify(**{**ok, 'settled': False, 'on_floor': True}) == (False, 'missed_platform')
 
 
 def _synthetic_throw(omega_y, flight_s, touching_in_flight=set(), land_on='target', final_tilt=0.0):

@@ -224,3 +224,21 @@ def test_bad_resets_rejected_and_world_unchanged(world):
     world.step(200)   # bottle rests on the start platform
     assert np.linalg.norm(world.bottle_pose()[:3, 3] - info['X_WB'][:3, 3]) < 1e-3
     assert np.allclose(world.reset(randomize=True, seed=3)['X_WB'], info['X_WB'])
+
+
+def test_rate_paces_sim_time_against_wall_time(world):
+    import time
+    world.reset()
+    world.set_rate(5.0)                 # 5x real time: 0.5 s sim needs >= 0.1 s wall
+    try:
+        t = time.perf_counter()
+        world.step(500)
+        wall = time.perf_counter() - t
+    finally:
+        world.set_rate(0.0)
+    assert wall >= 0.095               # (the last 2 ms may be left un-slept)
+    t = time.perf_counter()
+    world.step(500)                     # as fast as possible: no sleeping
+    assert time.perf_counter() - t < wall
+    with pytest.raises(WorldError, match='rate'):
+        world.set_rate(float('nan'))
