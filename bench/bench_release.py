@@ -107,7 +107,9 @@ def worker(args):
                     continue
                 dt_solve = time.perf_counter() - t0
                 r = scene.run(rs.X_WB, rs.w_WB, rs.v_WBcm)
-                entry = {'solved': True, 'solve_time_s': dt_solve, 'success': r.success,
+                entry = {'solved': True, 'solve_time_s': dt_solve,
+                         'ipopt_time_s': float(rs.meta.get('ipopt_time_s', dt_solve)),
+                         'success': r.success,
                          'reason': r.reason, 'flip_deg': r.flip_angle_deg,
                          'tilt_deg': r.tilt_deg, 'landing_error_m': r.landing_error_m,
                          'impact_angle_deg': r.impact_angle_deg,
@@ -160,8 +162,10 @@ def main():
         for e in ent:
             reasons[e['reason'] if not e['success'] else 'success'] = \
                 reasons.get(e['reason'] if not e['success'] else 'success', 0) + 1
+        t_ip = np.array([e['ipopt_time_s'] for e in ent if e['solved']])
         summary[name] = {
             'n': len(ent), 'solved': int(sum(e['solved'] for e in ent)),
+            'ipopt_time_median_ms': float(np.median(t_ip) * 1e3) if len(t_ip) else None,
             'solve_time_median_ms': float(np.median(times) * 1e3) if len(times) else None,
             'solve_time_p95_ms': float(np.percentile(times, 95) * 1e3) if len(times) else None,
             'success_rate': float(succ.mean()) if len(succ) else 0.0,
@@ -178,17 +182,21 @@ def main():
     for name in ('paper_naive', 'paper_rimless'):
         a, b = summary['release']['solve_time_median_ms'], summary[name]['solve_time_median_ms']
         summary[name]['speedup_of_release_median'] = (b / a) if a and b else None
+        a, b = summary['release']['ipopt_time_median_ms'], summary[name]['ipopt_time_median_ms']
+        summary[name]['speedup_ipopt_only_median'] = (b / a) if a and b else None
     print(f'\nrelease bench: {len(rows)} targets, profile {args.profile}, '
           f'max range {ranges}, {time.time() - t0:.0f} s wall\n')
-    print(f'{"planner":<15}{"solved":>8}{"median ms":>11}{"p95 ms":>9}{"success":>9}'
-          f'{"speedup":>9}  failure reasons')
+    print(f'{"planner":<15}{"solved":>8}{"median ms":>11}{"p95 ms":>9}{"ipopt ms":>10}'
+          f'{"success":>9}{"speedup":>9}{"(ipopt)":>9}  failure reasons')
     for name in PLANNERS:
         s = summary[name]
         sp = s.get('speedup_of_release_median')
+        spi = s.get('speedup_ipopt_only_median')
         print(f'{name:<15}{s["solved"]:>5}/{s["n"]:<3}'
               f'{(s["solve_time_median_ms"] or float("nan")):>10.1f}'
-              f'{(s["solve_time_p95_ms"] or float("nan")):>9.1f}{s["success_rate"]*100:>8.1f}%'
-              f'{(f"{sp:.0f}x" if sp else "-"):>9}  '
+              f'{(s["solve_time_p95_ms"] or float("nan")):>9.1f}'
+              f'{(s["ipopt_time_median_ms"] or float("nan")):>10.1f}{s["success_rate"]*100:>8.1f}%'
+              f'{(f"{sp:.0f}x" if sp else "-"):>9}{(f"{spi:.0f}x" if spi else "-"):>9}  '
               f'{ {k: v for k, v in s["reasons"].items() if k != "success"} }')
     if 'perturbed_success_rate' in summary['release']:
         print(f'release, perturbed by 80 % of its claimed tolerances: '

@@ -142,13 +142,16 @@ def main():
     ap.add_argument('--n', type=int, default=30, help='hand-made release states')
     ap.add_argument('--targets', type=int, default=12, help='plan_release targets')
     ap.add_argument('--sim', type=int, default=0, help='swings executed in PyBullet')
+    ap.add_argument('--twist-factor', type=float, default=SwingOptions().twist_capacity_factor)
+    ap.add_argument('--vel-frac', type=float, default=SwingOptions().velocity_fraction)
     ap.add_argument('--grasp-sf', type=float, default=SwingOptions().grasp_safety_factor)
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'swing.json'))
     a = ap.parse_args()
     sc = load_scenario().with_profile(a.profile)
     model = rm.pinocchio_model(sc)
     q0 = post_grasp_q(sc, model)
-    opts = SwingOptions(grasp_safety_factor=a.grasp_sf)
+    opts = SwingOptions(grasp_safety_factor=a.grasp_sf, twist_capacity_factor=a.twist_factor,
+                        velocity_fraction=a.vel_frac)
     rng = np.random.default_rng(0)
     t = time.perf_counter()
     try:

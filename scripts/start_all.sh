@@ -49,11 +49,11 @@ start() {  # name package executable args...
   PIDS+=($!)
   echo "[start_all] $name started (pid $!, log $LOG_DIR/$name.log)"
 }
-SC_ARG=(-p "scenario:=$SCENARIO")
-start sim bottleflip_sim bottleflip_sim "${SC_ARG[@]}" -p "gui:=$GUI" -p "seed:=$SEED"
-start perception bottleflip_perception perception_node "${SC_ARG[@]}" -p use_sim_time:=true
-start planner bottleflip_planner planner_node "${SC_ARG[@]}" -p use_sim_time:=true
-start executive bottleflip_planner executive_node "${SC_ARG[@]}" -p use_sim_time:=true
+SC_ARG=(); [ -n "$SCENARIO" ] && SC_ARG=(-p "scenario:=$SCENARIO")
+start sim bottleflip_sim bottleflip_sim ${SC_ARG[@]+"${SC_ARG[@]}"} -p "gui:=$GUI" -p "seed:=$SEED"
+start perception bottleflip_perception perception_node ${SC_ARG[@]+"${SC_ARG[@]}"} -p use_sim_time:=true
+start planner bottleflip_planner planner_node ${SC_ARG[@]+"${SC_ARG[@]}"} -p use_sim_time:=true
+start executive bottleflip_planner executive_node ${SC_ARG[@]+"${SC_ARG[@]}"} -p use_sim_time:=true
 
 echo "[start_all] waiting for the nodes (planner warm-up takes a few seconds) ..."
 WAIT_PIDS=(); for p in "${PIDS[@]}"; do WAIT_PIDS+=(--pid "$p"); done

@@ -61,7 +61,7 @@ class DetectorParams:
     cap_refine_max_shift_m: float = 0.005
     cap_fit_dilation: bool = True
     cap_fit_along_rays: bool = True
-    cap_fit_max_points: int = 300
+    cap_fit_max_points: int = 800
     cap_prior_model_error_m: float = 0.002
     cap_dilation_prior_m: float = 0.002
     seed: int = 0

@@ -20,7 +20,7 @@ detector:
   cap_refine_max_shift_m: 0.005
   cap_fit_dilation: true      # the cap fit also estimates a uniform surface offset (apparent size)
   cap_fit_along_rays: true    # cap residuals along the pixel rays (else closest-point distance)
-  cap_fit_max_points: 300     # random subset of the cap points for the refit (speed)
+  cap_fit_max_points: 800     # random subset of the cap points for the refit (speed)
   cap_prior_model_error_m: 0.002  # sd added to the bottle-fit prior of the cap refit (shape mismatch)
   cap_dilation_prior_m: 0.002
   seed: 0

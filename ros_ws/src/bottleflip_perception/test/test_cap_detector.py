@@ -60,10 +60,11 @@ def test_upright_noise_off(scene, params, dx, dy, yaw):
 
 
 def test_upright_noise_on(scene, params):
-    """Five random placements with depth noise: every cap within 3 mm, the
-    reported standard deviation within a factor 4 of the error scale."""
+    """Five random placements with depth noise: every cap within 3 mm; the
+    reported covariance covers the error (Mahalanobis distance < 4) without
+    being uselessly wide (total sd < 1.5 mm)."""
     rng = np.random.default_rng(3)
-    errs, sds = [], []
+    errs, sds, mahal = [], [], []
     for _ in range(5):
         dx, dy = rng.uniform(-0.05, 0.05, 2)
         scene.place_upright(dx, dy, rng.uniform(-np.pi, np.pi))
@@ -72,9 +73,12 @@ def test_upright_noise_on(scene, params):
         assert det.status == OK, det.message
         errs.append(_err(det, scene))
         sds.append(float(np.sqrt(np.trace(det.cov_cap))))
+        e = det.p_W_cap - scene.p_W_cap_true()
+        mahal.append(float(np.sqrt(e @ np.linalg.solve(det.cov_cap, e))))
         assert np.degrees(det.tilt_rad) < 3.0
     assert max(errs) < CAP_ERR_NOISE_ON_M, errs
-    assert 0.25 < np.median(sds) / np.median(errs) < 4.0, (sds, errs)
+    assert max(mahal) < 4.0, (mahal, errs)
+    assert max(sds) < 0.0015, sds
 
 
 def test_tipped_bottle_is_tipped(scene, params):

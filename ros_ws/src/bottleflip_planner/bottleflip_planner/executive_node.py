@@ -304,8 +304,11 @@ class ExecutiveNode(Node):
         resp.phase_names = list(rep.phase_durations)
         resp.phase_durations = [float(v) for v in rep.phase_durations.values()]
         resp.total_time = rep.total_time
-        (self.get_logger().info if rep.success else self.get_logger().warn)(
-            f'throw {"succeeded" if rep.success else "failed"} in {rep.total_time:.1f} s: {rep.message}')
+        text = f'throw {"succeeded" if rep.success else "failed"} in {rep.total_time:.1f} s: {rep.message}'
+        if rep.success:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warn(text)
         return resp
 
 

@@ -191,7 +191,12 @@ def landing_outcome(impact_angle: float, vx: float, vz: float, w: float,
 # pure model 92.6 % agreement; with this calibration 97.9 %. PyBullet's flat
 # (both-edge) impact dissipates less than the ideal plastic edge transfer
 # (e = 0.54 for the default bottle -> 0.67), which raises the lower edge of the
-# window for steep landings; the 0.5 deg offset trims the upper edge.
+# window for steep landings; the 0.5 deg offset trims the upper edge. The same
+# calibration, unchanged, agrees 96.6 % with 2160 PyBullet BACKFLIP landings
+# (w -4..-8 rad/s, vx 0.5..2, vz -3..-5 m/s, tilt -10..49 deg): for backflips the
+# stable window is under-rotated, leading edge first, about 20..40 deg.
+# Sign conventions are the model's (tilt + = top towards the target, w + =
+# forward flip), so forward and backflips are the same equations.
 CALIBRATION = {
     'angle_offset_rad': math.radians(0.5),  # added to the impact angle before the model
     'flat_transfer_scale': 1.25,  # multiplies the flat-impact edge-transfer ratio e

@@ -38,7 +38,7 @@ TWO_PI = 2.0 * math.pi
 BASELINE_DEFAULTS = {
     'n_steps': 500,
     'flight_time_s': (0.4, 1.2),         # T h bounds -> h_min, h_max
-    'release_tcp_rho_z': (0.60, 1.00),    # TCP of X_initial in the throw plane (m)
+    'release_tcp_rho_z': (0.60, 0.65),    # TCP of X_initial in the throw plane (m)
     'p_GB_z_m': 0.18,
     'impact_angle_max_rad': math.pi / 6,
 }

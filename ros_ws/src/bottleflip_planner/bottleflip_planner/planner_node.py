@@ -210,7 +210,12 @@ class PlannerNode(Node):
         return resp
 
     def _log(self, ok, message, dt):
-        (self.get_logger().info if ok else self.get_logger().warn)(f'{message} ({dt * 1e3:.0f} ms)')
+        # rclpy fixes a call site's severity on first use: one call per severity.
+        text = f'{message} ({dt * 1e3:.0f} ms)'
+        if ok:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warn(text)
 
 
 def _nominal_X_GB(scenario) -> np.ndarray:

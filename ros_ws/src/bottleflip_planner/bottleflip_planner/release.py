@@ -265,10 +265,11 @@ def _initial_guess(rho_t, z_t, flips, opts, lateral=None):
     return [T, a_u, e, z0, th0, w, vs, vz]
 
 
-def _solve(entry, p_vec, x0):
+def _solve(entry, p_vec, x0, lam=None):
     s = entry['solver']
+    kw = {} if lam is None else {'lam_x0': lam[0], 'lam_g0': lam[1]}
     res = s(x0=x0, p=p_vec, lbx=entry['lbx'], ubx=entry['ubx'], lbg=entry['lbg'],
-            ubg=entry['ubg'])
+            ubg=entry['ubg'], **kw)
     st = s.stats()
     ok = st['success'] or st.get('return_status') in ('Solve_Succeeded',
                                                       'Solved_To_Acceptable_Level')
@@ -488,15 +489,18 @@ def plan_release(scenario, p_W_target: np.ndarray, flips: int = 1,
     guesses = []
     if wkey in entry['warm']:
         guesses.append(entry['warm'][wkey])
+    lam_warm = entry.setdefault('lam', {}).get(wkey)
     lat = opts['lateral_offset_m']
     guesses += [_initial_guess(rho_t, p_t[2], flips, opts, lateral=e)
                 for e in (lat[1], lat[0], 0.5 * (lat[0] + lat[1]))]
-    bias = 0.0
+    # window-fit error at the last solution for this height: usually the same
+    bias = entry.setdefault('bias', {}).get(wkey, 0.0)
     xv, ok, st, win = None, False, {}, None
     t_ipopt = 0.0
-    for x0 in guesses:
+    for i, x0 in enumerate(guesses):
         t0 = time.perf_counter()
-        res, ok, st = _solve(entry, [rho_t, p_t[2], flips, bias, settle], x0)
+        res, ok, st = _solve(entry, [rho_t, p_t[2], flips, bias, settle], x0,
+                             lam_warm if (i == 0 and wkey in entry['warm']) else None)
         t_ipopt += time.perf_counter() - t0
         if ok:
             break
@@ -525,6 +529,8 @@ def plan_release(scenario, p_W_target: np.ndarray, flips: int = 1,
         raise ReleaseInfeasible(_diagnose(rho_t, p_t[2], flips, opts, entry,
                                           st.get('return_status', '?')))
     entry['warm'][wkey] = list(xv)
+    entry['bias'][wkey] = bias
+    entry['lam'][wkey] = (np.asarray(res['lam_x']).ravel(), np.asarray(res['lam_g']).ravel())
     q = _unpack(xv, rho_t)
     rs = _to_release(q, psi, params, rho_t, p_t[2], flips, sg)
     ok_land, margin = _landing_ok(0.0, q['z0'], q['th0'], q['w'], q['vs'], q['vz'], p_t[2],

@@ -78,6 +78,10 @@ class SwingOptions:
     clearance_margin_m: float = 0.03
     softmin_sharpness_per_m: float = 400.0
     grasp_safety_factor: float = 1.5   # capacity / demand >= this
+    twist_capacity_factor: float = 0.05  # derating of the x_G twist capacity (see _SwingProblem)
+    max_spin_rad_s: float = 1.5          # |w . z_G| while holding
+    weight_spin: float = 0.05
+    grasp_check_midpoints: bool = True   # grasp wrench also at mid-interval in the NLP
     torque_fraction: float = 0.95      # of the profile's torque limits
     velocity_fraction: float = 0.99    # of the profile's velocity limits
     acceleration_fraction: float = 1.0
@@ -154,7 +158,10 @@ class _SwingProblem:
         self.kin = CasadiKinematics(self.model)
         self.kin_b = CasadiKinematics(self.model, bottle_payload(scenario, X_GB))
         self.X_GB = np.asarray(X_GB, float)
-        self.cap = GraspCapacity.from_scenario(scenario, X_GB)
+        cap = GraspCapacity.from_scenario(scenario, X_GB)
+        # The twist about the pad normal (x_G) is the weak axis: PyBullet's pad-cap contact
+        # resists it far less than the line-contact model (measured slip), so it is derated.
+        self.cap = replace(cap, twist_x_nm=cap.twist_x_nm * opts.twist_capacity_factor)
         b = scenario.bottle
         self.m_b = float(b['mass_kg'])
         self.p_Bcm = np.array([0.0, 0.0, float(b['com_z_m'])])
@@ -233,6 +240,14 @@ class _SwingProblem:
                 'joint position limit')
             add(vm / vmax - P_marg[3], -np.inf, 0, 'joint velocity limit')
             add(vm / vmax + P_marg[3], 0, np.inf, 'joint velocity limit')
+            if k < self.n1 and o.grasp_check_midpoints:
+                am = (a0 + a1) / 2
+                R, _ = pose(qm)
+                lin, ang = vel(qm, vm)
+                a_lin, a_ang = acc(qm, vm, am)
+                F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
+                add(grasp_utilisation_squared(F, nG, self.cap) - P_marg[2], -np.inf, 0,
+                    'grasp wrench (slip)')
             an0, an1 = a0 / amax, a1 / amax
             cost += h * ca.sumsqr(an0 + an1) / 4 + h * (ca.sumsqr(an0) + ca.sumsqr(an1)) / 4
             cost += o.weight_jerk * ca.sumsqr(an1 - an0) / h
@@ -251,6 +266,11 @@ class _SwingProblem:
                 R, _ = pose(qk)
                 lin, ang = vel(qk, vk)
                 a_lin, a_ang = acc(qk, vk, ak)
+                # Spinning the held bottle about its own axis is useless motion (it is
+                # axisymmetric) and makes the simulated pads creep: penalise and bound it.
+                spin = ca.dot(ang, R[:, 2])
+                add(spin, -o.max_spin_rad_s, o.max_spin_rad_s, 'bottle spin about its axis')
+                cost += o.weight_spin * spin**2 * (h1 if k < self.n1 else 0.0)
                 F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
                 add(grasp_utilisation_squared(F, nG, self.cap) - P_marg[2], -np.inf, 0,
                     'grasp wrench (slip)')
@@ -491,8 +511,24 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
         for ratio, q, qd in found:
             if any(np.linalg.norm(q - c[7]) < 1e-3 for c in cands):
                 continue
-            score = ratio + 0.02 * np.linalg.norm(q - q_start)
+            score = ratio + 0.1 * np.linalg.norm(q - q_start)
             cands.append((score, ratio, yaw, rel, X_WG, v, w, q, qd))
+    if len(yaws) == 2:
+        # Twins: the same arm configuration with the wrist turned by pi holds the
+        # other bottle yaw with identical joint velocities (B*Rz(pi) is the same bottle).
+        rels = {yaw: replace(release, X_WB=release.X_WB @ _rot_z(yaw)) for yaw in yaws}
+        for c in list(cands):
+            yaw2 = np.pi - c[2]
+            for dq7 in (np.pi, -np.pi):
+                q2 = c[7].copy()
+                q2[6] += dq7
+                if not (p.qlo[6] + opts.position_margin_rad < q2[6] < p.qhi[6] - opts.position_margin_rad):
+                    continue
+                if any(np.linalg.norm(q2 - d[7]) < 1e-3 for d in cands):
+                    continue
+                X_WG, v, w = tcp_release_target(rels[yaw2], X_GB)
+                score = c[1] + 0.1 * np.linalg.norm(q2 - q_start)
+                cands.append((score, c[1], yaw2, rels[yaw2], X_WG, v, w, q2, c[8].copy()))
     cands.sort(key=lambda c: c[0])
     return cands
 

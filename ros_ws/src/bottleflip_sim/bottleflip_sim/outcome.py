@@ -61,6 +61,11 @@ class ThrowOutcomeData:
     first_impact_with: str = ''
     slip_translation: float = float('nan')
     slip_rotation: float = float('nan')
+    # Last free-flight state before the first impact, and the bottle axis'
+    # signed tilt past upright about the flip axis then (rad, + = over-rotated,
+    # leading edge first; the convention of ReleaseState.impact_angle).
+    impact_state: BottleState | None = None
+    impact_angle: float = float('nan')
 
     def summary(self) -> str:
         """One line for logs."""
@@ -98,6 +103,14 @@ def signed_flip(integral_w_W: np.ndarray, axis_W: np.ndarray) -> tuple[float, np
     if angle < 0:
         return -angle, -axis
     return angle, axis
+
+
+def signed_impact_angle(X_WB: np.ndarray, axis_W: np.ndarray) -> float:
+    """Tilt (rad) of the bottle axis z_B from the vertical z_W, signed about the
+    flip axis (+ = rotated past upright in the flip's sense)."""
+    z_B = np.asarray(X_WB, float)[:3, 2]
+    z_W = np.array([0.0, 0.0, 1.0])
+    return float(math.atan2(float(np.dot(np.cross(z_W, z_B), axis_W)), float(np.dot(z_W, z_B))))
 
 
 def tilt_angle(X_WB: np.ndarray) -> float:
@@ -189,6 +202,8 @@ class ThrowMonitor:
         self.first_impact_with = ''
         self.int_w = np.zeros(3)
         self._w_prev = None
+        self._prev_state: BottleState | None = None
+        self.impact_state: BottleState | None = None
         self.done = False
         self.timed_out = False
         self.final: BottleState | None = None
@@ -212,6 +227,7 @@ class ThrowMonitor:
         bottle touches ({'robot', 'target', 'start', 'floor', ...})."""
         if self.done or not self.released:
             return
+        prev, self._prev_state = self._prev_state, state
         t = state.t
         if self.phase in ('releasing', 'flight'):
             # Trapezoidal integral of w_WB from the release command to first impact.
@@ -223,14 +239,14 @@ class ThrowMonitor:
                 self.t_flight = t
                 self.separation_state = state
                 if touching:  # left the fingers straight into something else
-                    self._impact(t, touching)
+                    self._impact(t, touching, prev or state)
             elif t - self.t_release > self.max_flight_s:
                 self.released = False  # never let go: counts as no release
                 self._finish(state, timed_out=True)
             return
         if self.phase == 'flight':
             if touching:
-                self._impact(t, touching)
+                self._impact(t, touching, prev or state)
             elif t - self.t_flight > self.max_flight_s:
                 self._finish(state, timed_out=True)
             return
@@ -251,9 +267,10 @@ class ThrowMonitor:
                 self.on_floor = 'floor' in touching
                 self._finish(state, timed_out=True)
 
-    def _impact(self, t: float, touching: set) -> None:
+    def _impact(self, t: float, touching: set, before: BottleState) -> None:
         self.phase = 'impact'
         self.t_impact = t
+        self.impact_state = before
         order = ('robot', 'target', 'start', 'floor')
         self.first_impact_with = next((k for k in order if k in touching), sorted(touching)[0])
         if self.first_impact_with == 'robot':
@@ -274,6 +291,9 @@ class ThrowMonitor:
         if ref is not None:
             axis = flip_axis(ref.v_WBcm, ref.w_WB)
             out.flip_angle, out.flip_axis_W = signed_flip(self.int_w, axis)
+            if self.impact_state is not None:
+                out.impact_state = self.impact_state
+                out.impact_angle = signed_impact_angle(self.impact_state.X_WB, out.flip_axis_W)
         if not math.isnan(self.t_impact) and not math.isnan(self.t_flight):
             out.flight_time = self.t_impact - self.t_flight
         out.first_impact_with = self.first_impact_with

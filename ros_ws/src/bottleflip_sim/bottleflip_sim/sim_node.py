@@ -117,8 +117,10 @@ def event_from_msg(e: GripperEvent) -> GripperEventData:
                             bool(e.is_release))
 
 
-def release_msg(state, stamp: Time, flight_time: float = float('nan')) -> ReleaseState:
-    """ReleaseState message of an outcome.BottleState (world frame)."""
+def release_msg(state, stamp: Time, flight_time: float = float('nan'), outcome=None) -> ReleaseState:
+    """ReleaseState message of an outcome.BottleState (world frame); with a
+    ThrowOutcomeData, also the measured flips, impact angle and velocity
+    (last free-flight state) and the settled landing point."""
     m = ReleaseState()
     if state is None:
         return m
@@ -129,7 +131,13 @@ def release_msg(state, stamp: Time, flight_time: float = float('nan')) -> Releas
     m.velocity.linear.x, m.velocity.linear.y, m.velocity.linear.z = (float(v) for v in state.v_WBcm)
     m.com_position.x, m.com_position.y, m.com_position.z = (float(v) for v in state.p_WBcm)
     m.flight_time = float(flight_time)
-    m.flips = 1
+    if outcome is not None:
+        m.flips = int(round(outcome.flip_angle / (2 * math.pi)))
+        m.impact_angle = float(outcome.impact_angle)
+        if outcome.impact_state is not None:
+            v = outcome.impact_state.v_WBcm
+            m.impact_velocity.x, m.impact_velocity.y, m.impact_velocity.z = (float(x) for x in v)
+        m.landing_point.x, m.landing_point.y, m.landing_point.z = (float(x) for x in outcome.final_X_WB[:3, 3])
     return m
 
 
@@ -142,7 +150,7 @@ def outcome_msg(out, stamp: Time, seed: int) -> ThrowOutcome:
     m.flip_angle, m.landing_error, m.tilt = float(out.flip_angle), float(out.landing_error), float(out.tilt)
     m.settle_time, m.failure_reason = float(out.settle_time), str(out.failure_reason)
     m.final_pose = pose_from_X(out.final_X_WB)
-    m.release_actual = release_msg(out.release, stamp, out.flight_time)
+    m.release_actual = release_msg(out.release, stamp, out.flight_time, out)
     m.slip_translation, m.slip_rotation = float(out.slip_translation), float(out.slip_rotation)
     m.flight_time = float(out.flight_time)
     m.seed = int(seed) & 0xFFFFFFFF
@@ -320,7 +328,7 @@ class SimNode(Node):
         resp.duration = float(res.duration)
         stamp = stamp_from_sim(self.world.t)
         flight = res.outcome.flight_time if res.outcome is not None else float('nan')
-        resp.release_actual = release_msg(res.release_actual, stamp, flight)
+        resp.release_actual = release_msg(res.release_actual, stamp, flight, res.outcome)
         if not res.success:
             self.get_logger().warn(f'execute rejected: {res.message}')
             return resp

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -26,7 +26,7 @@ import pybullet as p
 from . import bodies
 from .controller import JointController
 from .gripper import Gripper
-from .outcome import BottleState, ThrowMonitor, ThrowOutcomeData
+from .outcome import BottleState, ThrowMonitor, ThrowOutcomeData, footprint_inside
 from .robot_model import CAMERA_FRAME, FINGER_LINKS, TCP_FRAME, write_robot_urdf
 from .scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario, load_scenario
 from .trajectory import JointTrajectoryData, TrajectoryError, _cubic, _quintic
@@ -100,7 +100,12 @@ class ExecutionResult:
     duration: float = 0.0
     torque_saturated_steps: int = 0
     velocity_limited_steps: int = 0
-    log: dict = field(default_factory=dict)
+    # Collisions during the motion: steps with robot self-contact (finger-finger
+    # excluded) and the link pairs involved; steps in which the bottle touched
+    # a robot link other than the fingers (e.g. the swing hit the arm).
+    self_collision_steps: int = 0
+    self_collision_pairs: tuple = ()
+    bottle_arm_contact_steps: int = 0
 
 
 def sample_dense(traj: JointTrajectoryData, times: np.ndarray):
@@ -278,7 +283,6 @@ class World:
             raise WorldError(f'bottle_pose: base z={X[2, 3]:.4f} m is not on the start platform top '
                              f'(z={top_z:.4f} +- {RESET_HEIGHT_TOLERANCE_M} m)')
         r = float(self.sc.bottle['body_radius_m'])
-        from .outcome import footprint_inside
         if not footprint_inside(X[:3, 3], r, self.start_center, self.start_size):
             raise WorldError(f'bottle_pose: footprint at ({X[0, 3]:.3f}, {X[1, 3]:.3f}) m is not '
                              f'entirely on the start platform top centred at '
@@ -348,7 +352,6 @@ class World:
             p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 1, physicsClientId=c)
         self.X_GB_grasp = None            # bottle in the TCP frame when the grip closed
         self._holding = False
-        self._free_spawn = False
         self._last_outcome = None
         return dict(X_WB=X_WB, target_xyz=self.target_center.copy(), seed=seed)
 
@@ -412,14 +415,15 @@ class World:
         return float(np.linalg.norm(self.X_GB()[:3, 3] - self.X_GB_grasp[:3, 3])), _rot_angle(D[:3, :3])
 
     def bottle_contacts(self) -> set:
-        """What the bottle touches now: subset of {'robot', 'finger', 'target', 'start', 'floor'}."""
+        """What the bottle touches now: subset of {'robot', 'finger', 'arm',
+        'target', 'start', 'floor'} ('robot' = any robot link, 'finger' = a
+        finger link, 'arm' = any other robot link)."""
         out = set()
         for cp in p.getContactPoints(bodyA=self.bottle, physicsClientId=self.client):
             other, link = cp[2], cp[4]
             if other == self.robot:
                 out.add('robot')
-                if link in self.finger_link_ids:
-                    out.add('finger')
+                out.add('finger' if link in self.finger_link_ids else 'arm')
             elif other == self.target_platform:
                 out.add('target')
             elif other == self.start_platform:
@@ -429,11 +433,14 @@ class World:
         return out
 
     def robot_self_contacts(self) -> list:
-        """Pairs of robot link names in contact with each other (fingers excluded)."""
+        """Pairs of robot link names in contact with each other (finger-finger excluded)."""
+        cps = p.getContactPoints(bodyA=self.robot, bodyB=self.robot, physicsClientId=self.client)
+        if not cps:
+            return []
         names = {v: k for k, v in self.link_index.items()}
         names[-1] = 'lbr_iiwa_link_0'
         pairs = set()
-        for cp in p.getContactPoints(bodyA=self.robot, bodyB=self.robot, physicsClientId=self.client):
+        for cp in cps:
             a, b = cp[3], cp[4]
             if a in self.finger_link_ids and b in self.finger_link_ids:
                 continue
@@ -443,38 +450,33 @@ class World:
     def solve_tcp_ik(self, X_WG_target: np.ndarray, q0: np.ndarray | None = None,
                      iterations: int = 200, tol_m: float = 1e-5) -> tuple[np.ndarray, float, float]:
         """Arm angles (rad) putting the TCP frame G at X_WG_target (4x4, W), by
-        damped least squares on PyBullet's Jacobian from q0 (default: current).
-        For tests and benchmarks; the planners have their own IK. Returns
-        (q, position error m, rotation error rad). The world state is restored."""
-        c = self.client
-        q_save, qd_save = self.arm_state()
+        damped least squares on the Pinocchio model of the robot (fingers at
+        their current opening), from q0 (default: current). For tests and
+        benchmarks; the planners have their own IK. The simulation is not
+        touched. Returns (q, position error m, rotation error rad)."""
+        import pinocchio as pin
+        ctrl = self.controller
+        model = ctrl.model
+        data = model.createData()
+        fid = model.getFrameId(TCP_FRAME)
         qf, _ = self.gripper.state()
-        q = (q_save if q0 is None else np.asarray(q0, float)).copy()
+        q = (self.arm_state()[0] if q0 is None else np.asarray(q0, float)).copy()
+        qa = np.zeros(model.nq)
+        X_t = pin.SE3(np.asarray(X_WG_target[:3, :3], float), np.asarray(X_WG_target[:3, 3], float))
         pos_err = rot_err = float('inf')
-        try:
-            for _ in range(iterations):
-                for i, j in enumerate(self.arm_idx):
-                    p.resetJointState(self.robot, j, float(q[i]), 0.0, physicsClientId=c)
-                X = self.X_WG()
-                e_p = X_WG_target[:3, 3] - X[:3, 3]
-                R_err = X_WG_target[:3, :3] @ X[:3, :3].T
-                ang = _rot_angle(R_err)
-                axis = np.array([R_err[2, 1] - R_err[1, 2], R_err[0, 2] - R_err[2, 0],
-                                 R_err[1, 0] - R_err[0, 1]])
-                e_r = axis / (2 * math.sin(ang)) * ang if ang > 1e-9 else 0.5 * axis
-                pos_err, rot_err = float(np.linalg.norm(e_p)), ang
-                if pos_err < tol_m and rot_err < 1e-4:
-                    break
-                qa = np.concatenate([q, qf]).tolist()
-                Jl, Ja = p.calculateJacobian(self.robot, self.tcp_link, [0, 0, 0], qa, [0.0] * 9,
-                                             [0.0] * 9, physicsClientId=c)
-                J = np.vstack([np.asarray(Jl)[:, :7], np.asarray(Ja)[:, :7]])
-                e = np.concatenate([e_p, e_r])
-                dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), e)
-                q = np.clip(q + np.clip(dq, -0.2, 0.2), self.q_lower, self.q_upper)
-        finally:
-            for i, j in enumerate(self.arm_idx):
-                p.resetJointState(self.robot, j, float(q_save[i]), float(qd_save[i]), physicsClientId=c)
+        for _ in range(iterations):
+            qa[ctrl._iq] = np.concatenate([q, qf])
+            pin.framesForwardKinematics(model, data, qa)
+            X = data.oMf[fid]
+            e_p = X_t.translation - X.translation
+            e_r = pin.log3(X_t.rotation @ X.rotation.T)          # world-frame rotation error
+            pos_err, rot_err = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
+            if pos_err < tol_m and rot_err < 1e-4:
+                break
+            J = pin.computeFrameJacobian(model, data, qa, fid, pin.LOCAL_WORLD_ALIGNED)[:, ctrl._iv[:7]]
+            e = np.concatenate([e_p, e_r])
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), e)
+            q = np.clip(q + np.clip(dq, -0.2, 0.2), self.q_lower, self.q_upper)
         return q, pos_err, rot_err
 
     # ---- camera -------------------------------------------------------------------
@@ -655,6 +657,7 @@ class World:
         Q_ref, QD_ref, QDD_ref = sample_dense(tr, np.arange(n_steps) * self.dt)
         release_q_err_pending = False
         no_finger_s = 0.0
+        self_pairs = set()
         k = 0
         while k < n_steps:
             t_rel = k * self.dt
@@ -678,8 +681,14 @@ class World:
             res.max_tracking_error = max(res.max_tracking_error, err)
             res.torque_saturated_steps += out.torque_saturated
             res.velocity_limited_steps += out.velocity_limited
-            self._update_grip_during(monitor)
+            self._update_grip()
             touching = self.bottle_contacts()
+            pairs = self.robot_self_contacts()
+            if pairs:
+                res.self_collision_steps += 1
+                self_pairs.update(pairs)
+            if 'arm' in touching:
+                res.bottle_arm_contact_steps += 1
             if self._holding and monitor is not None and not monitor.released:
                 no_finger_s = 0.0 if 'finger' in touching else no_finger_s + self.dt
                 if no_finger_s >= DROP_DETECT_S:
@@ -691,6 +700,7 @@ class World:
                 res.release_actual = self.bottle_state()
                 release_q_err_pending = False
             k += 1
+        res.self_collision_pairs = tuple(sorted(self_pairs))
         self.q_hold = tr.q[-1].copy()
         z = np.zeros(7)
         if monitor is not None:
@@ -728,9 +738,6 @@ class World:
         res.duration = self.t - t_start
         return res
 
-    def _update_grip_during(self, monitor) -> None:
-        self._update_grip()
-
     # ---- free bottles ------------------------------------------------------------------------
     def spawn_free_bottle(self, X_WB: np.ndarray, w_WB=(0.0, 0.0, 0.0), v_WBcm=(0.0, 0.0, 0.0),
                           ignore_robot: bool = True) -> BottleState:
@@ -752,7 +759,6 @@ class World:
         # Stored velocity lives at t - dt/2 (see bottle_state).
         v_stored = np.asarray(v_WBcm, float) - self.g_W * (0.5 * self.dt)
         bodies.set_bottle_state(self.client, self.bottle, X_WB, w_WB, v_stored)
-        self._free_spawn = True
         return self.bottle_state()
 
     def run_until_settled(self, max_time_s: float | None = None, flips: int = 1) -> ThrowOutcomeData:

@@ -59,7 +59,7 @@ def test_fast_swing_tracks_within_2mrad_and_respects_torque_limits(world):
     finally:
         world.step_hooks.clear()
     assert res.success, res.message
-    assert not contacts
+    assert not contacts and res.self_collision_steps == 0
     assert res.max_tracking_error < 0.002                      # rad, peak speeds at 90 % of limits
     tau = np.abs(np.asarray(applied))
     assert np.all(tau <= world.sc.torque_limits * (1 + 1e-9))  # never above the profile's limits
@@ -79,6 +79,8 @@ def test_self_collision_of_a_folding_wrist_shows_up(world):
     finally:
         world.step_hooks.clear()
     assert ('lbr_iiwa_link_5', 'lbr_iiwa_link_7') in contacts
+    assert ('lbr_iiwa_link_5', 'lbr_iiwa_link_7') in res.self_collision_pairs
+    assert res.self_collision_steps > 10                       # reported in the result too
     assert res.max_tracking_error > 0.01                       # blocked by the contact (rad)
 
 
@@ -172,3 +174,17 @@ def test_controller_dynamics_equal_the_simulated_robot(world):
     dtau -= c.inverse_dynamics(q, np.zeros(7), np.zeros(7), qf, np.zeros(2))
     # Static load of 0.5 kg hanging ~0.45 m in front of joint 2's axis: about m g 0.45 = 2.2 N m.
     assert 1.5 < abs(dtau[1]) < 3.0
+
+
+def test_ik_helper_reaches_the_pose_in_the_simulated_robot(world):
+    """solve_tcp_ik (Pinocchio) vs. PyBullet's TCP link after executing the answer: < 1 mm."""
+    world.reset()
+    X_target = world.X_WG()
+    X_target[:3, 3] += [0.05, 0.08, -0.06]
+    q, pos_err, rot_err = world.solve_tcp_ik(X_target)
+    assert pos_err < 1e-4 and rot_err < 1e-3
+    q0, _ = world.arm_state()
+    import test_world
+    res = world.execute(test_world.rest_to_rest([(0.0, q0), (1.0, q), (1.3, q)]), [])
+    assert res.success
+    assert np.linalg.norm(world.X_WG()[:3, 3] - X_target[:3, 3]) < 1e-3

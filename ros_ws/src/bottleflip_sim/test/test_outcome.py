@@ -97,6 +97,8 @@ def test_monitor_success_flip_and_settle():
     assert abs(out.flight_time - 0.7) < 0.002
     assert out.settle_time < 0.01
     assert abs(out.landing_error - 0.01) < 1e-9
+    # impact: last flight pose at t = 0.705 s: 9 * 0.705 rad about +y, 0.062 rad past upright
+    assert abs(out.impact_angle - (9.0 * 0.705 - 2 * math.pi)) < 1e-6
 
 
 def test_monitor_failures():

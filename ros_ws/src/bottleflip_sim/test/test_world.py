@@ -229,16 +229,59 @@ def test_bad_resets_rejected_and_world_unchanged(world):
 def test_rate_paces_sim_time_against_wall_time(world):
     import time
     world.reset()
-    world.set_rate(5.0)                 # 5x real time: 0.5 s sim needs >= 0.1 s wall
+    world.set_rate(2.0)                 # 2x real time: 0.5 s sim needs >= 0.25 s wall
     try:
         t = time.perf_counter()
         world.step(500)
         wall = time.perf_counter() - t
     finally:
         world.set_rate(0.0)
-    assert wall >= 0.095               # (the last 2 ms may be left un-slept)
+    assert wall >= 0.245               # (the last 2 ms may be left un-slept)
     t = time.perf_counter()
     world.step(500)                     # as fast as possible: no sleeping
     assert time.perf_counter() - t < wall
     with pytest.raises(WorldError, match='rate'):
         world.set_rate(float('nan'))
+
+
+def test_bottle_flying_into_the_robot_is_hit_robot(world):
+    world.reset()
+    X_WG = world.X_WG()
+    X = _X(np.eye(3), X_WG[:3, 3] + [0.0, 0.4, 0.0])
+    world.spawn_free_bottle(X, [0, 0, 0], [0.0, -3.0, 0.5], ignore_robot=False)
+    out = world.run_until_settled()
+    assert out.first_impact_with == 'robot' and out.failure_reason == 'hit_robot'
+    assert not out.success
+
+
+def test_throw_without_a_grasp_is_dropped_before_release(world):
+    world.reset()
+    q0, _ = world.arm_state()
+    q1 = q0.copy()
+    q1[1] -= 0.3                          # lift the empty gripper away
+    res = world.execute(rest_to_rest([(0.0, q0), (1.0, q1)]), [(0.5, 'open', 0.08, 80.0, True)],
+                        is_throw=True)
+    assert res.success
+    assert res.outcome.failure_reason == 'dropped_before_release'
+    assert math.isnan(res.slip_translation)
+
+
+@pytest.mark.parametrize('over_deg, reason', [(0.0, 'fell_over'), (15.0, '')])
+def test_spawned_one_flip_throw_is_judged(world, over_deg, reason):
+    """A free bottle launched upright with one flip (+ over_deg) in 0.7 s onto
+    the target: landing exactly upright falls over, 15 deg over-rotated
+    (leading edge first) stands (DESIGN.md, 'measured warning')."""
+    world.reset()
+    T = 0.7
+    p_land_cm = world.target_center + [0.0, 0.0, world.sc.bottle['com_z_m']]
+    p0_cm = p_land_cm + [-0.75, 0.0, 0.3]
+    v = (p_land_cm - p0_cm - 0.5 * G_W * T * T) / T
+    w_y = (2 * math.pi + math.radians(over_deg)) / T
+    X = _X(np.eye(3), p0_cm - [0.0, 0.0, world.sc.bottle['com_z_m']])
+    world.spawn_free_bottle(X, [0.0, w_y, 0.0], v)
+    out = world.run_until_settled()
+    assert out.failure_reason == reason, out.summary()
+    assert abs(out.flight_time - T) < 0.01                       # s
+    assert abs(math.degrees(out.flip_angle) - (360 + over_deg)) < 1.0
+    assert abs(math.degrees(out.impact_angle) - over_deg) < 1.5   # last flight step before contact
+    assert out.success == (reason == '')

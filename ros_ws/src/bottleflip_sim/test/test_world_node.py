@@ -48,10 +48,7 @@ def ros():
     ex.shutdown()
     node.destroy_node()
     rclpy.shutdown()
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
+    if proc.poll() is None:
         proc.kill()
         proc.wait()
 
@@ -123,3 +120,36 @@ def test_node_services_topics_and_shutdown(ros):
     assert info.header.frame_id == 'camera_optical' and depth.encoding == '32FC1'
     assert (depth.width, depth.height) == (model.width, model.height)
     assert proc.poll() is None                                       # still serving
+    proc.send_signal(signal.SIGINT)                                  # Ctrl-C: clean exit
+    proc.wait(timeout=15)
+    log = proc.stdout.read()
+    assert proc.returncode == 0, log
+    assert 'Traceback' not in log, log
+
+
+def test_message_conversions_round_trip():
+    from geometry_msgs.msg import Pose
+    from bottleflip_interfaces.msg import GripperEvent
+    from trajectory_msgs.msg import JointTrajectory
+    from bottleflip_sim.sim_node import (X_from_pose, event_from_msg, pose_from_X, stamp_from_sim,
+                                         trajectory_from_msg)
+    c, s = np.cos(0.7), np.sin(0.7)
+    X = np.array([[c, -s, 0, 0.5], [s, c, 0, -0.2], [0, 0, 1, 0.1], [0, 0, 0, 1.0]])
+    assert np.abs(X_from_pose(pose_from_X(X)) - X).max() < 1e-12
+    assert X_from_pose(Pose()) is None                      # all-zero position: default
+    st = stamp_from_sim(12.3456789)
+    assert st.sec == 12 and abs(st.nanosec - 345678900) <= 1
+    msg = JointTrajectory()
+    msg.joint_names = ARM_JOINT_NAMES
+    for t in (0.0, 0.25):
+        pt = JointTrajectoryPoint()
+        pt.positions = [t] * 7
+        pt.time_from_start.sec, pt.time_from_start.nanosec = 0, int(t * 1e9)
+        msg.points.append(pt)
+    tr = trajectory_from_msg(msg)
+    assert tr.qd is None and np.allclose(tr.t, [0.0, 0.25]) and tr.q.shape == (2, 7)
+    ev = GripperEvent(command=GripperEvent.OPEN, width_m=0.05, force_n=20.0, is_release=True)
+    ev.time_from_start.nanosec = 500_000_000
+    e = event_from_msg(ev)
+    assert (e.command, e.width_m, e.force_n, e.is_release) == ('open', 0.05, 20.0, True)
+    assert abs(e.time_from_start - 0.5) < 1e-12
