@@ -30,12 +30,13 @@ for pkg in ('bottleflip_sim', 'bottleflip_planner'):
 
 from bottleflip_planner import paper_baselines as PB  # noqa: E402
 from bottleflip_planner import release as REL  # noqa: E402
+from bottleflip_planner import release_arm as RA  # noqa: E402
 from bottleflip_planner.free_flight_check import FreeBottleScene  # noqa: E402
 from bottleflip_planner.release_state import ReleaseState  # noqa: E402
 from bottleflip_sim.scenario import load_scenario  # noqa: E402
 
 HEIGHTS_M = (-0.3, 0.0, 0.15)
-PLANNERS = ('release', 'paper_naive', 'paper_rimless')
+PLANNERS = ('release', 'release_arm', 'paper_naive', 'paper_rimless')
 
 
 def sample_targets(sc, n, seed=1):
@@ -76,7 +77,7 @@ def _perturbed(rs: ReleaseState, dt=0.0, dv=0.0, Lg=0.15, com_z=0.03):
 
 
 def worker(args):
-    targets, profile, do_perturb = args
+    targets, profile, do_perturb, n_arm = args
     sc = load_scenario().with_profile(profile)
     rows = []
     # warm the caches (NLP builds, window fit) outside the timing
@@ -88,15 +89,19 @@ def worker(args):
             pass
     Lg = 0.18 - float(sc.bottle['com_z_m'])
     with FreeBottleScene(sc) as scene:
-        for tgt in targets:
+        for i_t, tgt in enumerate(targets):
             p_t = np.array(tgt)
             scene.move_target(p_t)
             row = {'target': tgt}
             for name in PLANNERS:
+                if name == 'release_arm' and i_t >= n_arm:
+                    continue
                 t0 = time.perf_counter()
                 try:
                     if name == 'release':
                         rs = REL.plan_release(sc, p_t)
+                    elif name == 'release_arm':
+                        rs = RA.plan_release_arm(sc, p_t)
                     elif name == 'paper_naive':
                         rs = PB.plan_release_naive(sc, p_t)
                     else:
@@ -117,6 +122,8 @@ def worker(args):
                          'flight_time_s': rs.flight_time,
                          'speed_m_s': float(np.linalg.norm(rs.v_WBcm)),
                          'pitch_rate_rad_s': float(np.linalg.norm(rs.w_WB))}
+                if name == 'release_arm':
+                    entry['joint_velocity_ratio'] = rs.meta['joint_velocity_ratio']
                 if name == 'release':
                     entry['release_time_tolerance_s'] = rs.release_time_tolerance
                     entry['velocity_tolerance_m_s'] = rs.velocity_tolerance
@@ -141,6 +148,9 @@ def main():
     ap.add_argument('--procs', type=int, default=2)
     ap.add_argument('--profile', default='iiwa7')
     ap.add_argument('--no-perturb', action='store_true')
+    ap.add_argument('--arm', type=int, default=40,
+                    help='evaluate the arm-aware planner (release_arm.py) on this many targets '
+                         'per process')
     args = ap.parse_args()
     sc = load_scenario().with_profile(args.profile)
     t0 = time.time()
@@ -148,14 +158,15 @@ def main():
     procs = max(1, min(2, args.procs))
     chunks = [targets[i::procs] for i in range(procs)]
     if procs == 1:
-        parts = [worker((chunks[0], args.profile, not args.no_perturb))]
+        parts = [worker((chunks[0], args.profile, not args.no_perturb, args.arm))]
     else:
         with mp.get_context('spawn').Pool(procs) as pool:
-            parts = pool.map(worker, [(c, args.profile, not args.no_perturb) for c in chunks])
+            parts = pool.map(worker, [(c, args.profile, not args.no_perturb, args.arm)
+                                      for c in chunks])
     rows = [r for part in parts for r in part]
     summary = {}
     for name in PLANNERS:
-        ent = [r[name] for r in rows]
+        ent = [r[name] for r in rows if name in r]
         times = np.array([e['solve_time_s'] for e in ent if e['solved']])
         succ = np.array([e['success'] for e in ent])
         reasons = {}
@@ -184,6 +195,10 @@ def main():
         summary[name]['speedup_of_release_median'] = (b / a) if a and b else None
         a, b = summary['release']['ipopt_time_median_ms'], summary[name]['ipopt_time_median_ms']
         summary[name]['speedup_ipopt_only_median'] = (b / a) if a and b else None
+    arm = [r['release_arm'] for r in rows if 'release_arm' in r and r['release_arm']['solved']]
+    if arm:
+        summary['release_arm']['joint_velocity_ratio_max'] = float(
+            max(e['joint_velocity_ratio'] for e in arm))
     print(f'\nrelease bench: {len(rows)} targets, profile {args.profile}, '
           f'max range {ranges}, {time.time() - t0:.0f} s wall\n')
     print(f'{"planner":<15}{"solved":>8}{"median ms":>11}{"p95 ms":>9}{"ipopt ms":>10}'

@@ -204,7 +204,7 @@ def build_report(run_dir: str, records_name: str = 'records.jsonl') -> str:
     plot_timings(records, os.path.join(run_dir, plots['timings']))
     plot_failures(summary, os.path.join(run_dir, plots['failures']))
     deg = 180 / math.pi
-    lines = [f'# bottleflip campaign report', '',
+    lines = ['# bottleflip campaign report', '',
              f'Command: `{meta.get("command", "python bench/evaluate.py ...")}`  ',
              f'Mode: {meta.get("mode", "?")}, throws: {summary["throws"]}, region: {meta.get("region", "?")}', '',
              '| metric | value (median / p95) |', '|---|---|',

@@ -9,7 +9,6 @@ phase is published on /executive/phase (latched).
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 

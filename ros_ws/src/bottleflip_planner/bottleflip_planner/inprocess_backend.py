@@ -8,8 +8,6 @@ never the simulator's bottle pose.
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.camera_pose import CameraPoseFromJoints
@@ -19,21 +17,13 @@ from bottleflip_sim.world import World
 
 from .grasp import GraspInfeasible, plan_grasp
 from .joint_move import joint_move
-from .release import ReleaseInfeasible, plan_release
-from .swing import SwingInfeasible, plan_swing
-from .targets import TargetError, check_target
+from .targets import TargetError
+from .throw_planner import ThrowInfeasible, plan_throw
 from .throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
 
 # With the fingers closed on nothing the pads meet at the centre line; on the
 # 20 mm cap each pad stops ~10 mm out. Below this the grasp missed.
 MIN_GRIP_FINGER_M = 0.004
-
-
-class ThrowPlan:
-    def __init__(self, release, swing, info):
-        self.release = release
-        self.swing = swing
-        self.info = info
 
 
 class InProcessBackend:
@@ -103,19 +93,14 @@ class InProcessBackend:
 
     def plan_throw(self, p_W_target, flips, q_start):
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
-        t0 = time.perf_counter()
         try:
-            check_target(p)
-            rs = plan_release(self.sc, p, flips)
-            t1 = time.perf_counter()
-            sw = plan_swing(self.sc, q_start, rs, getattr(self, 'X_GB', _nominal_X_GB(self.sc)))
-        except (TargetError, ReleaseInfeasible, SwingInfeasible) as e:
+            plan = plan_throw(self.sc, p, flips, q_start, getattr(self, 'X_GB', _nominal_X_GB(self.sc)))
+        except (TargetError, ThrowInfeasible) as e:
             raise PhaseFailed('plan_throw', str(e)) from None
-        t2 = time.perf_counter()
-        info = {'release_solve_time': t1 - t0, 'swing_solve_time': t2 - t1, 'solve_time': t2 - t0}
-        return ThrowPlan(rs, sw, info)
+        self.last['throw_plan'] = plan
+        return plan
 
-    def execute_throw(self, plan: ThrowPlan, release_lead_s: float):
+    def execute_throw(self, plan, release_lead_s: float):
         t_open = max(0.0, plan.swing.t_release - release_lead_s)
         events = [{'time_from_start': t_open, 't': t_open, 'command': 'open', 'width_m': self.open_width,
                    'force_n': 0.0, 'is_release': True}]

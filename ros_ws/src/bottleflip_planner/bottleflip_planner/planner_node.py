@@ -20,8 +20,10 @@ from sensor_msgs.msg import JointState
 
 from . import targets
 from .grasp import GraspInfeasible, plan_grasp
-from .release import ReleaseInfeasible, plan_release
+from .release import ReleaseInfeasible
+from .release_arm import plan_release_arm
 from .swing import SwingInfeasible, plan_swing
+from .throw_planner import ThrowInfeasible, plan_throw
 
 WORLD_FRAME = 'world'
 
@@ -56,6 +58,8 @@ class PlannerNode(Node):
         self.declare_parameter('max_target_distance_m', targets.MAX_TARGET_DISTANCE_M,
                                descriptor=_desc('targets farther from the base are refused, m'))
         self.declare_parameter('warm_up', True, descriptor=_desc('solve one throw at start-up (builds the NLPs)'))
+        self.declare_parameter('max_plan_time_s', 20.0,
+                               descriptor=_desc('wall-time budget of one /plan_throw over its attempts, s'))
 
         path = self.get_parameter('scenario').value or None
         self.scenario = load_scenario(path)
@@ -90,8 +94,7 @@ class PlannerNode(Node):
     def _warm_up(self):
         t0 = time.perf_counter()
         try:
-            rs = plan_release(self.scenario, self.scenario.p_W_target, 1)
-            plan_swing(self.scenario, self.default_start, rs, self.default_X_GB)
+            plan_throw(self.scenario, self.scenario.p_W_target, 1, self.default_start, self.default_X_GB)
             self.get_logger().info(f'warm-up throw planned in {time.perf_counter() - t0:.2f} s')
         except Exception as e:  # noqa: BLE001 - a failed warm-up must not stop the node
             self.get_logger().warn(f'warm-up plan failed: {e}')
@@ -123,7 +126,8 @@ class PlannerNode(Node):
         t0 = time.perf_counter()
         try:
             p = self._target(req.target)
-            rs = plan_release(self.scenario, p, self._flips(req.flips))
+            # The arm-aware planner: the same first stage /plan_throw uses.
+            rs = plan_release_arm(self.scenario, p, self._flips(req.flips))
             resp.release = mc.release_to_msg(rs)
             resp.success = True
             resp.message = (f'release planned: flight {rs.flight_time:.3f} s, impact angle '
@@ -161,19 +165,19 @@ class PlannerNode(Node):
             p = self._target(req.target)
             flips = self._flips(req.flips)
             q0 = joint_state_to_q(req.start)
-            rs = plan_release(self.scenario, p, flips)
-            t1 = time.perf_counter()
-            resp.release_solve_time = t1 - t0
-            plan = plan_swing(self.scenario, self.default_start if q0 is None else q0, rs, self.default_X_GB)
-            resp.swing_solve_time = time.perf_counter() - t1
+            plan = plan_throw(self.scenario, p, flips, self.default_start if q0 is None else q0,
+                              self.default_X_GB, max_time_s=float(self.get_parameter('max_plan_time_s').value))
+            rs, sw = plan.release, plan.swing
+            resp.release_solve_time = plan.info['release_solve_time']
+            resp.swing_solve_time = plan.info['swing_solve_time']
             resp.release = mc.release_to_msg(rs)
-            resp.trajectory = mc.traj_to_msg(plan.traj)
-            resp.release_time = mc.sec_to_duration(plan.t_release)
+            resp.trajectory = mc.traj_to_msg(sw.traj)
+            resp.release_time = mc.sec_to_duration(sw.t_release)
             resp.success = True
-            resp.message = (f'throw planned: release at {plan.t_release:.3f} s, flight {rs.flight_time:.3f} s, '
-                            f'impact angle {math.degrees(rs.impact_angle):.1f} deg, tolerates '
-                            f'+-{rs.release_time_tolerance * 1e3:.1f} ms / +-{rs.velocity_tolerance:.3f} m/s')
-        except (RequestError, ReleaseInfeasible, SwingInfeasible) as e:
+            resp.message = (f'throw planned ({plan.info["attempt"]}): release at {sw.t_release:.3f} s, flight '
+                            f'{rs.flight_time:.3f} s, impact angle {math.degrees(rs.impact_angle):.1f} deg, '
+                            f'tolerates +-{rs.release_time_tolerance * 1e3:.1f} ms / +-{rs.velocity_tolerance:.3f} m/s')
+        except (RequestError, ThrowInfeasible, targets.TargetError) as e:
             resp.success, resp.message = False, f'plan_throw refused: {e}'
         except Exception as e:  # noqa: BLE001
             resp.success, resp.message = False, f'plan_throw internal error: {e!r}'

@@ -451,7 +451,9 @@ def plan_release(scenario, p_W_target: np.ndarray, flips: int = 1,
     (>= 1). options: overrides of DEFAULT_OPTIONS (see `release_options`),
     e.g. {'tcp_z_m': (0.3, 0.6), 'lateral_offset_m': (0.3, 0.45),
     'flip_sense': 'forward'}, plus 'target_half_size_m' (default: half the
-    scenario's target platform width).
+    scenario's target platform width). {'arm': True} delegates to
+    release_arm.plan_release_arm (the arm's joint velocity limits enforced at
+    the release; ~0.1-0.5 s instead of ~5 ms).
 
     Returns a ReleaseState in world: X_WB, w_WB (rad/s), v_WBcm (m/s), p_WBcm;
     flight_time (s); impact_angle (rad, + = over-rotated past upright in the
@@ -464,6 +466,11 @@ def plan_release(scenario, p_W_target: np.ndarray, flips: int = 1,
     lateral_offset_m, flip_sense, throw_direction_W.
     Raises ReleaseInfeasible('too close' | 'too far' | 'behind the robot' |
     'infeasible: ...')."""
+    if options and options.get('arm'):
+        # arm-aware variant: release configuration and joint velocities as variables
+        from bottleflip_planner.release_arm import plan_release_arm
+        return plan_release_arm(scenario, p_W_target, flips,
+                                {k: v for k, v in options.items() if k != 'arm'})
     t_start = time.perf_counter()
     opts = release_options(scenario, options)
     sg = _sense(opts)

@@ -127,15 +127,20 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     return dict(solver=solver, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, warm={})
 
 
+# At 100 % of the iiwa7 joint velocity limits one backflip to a z = 0 platform
+# needs a total rotation of ~305 deg (DESIGN.md's success bound is 300): with
+# the planar default 315 deg (flip margin 45) no arm-feasible release exists.
 ARM_DEFAULTS = {
+    'flip_margin_rad': math.radians(55.0),
     'lateral_offset_m': (-0.6, 0.6),
     'pitch_rad': (math.radians(-45.0), math.radians(45.0)),
     'arm_tcp_z_m': (0.15, 1.2),
-    'velocity_fraction': 0.99,       # of the joint velocity limits at release (swing: 0.99)
+    'velocity_fraction': 0.93,       # of the joint velocity limits at release (swing: <= 0.9 usually swingable)
     'joint_margin_rad': 0.05,
     'weight_joint_velocity': 0.5,
     'v_cm_max_m_s': 5.0,
     'w_max_rad_s': 10.0,
+    'warmup_distances_m': (1.4, 1.8, 2.1),   # canonical targets solved on first use per height
 }
 _SOLVERS: dict = {}
 
@@ -167,22 +172,20 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
         if key not in _SOLVERS:
             _SOLVERS[key] = _build(scenario, params, opts, fit, yaw_sign)
         entry = _SOLVERS[key]
-        x0s = []
-        if (flips, round(p_t[2], 2)) in entry['warm']:
-            x0s.append(_rotate_guess(entry['warm'][(flips, round(p_t[2], 2))], psi))
-        x0s += _seed_guesses(scenario, rho_t, p_t[2], flips, psi, opts, yaw_sign, q_seed)
-        for x0 in x0s:
-            res = entry['solver'](x0=x0, p=[rho_t, p_t[2], flips, 0.0, settle, psi],
-                                  lbx=entry['lbx'], ubx=entry['ubx'], lbg=entry['lbg'],
-                                  ubg=entry['ubg'])
-            st = entry['solver'].stats()
-            if st['success']:
-                xv = np.asarray(res['x']).ravel()
-                ratio = float(np.max(np.abs(xv[15:22]) / vmax))
-                if best is None or float(res['f']) < best[0]:
-                    best = (float(res['f']), xv, ratio, yaw_sign)
-                entry['warm'][(flips, round(p_t[2], 2))] = (list(xv), psi)
-                break
+        lib = entry['warm'].setdefault((flips, round(p_t[2], 2)), [])
+        if not lib:
+            # first use at this height: solve a few canonical targets (azimuth 0)
+            # so later targets start from a turned neighbour (see _solve_one)
+            for rho_c in opts['warmup_distances_m']:
+                _solve_one(entry, scenario, opts, rho_c, p_t[2], flips, 0.0, yaw_sign, q_seed,
+                           settle, lib)
+        sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed,
+                         settle, lib)
+        if sol is not None:
+            f_val, xv = sol
+            ratio = float(np.max(np.abs(xv[15:22]) / vmax))
+            if best is None or f_val < best[0]:
+                best = (f_val, xv, ratio, yaw_sign)
     if best is None:
         raise REL.ReleaseInfeasible(
             f'infeasible: no release the arm can produce within {opts["velocity_fraction"]:.0%} '
@@ -214,6 +217,30 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     return rs
 
 
+def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib):
+    """Solve the arm-aware NLP for one target; start from the two library
+    solutions nearest in distance (turned by the azimuth difference: the
+    scene is symmetric about the base z-axis, so a release for a target at the
+    same distance, turned with joint 1, is feasible), then from seeds.
+    Returns (cost, x) or None; appends successes to lib."""
+    near = sorted(lib, key=lambda e_: abs(e_[0] - rho_t))[:2]
+
+    def guesses():
+        for rho_l, psi_l, xv_l in near:
+            yield _rotate_guess((xv_l, psi_l), psi)
+        yield from _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed)
+    for x0 in guesses():
+        res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, 0.0, settle, psi],
+                              lbx=entry['lbx'], ubx=entry['ubx'], lbg=entry['lbg'],
+                              ubg=entry['ubg'])
+        if entry['solver'].stats()['success']:
+            xv = np.asarray(res['x']).ravel()
+            lib.append((rho_t, psi, list(xv)))
+            del lib[:-64]
+            return float(res['f']), xv
+    return None
+
+
 def _rotate_guess(warm, psi_new):
     """Warm start from a solution at another azimuth: joint 1 turns with it."""
     xv, psi_old = warm
@@ -228,26 +255,28 @@ def _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed):
     the limits)."""
     from bottleflip_planner.release_reach import release_configuration_search
     out = []
-    relaxed = {k: opts[k] for k in ('flip_sense', 'pitch_rad')}
-    relaxed.update({'tcp_z_m': (0.3, 0.65), 'lateral_offset_m': (0.3, 0.45),
-                    'w_max_rad_s': 7.0, 'v_cm_max_m_s': 4.5, 'v_tcp_max_m_s': 4.5})
     p_t = np.array([rho_t * math.cos(psi), rho_t * math.sin(psi), z_t])
-    try:
-        rs = REL.plan_release(scenario, p_t, flips, relaxed)
-    except REL.ReleaseInfeasible:
-        return out
-    ent, _ = REL._solver_for(scenario, REL.release_options(scenario, relaxed))
-    xr = ent['warm'].get((flips, round(z_t, 2)))
-    if xr is None:
-        return out
-    X_WB = rs.X_WB if yaw_sign > 0 else rs.X_WB @ np.diag([-1.0, -1.0, 1.0, 1.0])
-    X_WG = REL.X_WG_from_X_WB(X_WB)
-    v_WG = rs.v_WBcm + np.cross(rs.w_WB, X_WG[:3, 3] - rs.p_WBcm)
-    seeds = [scenario.home_q] if q_seed is None else [np.asarray(q_seed, float)]
-    cands = release_configuration_search(scenario, X_WG, v_WG, rs.w_WB, seeds, n_random=12,
-                                         n_refine=2)
-    vmax = np.asarray(scenario.velocity_limits, float)
-    for ratio, qv, qdv in cands[:2]:
-        scale = min(1.0, 0.85 / max(ratio, 1e-9))
-        out.append(list(xr) + list(qv) + list(qdv * scale))
+    # the release beside the throw line, on the side away from the target's azimuth first
+    sides = [(0.3, 0.45), (-0.45, -0.3)] if psi <= 0 else [(-0.45, -0.3), (0.3, 0.45)]
+    for lat in sides:
+        relaxed = {k: opts[k] for k in ('flip_sense', 'pitch_rad')}
+        relaxed.update({'tcp_z_m': (0.3, 0.65), 'lateral_offset_m': lat,
+                        'w_max_rad_s': 7.0, 'v_cm_max_m_s': 4.5, 'v_tcp_max_m_s': 4.5})
+        try:
+            rs = REL.plan_release(scenario, p_t, flips, relaxed)
+        except REL.ReleaseInfeasible:
+            continue
+        ent, _ = REL._solver_for(scenario, REL.release_options(scenario, relaxed))
+        xr = ent['warm'].get((flips, round(z_t, 2)))
+        if xr is None:
+            continue
+        X_WB = rs.X_WB if yaw_sign > 0 else rs.X_WB @ np.diag([-1.0, -1.0, 1.0, 1.0])
+        X_WG = REL.X_WG_from_X_WB(X_WB)
+        v_WG = rs.v_WBcm + np.cross(rs.w_WB, X_WG[:3, 3] - rs.p_WBcm)
+        seeds = [scenario.home_q] if q_seed is None else [np.asarray(q_seed, float)]
+        cands = release_configuration_search(scenario, X_WG, v_WG, rs.w_WB, seeds, n_random=12,
+                                             n_refine=2)
+        for ratio, qv, qdv in cands[:2]:
+            scale = min(1.0, 0.85 / max(ratio, 1e-9))
+            out.append(list(xr) + list(qv) + list(qdv * scale))
     return out

@@ -98,6 +98,7 @@ def max_twist_scale(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w_WG: np.ndarr
 
 
 _CONF_SOLVERS: dict = {}
+ROOM_ACCEL_FRACTION = 0.5
 
 
 def _conf_solver(scenario, position_margin_rad):
@@ -117,8 +118,13 @@ def _conf_solver(scenario, position_margin_rad):
     lin, ang = kin.frame_velocity(rm.TCP_FRAME)(q, qd)
     E = ca.mtimes(P_R.T, R)
     vmax = scenario.velocity_limits
+    # Room to run up to and brake from qd: the distance to each joint limit must cover
+    # qd^2 / (2 a) with a = ROOM_ACCEL_FRACTION of the planner's acceleration limits.
+    a_room = ROOM_ACCEL_FRACTION * scenario.acceleration_limits
+    room = qd**2 / (2 * a_room)
     g = ca.vertcat(p - P_p, ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]) / 2,
-                   ca.vertcat(lin, ang) - P_V, ca.trace(E), qd / vmax - r, qd / vmax + r)
+                   ca.vertcat(lin, ang) - P_V, ca.trace(E), qd / vmax - r, qd / vmax + r,
+                   ca.DM(model.upperPositionLimit) - q - room, q - ca.DM(model.lowerPositionLimit) - room)
     f = r + 1e-3 * ca.sumsqr(q - P_q0) + 1e-3 * ca.sumsqr(qd / vmax)
     nlp = {'x': ca.vertcat(q, qd, r), 'p': ca.vertcat(ca.vec(P_R), P_p, P_V, P_q0), 'f': f, 'g': g}
     solver = ca.nlpsol('release_conf', 'ipopt', nlp,
@@ -126,8 +132,8 @@ def _conf_solver(scenario, position_margin_rad):
                         'print_time': False})
     lo = np.concatenate([model.lowerPositionLimit + position_margin_rad, -5 * vmax, [0.0]])
     hi = np.concatenate([model.upperPositionLimit - position_margin_rad, 5 * vmax, [5.0]])
-    lbg = np.concatenate([np.zeros(12), [1.0], np.full(7, -np.inf), np.zeros(7)])
-    ubg = np.concatenate([np.zeros(12), [np.inf], np.zeros(7), np.full(7, np.inf)])
+    lbg = np.concatenate([np.zeros(12), [1.0], np.full(7, -np.inf), np.zeros(7), np.zeros(14)])
+    ubg = np.concatenate([np.zeros(12), [np.inf], np.zeros(7), np.full(7, np.inf), np.full(14, np.inf)])
     _CONF_SOLVERS[key] = (solver, lo, hi, lbg, ubg)
     return _CONF_SOLVERS[key]
 
@@ -152,7 +158,7 @@ def release_configuration(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w_WG: np
             sol = solver(x0=x0, p=par, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
             x = np.asarray(sol['x']).ravel()
             G = np.asarray(sol['g']).ravel()
-            if np.max(np.abs(G[:12])) < 1e-6 and G[12] > 0.999:
+            if np.max(np.abs(G[:12])) < 1e-6 and G[12] > 0.999 and np.min(G[27:]) > -1e-6:
                 out.append((float(np.max(np.abs(x[7:14]) / scenario.velocity_limits)), x[:7], x[7:14]))
     out.sort(key=lambda c: c[0])
     return out
@@ -216,3 +222,78 @@ def release_configuration_search(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w
         out.extend(ref if ref else [(ratio, q, qd)])
     out.sort(key=lambda c: c[0])
     return out
+
+
+# Throwing configurations found by maximising the backflip pitch rate at 1.5-3.2 m/s
+# (throw along +x, release point 0.3-0.45 m to the side): seeds for the release search.
+THROW_SEED_LIBRARY = np.array([
+    [0.55, 0.94, -0.39, 0.09, -2.89, -2.04, -2.65], [0.52, 1.12, -0.32, 0.29, 0.17, 2.02, 0.52],
+    [2.63, -1.25, 0.16, 0.11, -0.27, -1.98, 2.61], [2.58, -0.83, -2.87, -0.53, 2.82, -2.04, -0.46],
+    [0.65, 1.32, -0.17, -0.09, 0.27, 1.88, 0.66], [2.48, -1.04, 0.32, 0.29, -0.44, -2.04, -0.62],
+    [0.77, 0.96, 1.42, 1.31, -2.14, 1.85, 2.47], [0.59, 1.34, 1.38, 1.19, -1.71, 1.83, 2.51]])
+
+
+def throw_seeds(azimuth_rad: float = 0.0):
+    """THROW_SEED_LIBRARY turned to a throw azimuth (joint 1) and mirrored
+    (roll joints 1, 3, 5, 7 negated: the release point on the other side)."""
+    out = []
+    for q in THROW_SEED_LIBRARY:
+        for mirror in (False, True):
+            s = q * np.array([-1, 1, -1, 1, -1, 1, -1]) if mirror else q.copy()
+            s[0] = (s[0] + azimuth_rad + np.pi) % (2 * np.pi) - np.pi
+            out.append(s)
+    return out
+
+
+def arm_release_constraints(scenario, R_WG, p_WG, v_WG, w_WG, velocity_fraction: float = 0.9):
+    """Constraints that make a symbolic release TCP state executable by the
+    arm, to embed in another CasADi NLP (e.g. the release optimisation).
+
+    R_WG (3x3), p_WG (3) m, v_WG (3) m/s, w_WG (3) rad/s: CasADi expressions
+    of the TCP pose and spatial velocity at release (world). Returns a dict:
+    'x' (SX 14: q rad, qd rad/s, new decision variables), 'g' (SX), 'lbg',
+    'ubg', 'lbx', 'ubx' (numpy): FK(q) = pose, J(q) qd = twist, |qd_i| <=
+    velocity_fraction * qd_max_i, q inside the limits. Seed q with
+    release_configuration_search(...) and qd with its result."""
+    model = rm.pinocchio_model(scenario)
+    kin = CasadiKinematics(model)
+    q = ca.SX.sym('q_rel', 7)
+    qd = ca.SX.sym('qd_rel', 7)
+    R, p = kin.frame_pose(rm.TCP_FRAME)(q)
+    lin, ang = kin.frame_velocity(rm.TCP_FRAME)(q, qd)
+    E = ca.mtimes(R_WG.T, R)
+    room = qd**2 / (2 * ROOM_ACCEL_FRACTION * scenario.acceleration_limits)
+    g = ca.vertcat(p - p_WG, ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]) / 2,
+                   lin - v_WG, ang - w_WG, ca.trace(E),
+                   ca.DM(model.upperPositionLimit) - q - room, q - ca.DM(model.lowerPositionLimit) - room)
+    vmax = scenario.velocity_limits * velocity_fraction
+    return {'x': ca.vertcat(q, qd), 'g': g,
+            'lbg': np.concatenate([np.zeros(12), [1.0], np.zeros(14)]),
+            'ubg': np.concatenate([np.zeros(12), [np.inf], np.full(14, np.inf)]),
+            'lbx': np.concatenate([model.lowerPositionLimit + 0.05, -vmax]),
+            'ubx': np.concatenate([model.upperPositionLimit - 0.05, vmax])}
+
+
+def release_velocity_ratio(scenario, release, X_GB, n_random: int = 16):
+    """Least max_i |qd_i| / qd_max_i (1) with which the arm can hold the
+    bottle at `release` (ReleaseState, world) with the grasp X_GB (4x4),
+    over both bottle yaws, library seeds and random IK seeds. Returns
+    (ratio, q (rad), qd (rad/s), yaw_flipped); ratio = inf if the pose is
+    unreachable. <= ~0.95 is needed for plan_swing; ~0.1-0.6 s."""
+    from dataclasses import replace
+    best = (np.inf, None, None, False)
+    v_dir = np.asarray(release.v_WBcm, float)
+    az = float(np.arctan2(release.p_WBcm[1], release.p_WBcm[0]))
+    del v_dir
+    for yaw in (0.0, np.pi):
+        Rz = np.eye(4)
+        Rz[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+        rel = replace(release, X_WB=release.X_WB @ Rz)
+        X_WG = rel.X_WB @ np.linalg.inv(X_GB)
+        w = np.asarray(rel.w_WB, float)
+        v = np.asarray(rel.v_WBcm, float) + np.cross(w, X_WG[:3, 3] - rel.p_WBcm)
+        found = release_configuration_search(scenario, X_WG, v, w, [scenario.home_q] + throw_seeds(az - 0.5),
+                                             n_random=n_random)
+        if found and found[0][0] < best[0]:
+            best = (found[0][0], found[0][1], found[0][2], bool(yaw))
+    return best

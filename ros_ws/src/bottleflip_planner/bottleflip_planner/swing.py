@@ -78,12 +78,14 @@ class SwingOptions:
     clearance_margin_m: float = 0.03
     softmin_sharpness_per_m: float = 400.0
     grasp_safety_factor: float = 1.5   # capacity / demand >= this
-    twist_capacity_factor: float = 0.05  # derating of the x_G twist capacity (see _SwingProblem)
+    twist_capacity_factor: float = 0.25  # derating of the x_G twist capacity (see _SwingProblem)
+    release_force_max_n: float | None = 3.0   # |pad force| at release (None: free)
+    release_torque_max_nm: float = 0.2
     max_spin_rad_s: float = 1.5          # |w . z_G| while holding
     weight_spin: float = 0.05
     grasp_check_midpoints: bool = True   # grasp wrench also at mid-interval in the NLP
     torque_fraction: float = 0.95      # of the profile's torque limits
-    velocity_fraction: float = 0.99    # of the profile's velocity limits
+    velocity_fraction: float = 0.95    # of the profile velocity limits (the sim controller brakes at 1.0)
     acceleration_fraction: float = 1.0
     position_margin_rad: float = 0.02  # inside the URDF joint limits
     weight_jerk: float = 1e-4
@@ -92,7 +94,7 @@ class SwingOptions:
     max_repairs: int = 2
     allow_bottle_yaw_flip: bool = True  # the bottle is axisymmetric: B and B*Rz(pi) are one state
     max_iter: int = 250
-    max_cpu_time_s: float = 3.0         # per IPOPT solve
+    max_cpu_time_s: float = 2.0         # per IPOPT solve
     hessian_approximation: str = 'limited-memory'   # or 'exact' (fewer iterations, slower ones)
     max_candidates: int = 2             # release configurations tried
     n_random_seeds: int = 16            # random IK seeds of the release configuration search
@@ -276,6 +278,15 @@ class _SwingProblem:
                     'grasp wrench (slip)')
         # Release knot.
         kr = self.n1
+        if o.release_force_max_n is not None:
+            # Unloaded release: the pads carry (almost) nothing when they open, so the
+            # bottle is already ballistic and the exact separation instant hardly matters.
+            R, _ = pose(Q[:, kr])
+            lin, ang = vel(Q[:, kr], QD[:, kr])
+            a_lin, a_ang = acc(Q[:, kr], QD[:, kr], QDD[:, kr])
+            F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
+            add(ca.sumsqr(F), 0, o.release_force_max_n**2, 'release force (unloaded release)')
+            add(ca.sumsqr(nG), 0, o.release_torque_max_nm**2, 'release force (unloaded release)')
         R, pG = pose(Q[:, kr])
         lin, ang = vel(Q[:, kr], QD[:, kr])
         add(pG - P_p, 0, 0, 'release position')
@@ -351,6 +362,15 @@ _PROBLEMS: dict = {}
 
 
 def _problem(scenario, X_GB, opts) -> _SwingProblem:
+    # A measured grasp a few mm / deg off the nominal one reuses the nominal NLP (the
+    # dynamics, grasp and clearance terms barely change; the release pose target uses the
+    # exact X_GB): a rebuild costs seconds.
+    X_nom = default_X_GB()
+    dR = X_nom[:3, :3].T @ np.asarray(X_GB)[:3, :3]
+    ang = np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))
+    ang_pi = np.arccos(np.clip((np.trace(_rot_z(np.pi)[:3, :3] @ dR) - 1) / 2, -1, 1))
+    if np.linalg.norm(np.asarray(X_GB)[:3, 3] - X_nom[:3, 3]) < 0.005 and min(ang, ang_pi) < np.radians(3):
+        X_GB = X_nom if ang <= ang_pi else X_nom @ _rot_z(np.pi)
     r = scenario.raw
     key = (r['robot']['profile'], repr(r['robot']), repr(r['gripper']), repr(r['bottle']),
            repr(r['start_platform']), repr(r['target_platform']), repr(r['floor']),
@@ -447,7 +467,26 @@ def _violations(res: dict, p: _SwingProblem, o: SwingOptions) -> list:
     return out
 
 
-def _initial_guess(p: _SwingProblem, q_start, q_rel, qd_rel):
+def _unloaded_release_qdd(p: _SwingProblem, q, qd, w_WG):
+    """Joint accelerations (rad/s^2, least norm) at the release configuration
+    for which the held bottle is ballistic: COM acceleration g, no angular
+    acceleration (the pads carry nothing)."""
+    m, d = p.model, p.model.createData()
+    fid = m.getFrameId(rm.TCP_FRAME)
+    pin.forwardKinematics(m, d, q, qd, np.zeros(7))
+    pin.computeJointJacobians(m, d, q)
+    pin.updateFramePlacements(m, d)
+    drift = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+    J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+    R = d.oMf[fid].rotation
+    r_W = R @ (p.X_GB[:3, :3] @ p.p_Bcm + p.X_GB[:3, 3])       # TCP -> COM
+    # a_cm = a_G + w x (w x r) = g  (alpha = 0)
+    a_G = GRAVITY_W_M_S2 - np.cross(w_WG, np.cross(w_WG, r_W))
+    A = np.concatenate([a_G, np.zeros(3)]) - np.concatenate([drift.linear, drift.angular])
+    return np.linalg.lstsq(J, A, rcond=None)[0]
+
+
+def _initial_guess(p: _SwingProblem, q_start, q_rel, qd_rel, qdd_rel=None):
     """Wind-up guess: rest-to-rest quintic from q_start to a wind-up
     configuration q_w = q_rel - qd_rel T_b / 2, then a constant-acceleration
     run-up of T_b to (q_rel, qd_rel), a coast at qd_rel, and a quintic brake
@@ -477,6 +516,8 @@ def _initial_guess(p: _SwingProblem, q_start, q_rel, qd_rel):
         QD1.append(qd)
         QDD1.append(qdd)
     Q1[-1], QD1[-1] = q_rel, qd_rel
+    if qdd_rel is not None:
+        QDD1[-1] = np.clip(qdd_rel, -p.amax, p.amax)
     T2 = float(np.clip(np.max(np.abs(qd_rel) / (0.5 * p.amax)), o.brake_time_bounds_s[0] + 0.05,
                        o.brake_time_bounds_s[1] - 0.05))
     hc = o.coast_s if p.nc else 0.0
@@ -509,7 +550,7 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
                                              n_random=opts.n_random_seeds,
                                              position_margin_rad=opts.position_margin_rad + 0.03)
         for ratio, q, qd in found:
-            if any(np.linalg.norm(q - c[7]) < 1e-3 for c in cands):
+            if any(np.linalg.norm(q - c[7]) < 0.05 for c in cands):
                 continue
             score = ratio + 0.1 * np.linalg.norm(q - q_start)
             cands.append((score, ratio, yaw, rel, X_WG, v, w, q, qd))
@@ -524,7 +565,7 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
                 q2[6] += dq7
                 if not (p.qlo[6] + opts.position_margin_rad < q2[6] < p.qhi[6] - opts.position_margin_rad):
                     continue
-                if any(np.linalg.norm(q2 - d[7]) < 1e-3 for d in cands):
+                if any(np.linalg.norm(q2 - d[7]) < 0.05 for d in cands):
                     continue
                 X_WG, v, w = tcp_release_target(rels[yaw2], X_GB)
                 score = c[1] + 0.1 * np.linalg.norm(q2 - q_start)
@@ -538,9 +579,32 @@ def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.nd
     """Plan the swing from rest at q_start (7,) rad (holding the bottle with
     the grasp X_GB, 4x4 B in G; default default_X_GB()) to `release`
     (world frame W) and braking to rest. Returns a SwingPlan whose trajectory
-    passed the dense limit check; raises SwingInfeasible(reason) otherwise."""
+    passed the dense limit check; raises SwingInfeasible(reason) otherwise.
+
+    First tries an unloaded release (pad force <= options.release_force_max_n
+    at the release instant, robust to the release timing); if that fails,
+    plans without it (diagnostics['unloaded_release'] says which)."""
     t0 = time.perf_counter()
     opts = options or SwingOptions()
+    try:
+        plan = _plan_swing_once(scenario, q_start, release, X_GB, opts)
+        plan.diagnostics['unloaded_release'] = opts.release_force_max_n is not None
+    except SwingInfeasible as e:
+        if opts.release_force_max_n is None or not e.reason.startswith('optimisation failed'):
+            raise
+        plan = _plan_swing_once(scenario, q_start, release, X_GB, replace(opts, release_force_max_n=None))
+        plan.diagnostics['unloaded_release'] = False
+    plan.solve_time = time.perf_counter() - t0
+    return plan
+
+
+def _plan_swing_once(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.ndarray | None,
+                     opts: SwingOptions) -> SwingPlan:
+    """Plan the swing from rest at q_start (7,) rad (holding the bottle with
+    the grasp X_GB, 4x4 B in G; default default_X_GB()) to `release`
+    (world frame W) and braking to rest. Returns a SwingPlan whose trajectory
+    passed the dense limit check; raises SwingInfeasible(reason) otherwise."""
+    t0 = time.perf_counter()
     X_GB = default_X_GB() if X_GB is None else np.asarray(X_GB, float)
     q_start = np.asarray(q_start, float).ravel()
     if q_start.shape != (7,) or not np.all(np.isfinite(q_start)):
@@ -565,7 +629,8 @@ def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.nd
                 for t in (opts.coast_s / 2, opts.coast_s)]
         margins = {'clearance': opts.clearance_margin_m, 'torque': opts.torque_fraction,
                    'grasp': 1.0 / opts.grasp_safety_factor, 'velocity': opts.velocity_fraction}
-        x0 = p.pack(*_initial_guess(p, q_start, q_rel, qd_rel))
+        qdd_rel = _unloaded_release_qdd(p, q_rel, qd_rel, w) if opts.release_force_max_n is not None else None
+        x0 = p.pack(*_initial_guess(p, q_start, q_rel, qd_rel, qdd_rel))
         for repair in range(opts.max_repairs + 1):
             par = p.params(q_start, X_WG, v, w, caps,
                            [margins['clearance'], margins['torque'], margins['grasp']**2,

@@ -105,3 +105,31 @@ def test_forward_flip_option():
         r = scene.run(rs.X_WB, rs.w_WB, rs.v_WBcm)
     assert r.success, f'forward flip spawn failed: {r.reason}'
     assert r.flip_angle_deg > 300.0
+
+
+def test_arm_aware_release_is_produced_by_the_arm():
+    import pinocchio as pin
+
+    from bottleflip_planner.release_arm import plan_release_arm
+    from bottleflip_sim import robot_model as rm
+    p_t = np.array([1.5, 0.0, 0.0])
+    rs = plan_release_arm(SC, p_t)
+    q, qd = rs.meta['q_release'], rs.meta['qd_release']
+    model = rm.pinocchio_model(SC)
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, qd)
+    pin.updateFramePlacements(model, data)
+    fid = model.getFrameId(rm.TCP_FRAME)
+    X = data.oMf[fid]
+    X_WG = rs.meta['X_WG']
+    assert np.linalg.norm(X.translation - X_WG[:3, 3]) < 1e-6
+    assert np.linalg.norm(X.rotation - X_WG[:3, :3]) < 1e-6
+    V = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    assert np.linalg.norm(V.linear - rs.meta['v_WG']) < 1e-6
+    assert np.linalg.norm(V.angular - rs.w_WB) < 1e-6
+    ratio = float(np.max(np.abs(qd) / SC.velocity_limits))
+    assert ratio <= 0.93 + 1e-6, f'joint velocity ratio {ratio:.3f} > 0.93'
+    assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
+    with FreeBottleScene(SC, p_t) as scene:
+        r = scene.run(rs.X_WB, rs.w_WB, rs.v_WBcm)
+    assert r.success, f'arm-aware release failed in PyBullet: {r.reason}'

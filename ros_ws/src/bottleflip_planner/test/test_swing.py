@@ -1,6 +1,8 @@
 """Swing optimisation (swing.py): every limit holds on the returned
 trajectory, checked independently (Pinocchio, 1 ms spacing, between the
 knots) and the release state is met; infeasible requests raise with a reason."""
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -64,6 +66,7 @@ def _independent_check(model, plan, dt=0.001):
     d, d_b = model.createData(), m_b.createData()
     fid = model.getFrameId(rm.TCP_FRAME)
     cap = GraspCapacity.from_scenario(SC, X_GB)
+    cap = replace(cap, twist_x_nm=cap.twist_x_nm * OPTS.twist_capacity_factor)   # derated weak axis
     cf_b = ClearanceFunctions(CasadiKinematics(model), build_collision_model(SC), X_GB, True)
     cf = ClearanceFunctions(CasadiKinematics(model), build_collision_model(SC), X_GB, False)
     out = dict(pos=np.inf, vel=0.0, acc=0.0, tau=0.0, grasp=0.0, clear=np.inf)

@@ -175,8 +175,12 @@ def create_platform(client: int, center_xyz_top, size_xyz, friction: float = 0.8
 def create_floor(client: int, z: float, friction: float = 0.8, rgba=None) -> int:
     """Static infinite floor plane whose surface is at height z (world, m)."""
     col = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
-    vis = p.createVisualShape(p.GEOM_PLANE, rgbaColor=list(rgba or FLOOR_RGBA),
-                              physicsClientId=client)
+    # Visual: a plain 20 x 20 m slab with its top at z. TinyRenderer draws the
+    # textured GEOM_PLANE visual ~8 ms slower per wrist-camera frame; the
+    # geometry the camera sees is the same.
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[10.0, 10.0, 0.005],
+                              visualFramePosition=[0.0, 0.0, -0.005],
+                              rgbaColor=list(rgba or FLOOR_RGBA), physicsClientId=client)
     body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col,
                              baseVisualShapeIndex=vis, basePosition=[0.0, 0.0, float(z)],
                              physicsClientId=client)

@@ -90,10 +90,10 @@ class JointController:
                          q_fingers: np.ndarray, qd_fingers: np.ndarray) -> np.ndarray:
         """Arm torques (N m) realising qdd (rad/s^2) at (q, qd), fingers at rest
         relative to the hand, payload included."""
-        self._q[self._iq] = np.concatenate([q, q_fingers])
-        self._v[self._iv] = np.concatenate([qd, qd_fingers])
-        self._a[:] = 0.0
-        self._a[self._iv[:7]] = qdd
+        iq, iv = self._iq, self._iv
+        self._q[iq[:7]], self._q[iq[7:]] = q, q_fingers
+        self._v[iv[:7]], self._v[iv[7:]] = qd, qd_fingers
+        self._a[iv[:7]] = qdd        # finger entries stay 0
         tau = pin.rnea(self.model, self.data, self._q, self._v, self._a)
         return np.asarray(tau)[self._iv[:7]]
 
@@ -110,13 +110,15 @@ class JointController:
         (q_ref, qd_ref, qdd_ref rad/s^2) and the finger state (m, m/s)."""
         qdd_cmd = qdd_ref + self.kp * (q_ref - q) + self.kd * (qd_ref - qd)
         over = np.abs(qd) > self.qd_max
-        if np.any(over):
+        limited = bool(over.any())
+        if limited:
             excess = qd - np.sign(qd) * self.qd_max
             qdd_cmd = np.where(over, -VELOCITY_BRAKE_GAIN_1_S * excess, qdd_cmd)
         tau = self.inverse_dynamics(q, qd, qdd_cmd, q_fingers, qd_fingers)
-        tau_c = np.clip(tau, -self.tau_max, self.tau_max)
-        return ControlOutput(tau=tau_c, torque_saturated=bool(np.any(tau_c != tau)),
-                             velocity_limited=bool(np.any(over)))
+        saturated = bool((np.abs(tau) > self.tau_max).any())
+        if saturated:
+            tau = np.clip(tau, -self.tau_max, self.tau_max)
+        return ControlOutput(tau=tau, torque_saturated=saturated, velocity_limited=limited)
 
     def apply(self, tau: np.ndarray) -> None:
         """Send arm torques (N m) for the next physics step."""

@@ -67,11 +67,13 @@ class GripperEventData:
 
     @classmethod
     def from_any(cls, e) -> 'GripperEventData':
-        """From a GripperEventData, a tuple (t, cmd, width, force, is_release) or a dict."""
+        """From a GripperEventData, a tuple (t, cmd, width, force, is_release) or a
+        dict with keys time_from_start (or t), command, width_m, force_n, is_release."""
         if isinstance(e, cls):
             return e
         if isinstance(e, dict):
-            return cls(float(e['time_from_start']), str(e['command']), float(e.get('width_m', 0.0)),
+            t = e['time_from_start'] if 'time_from_start' in e else e['t']
+            return cls(float(t), str(e['command']), float(e.get('width_m', 0.0)),
                        float(e.get('force_n', 0.0)), bool(e.get('is_release', False)))
         e = tuple(e)
         return cls(float(e[0]), str(e[1]), float(e[2]) if len(e) > 2 else 0.0,
@@ -169,6 +171,8 @@ class World:
         self.sc = scenario if scenario is not None else load_scenario()
         self.gui = gui
         self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if gui:
+            p.resetDebugVisualizerCamera(2.2, 50.0, -25.0, [0.8, 0.0, 0.1], physicsClientId=self.client)
         sim = self.sc.sim
         self.dt = 1.0 / float(sim['physics_rate_hz'])
         self.rate = float(sim['rate'] if rate is None else rate)
@@ -208,6 +212,7 @@ class World:
                              jointDamping=0.0, physicsClientId=c)
         self.arm_idx = [self.joint_index[n] for n in ARM_JOINT_NAMES]
         self.finger_idx = [self.joint_index[n] for n in FINGER_JOINT_NAMES]
+        self._arm_finger_idx = self.arm_idx + self.finger_idx
         for i, j in enumerate(self.arm_idx):
             info = p.getJointInfo(self.robot, j, physicsClientId=c)
             self.q_lower[i], self.q_upper[i] = info[8], info[9]
@@ -522,8 +527,11 @@ class World:
             self._wall0, self._sim0 = now, self.t
 
     def _control_step(self, q_ref, qd_ref, qdd_ref):
-        q, qd = self.arm_state()
-        qf, qdf = self.gripper.state()
+        st = p.getJointStates(self.robot, self._arm_finger_idx, physicsClientId=self.client)
+        q = np.array([s[0] for s in st[:7]])
+        qd = np.array([s[1] for s in st[:7]])
+        qf = np.array([st[7][0], st[8][0]])
+        qdf = np.array([st[7][1], st[8][1]])
         out = self.controller.compute(q, qd, q_ref, qd_ref, qdd_ref, qf, qdf)
         self.controller.apply(out.tau)
         p.stepSimulation(physicsClientId=self.client)
@@ -735,6 +743,11 @@ class World:
             res.message = 'motion done'
             if res.release_actual is None and res.release_command_state is not None:
                 res.release_actual = res.release_command_state
+        if res.self_collision_steps:
+            res.message += (f'; robot self-collision in {res.self_collision_steps} steps: '
+                            f'{[" / ".join(pr) for pr in res.self_collision_pairs]}')
+        if res.bottle_arm_contact_steps:
+            res.message += f'; bottle touched the arm (not the fingers) in {res.bottle_arm_contact_steps} steps'
         res.duration = self.t - t_start
         return res
 

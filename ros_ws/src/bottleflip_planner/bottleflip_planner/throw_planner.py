@@ -1,0 +1,79 @@
+"""/plan_throw as a library: release state, then the swing, with fallbacks.
+
+Stage 1 is the arm-aware release planner (release_arm.plan_release_arm:
+the release pose and twist must come from a joint configuration and joint
+velocity within the limits); stage 2 the swing (swing.plan_swing). One flip
+is near the edge of what the iiwa 7 can do, so several release settings are
+tried in order of robustness, and the first that also yields a swing wins.
+Used by the planner node and the in-process backend alike. No ROS import.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .release import ReleaseInfeasible, plan_release
+from .release_arm import plan_release_arm
+from .swing import SwingInfeasible, plan_swing
+from .targets import TargetError, check_target
+
+# Release settings tried in turn: (name, arm-aware?, options). The joint-velocity
+# headroom left at release goes first (it leaves the swing room to accelerate).
+RELEASE_ATTEMPTS = (
+    ('arm vf 0.93', True, {}),
+    ('arm vf 0.97', True, {'velocity_fraction': 0.97}),
+)
+
+
+class ThrowInfeasible(ValueError):
+    """No release + swing pair within the limits; str(e) gives each attempt's reason."""
+
+
+@dataclass
+class ThrowPlan:
+    release: object            # ReleaseState
+    swing: object              # SwingPlan
+    info: dict = field(default_factory=dict)
+
+
+def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, attempts=RELEASE_ATTEMPTS,
+               max_time_s: float = 20.0) -> ThrowPlan:
+    """Plan a throw to the target platform's top centre p_W_target (world, m)
+    from rest at q_start (7 arm joints, rad) holding the bottle with X_GB
+    (bottle in the TCP frame, 4x4; None = nominal cap grasp).
+
+    Raises TargetError (bad target), ThrowInfeasible (no plan, with reasons)."""
+    t0 = time.perf_counter()
+    check_target(p_W_target)
+    p = np.asarray(p_W_target, float)
+    reasons = []
+    release_time = swing_time = 0.0
+    for name, arm, opts in attempts:
+        if time.perf_counter() - t0 > max_time_s:
+            reasons.append(f'{name}: skipped, planning time budget {max_time_s:.0f} s used up')
+            break
+        t1 = time.perf_counter()
+        try:
+            rs = plan_release_arm(scenario, p, flips, options=opts) if arm else plan_release(scenario, p, flips, opts)
+        except ReleaseInfeasible as e:
+            release_time += time.perf_counter() - t1
+            reasons.append(f'{name}: release {e}')
+            continue
+        t2 = time.perf_counter()
+        release_time += t2 - t1
+        try:
+            sw = plan_swing(scenario, q_start, rs, X_GB)
+        except SwingInfeasible as e:
+            swing_time += time.perf_counter() - t2
+            reasons.append(f'{name}: swing {e}')
+            continue
+        swing_time += time.perf_counter() - t2
+        info = {'attempt': name, 'release_solve_time': release_time, 'swing_solve_time': swing_time,
+                'solve_time': time.perf_counter() - t0, 'attempts_failed': list(reasons)}
+        return ThrowPlan(rs, sw, info)
+    raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
+
+
+__all__ = ['plan_throw', 'ThrowPlan', 'ThrowInfeasible', 'TargetError', 'RELEASE_ATTEMPTS']
