@@ -144,6 +144,7 @@ def main():
     ap.add_argument('--sim', type=int, default=0, help='swings executed in PyBullet')
     ap.add_argument('--twist-factor', type=float, default=SwingOptions().twist_capacity_factor)
     ap.add_argument('--vel-frac', type=float, default=SwingOptions().velocity_fraction)
+    ap.add_argument('--release-weight', type=float, default=SwingOptions().weight_release_force)
     ap.add_argument('--grasp-sf', type=float, default=SwingOptions().grasp_safety_factor)
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'swing.json'))
     a = ap.parse_args()
@@ -151,7 +152,7 @@ def main():
     model = rm.pinocchio_model(sc)
     q0 = post_grasp_q(sc, model)
     opts = SwingOptions(grasp_safety_factor=a.grasp_sf, twist_capacity_factor=a.twist_factor,
-                        velocity_fraction=a.vel_frac)
+                        velocity_fraction=a.vel_frac, weight_release_force=a.release_weight)
     rng = np.random.default_rng(0)
     t = time.perf_counter()
     try:
@@ -169,7 +170,7 @@ def main():
             p = np.array([d * np.cos(az), d * np.sin(az), 0.0])
             t = time.perf_counter()
             try:
-                rs = plan_release(sc, p, 1)
+                rs = plan_release(sc, p, 1, options={'arm': True})
                 release_rows.append({'target': p.tolist(), 'ok': True, 'time_s': time.perf_counter() - t})
                 releases.append((f'release d={d:.2f} az={np.degrees(az):.0f}', rs))
             except ReleaseInfeasible as e:

@@ -27,6 +27,13 @@ from bottleflip_sim import robot_model as rm
 # Spheres per iiwa link mesh (link_0 .. link_7).
 SPHERES_PER_LINK = (2, 3, 2, 3, 2, 3, 2, 1)
 PEDESTAL_HALF_XY_M = 0.15   # a column under the base, top at z = 0
+# Wrist pairs that sit ~1 cm apart (sphere surfaces) even with the wrist straight: the
+# hand folding onto the forearm (|q6| near its limit) makes PyBullet's meshes touch. Their
+# clearance is reported with this allowance added, so the planner's margin (3 cm) means
+# "sphere surfaces apart" for them.
+CLOSE_GROUPS_A = ('link_7', 'gripper')
+CLOSE_GROUPS_B = ('link_5',)
+CLOSE_PAIR_ALLOWANCE_M = 0.035
 
 
 @dataclass
@@ -51,6 +58,9 @@ class Box:
 
 @dataclass
 class CollisionModel:
+    """Spheres (robot frames and bottle frame B), scene boxes (W), the floor
+    height (m) and the checked self-collision sphere pairs."""
+
     spheres: list
     boxes: list
     floor_z_m: float
@@ -164,6 +174,8 @@ def build_collision_model(scenario, include_bottle: bool = True) -> CollisionMod
                 pairs.append((i, j))
             elif si.group == 'bottle' and sj.group in ('link_4', 'link_5'):
                 pairs.append((i, j))
+            elif si.group in CLOSE_GROUPS_A and sj.group in CLOSE_GROUPS_B:
+                pairs.append((i, j))
     return CollisionModel(spheres, boxes, floor_z, pairs)
 
 
@@ -212,7 +224,8 @@ class ClearanceFunctions:
             if ci is None or cj is None:
                 continue
             si, sj = cmodel.spheres[i], cmodel.spheres[j]
-            out.append(ca.norm_2(ci - cj) - si.radius_m - sj.radius_m)
+            allowance = CLOSE_PAIR_ALLOWANCE_M if (si.group in CLOSE_GROUPS_A and sj.group in CLOSE_GROUPS_B) else 0.0
+            out.append(ca.norm_2(ci - cj) - si.radius_m - sj.radius_m + allowance)
             self.labels.append(f'{si.group}-{sj.group}')
         for i, s in enumerate(cmodel.spheres):
             c = centres[i]

@@ -164,6 +164,7 @@ class CasadiKinematics:
 
     # ---- public Functions ---------------------------------------------------
     def frame_id(self, frame_name: str) -> int:
+        """Pinocchio frame index of `frame_name` (KeyError if unknown)."""
         fid = self.model.getFrameId(frame_name)
         if fid >= len(self.model.frames):
             raise KeyError(f'unknown frame {frame_name!r}')

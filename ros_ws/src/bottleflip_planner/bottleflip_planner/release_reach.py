@@ -98,7 +98,7 @@ def max_twist_scale(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w_WG: np.ndarr
 
 
 _CONF_SOLVERS: dict = {}
-ROOM_ACCEL_FRACTION = 0.5
+ROOM_ACCEL_FRACTION = 0.9
 
 
 def _conf_solver(scenario, position_margin_rad):
@@ -282,9 +282,7 @@ def release_velocity_ratio(scenario, release, X_GB, n_random: int = 16):
     unreachable. <= ~0.95 is needed for plan_swing; ~0.1-0.6 s."""
     from dataclasses import replace
     best = (np.inf, None, None, False)
-    v_dir = np.asarray(release.v_WBcm, float)
     az = float(np.arctan2(release.p_WBcm[1], release.p_WBcm[0]))
-    del v_dir
     for yaw in (0.0, np.pi):
         Rz = np.eye(4)
         Rz[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
@@ -297,3 +295,152 @@ def release_velocity_ratio(scenario, release, X_GB, n_random: int = 16):
         if found and found[0][0] < best[0]:
             best = (found[0][0], found[0][1], found[0][2], bool(yaw))
     return best
+
+
+_THROW_SOLVERS: dict = {}
+
+
+def _throw_solver(scenario, velocity_fraction, landing_window_rad, max_tilt_rad, fixed_distance=False):
+    key = (scenario.profile_name, repr(scenario.raw['robot']), velocity_fraction,
+           tuple(landing_window_rad), max_tilt_rad, fixed_distance)
+    if key in _THROW_SOLVERS:
+        return _THROW_SOLVERS[key]
+    model = rm.pinocchio_model(scenario)
+    kin = CasadiKinematics(model)
+    q, qd, T = ca.SX.sym('q', 7), ca.SX.sym('qd', 7), ca.SX.sym('T')
+    P_d = ca.SX.sym('d', 3)      # horizontal unit towards the target
+    P_z = ca.SX.sym('z')         # COM height at landing (platform top + com_z)
+    P_D = ca.SX.sym('D')         # target distance (fixed_distance mode)
+    r = ca.SX.sym('r')           # max joint velocity ratio (fixed_distance mode)
+    R, p = kin.frame_pose(rm.TCP_FRAME)(q)
+    lin, ang = kin.frame_velocity(rm.TCP_FRAME)(q, qd)
+    X_GB = np.eye(4)
+    X_GB[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    X_GB[2, 3] = 0.18
+    z_B = R @ ca.DM(X_GB[:3, :3][:, 2])
+    r_cm = R @ ca.DM(X_GB[:3, :3] @ [0, 0, float(scenario.bottle['com_z_m'])] + X_GB[:3, 3])
+    p_cm = p + r_cm
+    v_cm = lin + ca.cross(ang, r_cm)
+    w_n = ca.sqrt(ca.sumsqr(ang) + 1e-9)
+    a = ang / w_n
+    e_z = ca.DM([0, 0, 1])
+    th0 = ca.atan2(ca.dot(z_B, ca.cross(a, e_z)), z_B[2])
+    land = p_cm + v_cm * T + ca.DM([0, 0, -9.81 / 2]) * T**2
+    n_perp = ca.cross(e_z, P_d)
+    vmax = scenario.velocity_limits * velocity_fraction
+    room = qd**2 / (2 * ROOM_ACCEL_FRACTION * scenario.acceleration_limits)
+    g = ca.vertcat(ca.DM(model.upperPositionLimit) - q - room, q - ca.DM(model.lowerPositionLimit) - room,
+                   ca.dot(land, n_perp), land[2] - P_z, z_B[2] - np.cos(max_tilt_rad), ang[2], ca.dot(ang, z_B),
+                   th0 + w_n * T - 2 * np.pi, ca.dot(ang, ca.cross(e_z, v_cm)), p[2],
+                   ca.sqrt(p[0]**2 + p[1]**2))
+    lbg = np.r_[np.zeros(14), 0, 0, 0, 0, 0, landing_window_rad[0], -np.inf, 0.25, 0.45]
+    ubg = np.r_[np.full(14, np.inf), 0, 0, np.inf, 0, 0, landing_window_rad[1], -0.1, 0.7, 0.85]
+    if fixed_distance:
+        # Least joint-velocity ratio r for a target at distance D: the arm's easiest throw.
+        vlim = ca.DM(scenario.velocity_limits)
+        g = ca.vertcat(g, ca.dot(land, P_d) - P_D, qd / vlim - r, qd / vlim + r)
+        lbg = np.r_[lbg, 0, np.full(7, -np.inf), np.zeros(7)]
+        ubg = np.r_[ubg, 0, np.zeros(7), np.full(7, np.inf)]
+        nlp = {'x': ca.vertcat(q, qd, T, r), 'p': ca.vertcat(P_d, P_z, P_D),
+               'f': r + 1e-4 * ca.sumsqr(qd / vmax), 'g': g}
+    else:
+        nlp = {'x': ca.vertcat(q, qd, T), 'p': ca.vertcat(P_d, P_z),
+               'f': -ca.dot(land, P_d) + 1e-4 * ca.sumsqr(qd / vmax), 'g': g}
+    solver = ca.nlpsol('throw', 'ipopt', nlp, {'ipopt': {'print_level': 0, 'sb': 'yes', 'max_iter': 400},
+                                               'print_time': False})
+    lbx = np.r_[model.lowerPositionLimit + 0.05, -vmax, 0.3]
+    ubx = np.r_[model.upperPositionLimit - 0.05, vmax, 1.5]
+    if fixed_distance:
+        lbx, ubx = np.r_[lbx, 0.0], np.r_[ubx, velocity_fraction]
+    _THROW_SOLVERS[key] = (solver, lbg, ubg, lbx, ubx, model, X_GB)
+    return _THROW_SOLVERS[key]
+
+
+def easiest_backflip_release(scenario, p_W_target: np.ndarray, velocity_fraction: float = 0.95,
+                             landing_window_rad=(np.radians(-35.0), 0.0), max_tilt_rad: float = np.radians(30.0),
+                             n_random: int = 8, seed: int = 0):
+    """The one-backflip release for the target p_W_target (platform top
+    centre, W, m) that needs the least max_i |qd_i| / qd_max_i (same model
+    as max_backflip_distance). Returns (ratio, ReleaseState or None, q, qd);
+    ratio = inf when none is found within velocity_fraction."""
+    solver, lbg, ubg, lbx, ubx, model, X_GB = _throw_solver(scenario, velocity_fraction, landing_window_rad,
+                                                           max_tilt_rad, fixed_distance=True)
+    p_t = np.asarray(p_W_target, float)
+    az = float(np.arctan2(p_t[1], p_t[0]))
+    d = np.array([np.cos(az), np.sin(az), 0.0])
+    par = np.r_[d, p_t[2] + float(scenario.bottle['com_z_m']), np.hypot(p_t[0], p_t[1])]
+    rng = np.random.default_rng(seed)
+    seeds = throw_seeds(az) + [rng.uniform(lbx[:7] * 0.9, ubx[:7] * 0.9) for _ in range(n_random)]
+    best = (np.inf, None)
+    for s in seeds:
+        x0 = np.r_[s, rng.uniform(lbx[7:14], ubx[7:14]) * 0.5, 0.7, velocity_fraction]
+        sol = solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if solver.stats()['success'] and float(sol['x'][-1]) < best[0]:
+            best = (float(sol['x'][-1]), np.asarray(sol['x']).ravel())
+    ratio, x = best
+    if x is None:
+        return np.inf, None, None, None
+    return ratio, _release_from(model, X_GB, scenario, x[:7], x[7:14], float(x[14])), x[:7], x[7:14]
+
+
+def _release_from(model, X_GB, scenario, q, qd, T):
+    import pinocchio as pin
+
+    from .release_state import ReleaseState
+    data = model.createData()
+    fid = model.getFrameId(rm.TCP_FRAME)
+    pin.forwardKinematics(model, data, q, qd)
+    pin.updateFramePlacements(model, data)
+    X_WG = data.oMf[fid].homogeneous
+    V = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    X_WB = X_WG @ X_GB
+    p_cm = X_WB[:3, :3] @ [0, 0, float(scenario.bottle['com_z_m'])] + X_WB[:3, 3]
+    v_cm = V.linear + np.cross(V.angular, p_cm - X_WG[:3, 3])
+    return ReleaseState(X_WB=X_WB, w_WB=V.angular.copy(), v_WBcm=v_cm, p_WBcm=p_cm, flight_time=T,
+                        meta={'source': 'release_reach', 'q': q, 'qd': qd})
+
+
+def max_backflip_distance(scenario, z_target_m: float, azimuth_rad: float, velocity_fraction: float = 0.85,
+                          landing_window_rad=(np.radians(-35.0), 0.0), max_tilt_rad: float = np.radians(30.0),
+                          n_random: int = 12, seed: int = 0):
+    """Arm-side reach of a one-backflip throw: the largest horizontal
+    distance D (m, from the base axis, along azimuth_rad) at which the
+    ballistic COM of a bottle released by the arm reaches the platform height
+    z_target_m (top, W), with the arm within velocity_fraction of its joint
+    velocity limits (and room to run up / brake), bottle tilt <= max_tilt,
+    no spin, and the landing angle th0 + |w| T - 2 pi inside
+    landing_window_rad (backflip lands under-rotated). A simple landing
+    proxy: the release planner's landing model is the judge.
+    Returns (D, ReleaseState or None, q (rad), qd (rad/s))."""
+    import pinocchio as pin
+
+    from .release_state import ReleaseState
+    solver, lbg, ubg, lbx, ubx, model, X_GB = _throw_solver(scenario, velocity_fraction,
+                                                           landing_window_rad, max_tilt_rad)
+    d = np.array([np.cos(azimuth_rad), np.sin(azimuth_rad), 0.0])
+    par = np.r_[d, z_target_m + float(scenario.bottle['com_z_m'])]
+    rng = np.random.default_rng(seed)
+    seeds = throw_seeds(azimuth_rad) + [rng.uniform(lbx[:7] * 0.9, ubx[:7] * 0.9) for _ in range(n_random)]
+    best = (-np.inf, None)
+    for s in seeds:
+        x0 = np.r_[s, rng.uniform(lbx[7:14], ubx[7:14]) * 0.5, 0.7]
+        sol = solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if solver.stats()['success'] and -float(sol['f']) > best[0]:
+            best = (-float(sol['f']), np.asarray(sol['x']).ravel())
+    D, x = best
+    if x is None:
+        return 0.0, None, None, None
+    q, qd, T = x[:7], x[7:14], float(x[14])
+    data = model.createData()
+    fid = model.getFrameId(rm.TCP_FRAME)
+    pin.forwardKinematics(model, data, q, qd)
+    pin.updateFramePlacements(model, data)
+    X_WG = data.oMf[fid].homogeneous
+    V = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    X_WB = X_WG @ X_GB
+    p_cm = X_WB[:3, :3] @ [0, 0, float(scenario.bottle['com_z_m'])] + X_WB[:3, 3]
+    v_cm = V.linear + np.cross(V.angular, p_cm - X_WG[:3, 3])
+    rel = ReleaseState(X_WB=X_WB, w_WB=V.angular.copy(), v_WBcm=v_cm, p_WBcm=p_cm, flight_time=T,
+                       meta={'source': 'release_reach.max_backflip_distance', 'q': q, 'qd': qd})
+    p_land = p_cm + v_cm * T + 0.5 * np.array([0.0, 0.0, -9.81]) * T * T
+    return float(np.dot(p_land, d)), rel, q, qd

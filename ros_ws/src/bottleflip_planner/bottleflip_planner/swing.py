@@ -19,7 +19,15 @@ parameters):
   margin (soft-min of all sphere pairs, collision_model.py) at all knots; in
   the coast interval the cap stays between the pads (x_G, y_G) while the
   bottle flies ballistically.
-* Cost: integral of squared normalised joint acceleration + jerk + time.
+* Grasp wrench also at mid-interval; bottle spin about its own axis bounded
+  (|w . z_G| <= max_spin_rad_s): the simulated pads creep under spin.
+* Cost: integral of squared normalised joint acceleration + jerk + time +
+  spin + the pad wrench at release ("unloaded release": the bottle is nearly
+  ballistic when the pads open, so the separation instant matters little).
+* Release configuration: the least joint-velocity (q, qd) for the release
+  twist (release_reach.py: IK seeds + null space + refinement, both bottle
+  yaws, the wrist-turned twins, and the release planner's own q_release if it
+  hands one over in release.meta).
 After the solve every limit is re-checked densely (every check_dt_s along
 the interpolated trajectory); violations tighten the violated limit and the
 NLP is re-solved from the previous solution (at most max_repairs times), else
@@ -41,7 +49,7 @@ from bottleflip_sim.scenario import ARM_JOINT_NAMES
 from bottleflip_sim.trajectory import JointTrajectoryData
 
 from .collision_model import ClearanceFunctions, build_collision_model
-from .grasp_wrench import GraspCapacity, grasp_utilisation, grasp_wrench_G, grasp_utilisation_squared
+from .grasp_wrench import GraspCapacity, grasp_utilisation_squared, grasp_wrench_G
 from .kinematics_casadi import CasadiKinematics, bottle_payload
 from .release_state import ReleaseState
 
@@ -79,7 +87,8 @@ class SwingOptions:
     softmin_sharpness_per_m: float = 400.0
     grasp_safety_factor: float = 1.5   # capacity / demand >= this
     twist_capacity_factor: float = 0.25  # derating of the x_G twist capacity (see _SwingProblem)
-    release_force_max_n: float | None = 3.0   # |pad force| at release (None: free)
+    release_force_max_n: float | None = None  # hard bound on |pad force| at release (None: only the cost)
+    weight_release_force: float = 0.3         # cost on the pad wrench at release (unloaded release)
     release_torque_max_nm: float = 0.2
     max_spin_rad_s: float = 1.5          # |w . z_G| while holding
     weight_spin: float = 0.05
@@ -278,13 +287,15 @@ class _SwingProblem:
                     'grasp wrench (slip)')
         # Release knot.
         kr = self.n1
+        # Unloaded release: the pads should carry (almost) nothing when they open, so the
+        # bottle is already ballistic and the exact separation instant hardly matters.
+        R, _ = pose(Q[:, kr])
+        lin, ang = vel(Q[:, kr], QD[:, kr])
+        a_lin, a_ang = acc(Q[:, kr], QD[:, kr], QDD[:, kr])
+        F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
+        weight_n = self.m_b * 9.81
+        cost += o.weight_release_force * (ca.sumsqr(F) / weight_n**2 + ca.sumsqr(nG) / (0.1 * weight_n)**2)
         if o.release_force_max_n is not None:
-            # Unloaded release: the pads carry (almost) nothing when they open, so the
-            # bottle is already ballistic and the exact separation instant hardly matters.
-            R, _ = pose(Q[:, kr])
-            lin, ang = vel(Q[:, kr], QD[:, kr])
-            a_lin, a_ang = acc(Q[:, kr], QD[:, kr], QDD[:, kr])
-            F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
             add(ca.sumsqr(F), 0, o.release_force_max_n**2, 'release force (unloaded release)')
             add(ca.sumsqr(nG), 0, o.release_torque_max_nm**2, 'release force (unloaded release)')
         R, pG = pose(Q[:, kr])
@@ -536,6 +547,17 @@ def _initial_guess(p: _SwingProblem, q_start, q_rel, qd_rel, qdd_rel=None):
     return np.vstack(parts_q), np.vstack(parts_qd), np.vstack(parts_qdd), T1 / p.n1, T2 / p.n2
 
 
+def _matches_release(p: _SwingProblem, q, qd, X_WG, v, w, tol: float = 1e-5) -> bool:
+    """Whether (q rad, qd rad/s) puts the TCP at X_WG with twist (v, w)."""
+    d = p.model.createData()
+    fid = p.model.getFrameId(rm.TCP_FRAME)
+    pin.forwardKinematics(p.model, d, q, qd)
+    pin.updateFramePlacements(p.model, d)
+    V = pin.getFrameVelocity(p.model, d, fid, pin.LOCAL_WORLD_ALIGNED)
+    return (np.abs(d.oMf[fid].homogeneous - X_WG).max() < tol and np.abs(V.linear - v).max() < tol
+            and np.abs(V.angular - w).max() < tol)
+
+
 def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     """Release configurations (q, qd) for the release TCP pose and twist (both
     bottle yaws if allowed) with the least joint-velocity ratio, ranked by
@@ -546,9 +568,22 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     for yaw in yaws:
         rel = replace(release, X_WB=release.X_WB @ _rot_z(yaw))
         X_WG, v, w = tcp_release_target(rel, X_GB)
-        found = release_configuration_search(p.scenario, X_WG, v, w, [q_start, home_q],
+        seeds = [q_start, home_q]
+        # A release planner that modelled the arm hands over its configuration (meta).
+        for key in ('q_release', 'q'):
+            q_meta = release.meta.get(key) if isinstance(release.meta, dict) else None
+            if q_meta is not None and np.shape(q_meta) == (7,):
+                seeds.insert(0, np.asarray(q_meta, float))
+                break
+        found = release_configuration_search(p.scenario, X_WG, v, w, seeds,
                                              n_random=opts.n_random_seeds,
                                              position_margin_rad=opts.position_margin_rad + 0.03)
+        q_m = release.meta.get('q_release') if isinstance(release.meta, dict) else None
+        qd_m = release.meta.get('qd_release') if isinstance(release.meta, dict) else None
+        if q_m is not None and qd_m is not None and np.shape(q_m) == (7,) and np.shape(qd_m) == (7,):
+            q_m, qd_m = np.asarray(q_m, float), np.asarray(qd_m, float)
+            if _matches_release(p, q_m, qd_m, X_WG, v, w):
+                found = [(float(np.max(np.abs(qd_m) / p.vmax)), q_m, qd_m)] + list(found)
         for ratio, q, qd in found:
             if any(np.linalg.norm(q - c[7]) < 0.05 for c in cands):
                 continue
@@ -588,12 +623,12 @@ def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.nd
     opts = options or SwingOptions()
     try:
         plan = _plan_swing_once(scenario, q_start, release, X_GB, opts)
-        plan.diagnostics['unloaded_release'] = opts.release_force_max_n is not None
+        plan.diagnostics['unloaded_release'] = plan.diagnostics['release_pad_force_n'] <= 3.0
     except SwingInfeasible as e:
         if opts.release_force_max_n is None or not e.reason.startswith('optimisation failed'):
             raise
         plan = _plan_swing_once(scenario, q_start, release, X_GB, replace(opts, release_force_max_n=None))
-        plan.diagnostics['unloaded_release'] = False
+        plan.diagnostics['unloaded_release'] = plan.diagnostics['release_pad_force_n'] <= 3.0
     plan.solve_time = time.perf_counter() - t0
     return plan
 
@@ -620,6 +655,11 @@ def _plan_swing_once(scenario, q_start: np.ndarray, release: ReleaseState, X_GB:
     t_ik = time.perf_counter() - t0 - t_build
     last_reason = None
     n_solves = 0
+    usable = [c for c in cands if c[1] <= opts.velocity_fraction]
+    if not usable:
+        cands = cands[:1]
+    else:
+        cands = usable
     for (score, ratio, yaw, rel, X_WG, v, w, q_rel, qd_rel) in cands[:opts.max_candidates]:
         if ratio > opts.velocity_fraction:
             last_reason = (f'joint velocity limit: the release twist needs {ratio:.2f} x the joint '
@@ -629,7 +669,7 @@ def _plan_swing_once(scenario, q_start: np.ndarray, release: ReleaseState, X_GB:
                 for t in (opts.coast_s / 2, opts.coast_s)]
         margins = {'clearance': opts.clearance_margin_m, 'torque': opts.torque_fraction,
                    'grasp': 1.0 / opts.grasp_safety_factor, 'velocity': opts.velocity_fraction}
-        qdd_rel = _unloaded_release_qdd(p, q_rel, qd_rel, w) if opts.release_force_max_n is not None else None
+        qdd_rel = _unloaded_release_qdd(p, q_rel, qd_rel, w) if opts.weight_release_force > 0 else None
         x0 = p.pack(*_initial_guess(p, q_start, q_rel, qd_rel, qdd_rel))
         for repair in range(opts.max_repairs + 1):
             par = p.params(q_start, X_WG, v, w, caps,
@@ -659,7 +699,7 @@ def _plan_swing_once(scenario, q_start: np.ndarray, release: ReleaseState, X_GB:
                             'n_solves': n_solves, 'repairs': repair, 'bottle_yaw_flipped': bool(yaw),
                             'swing_duration_s': t_rel, 'total_duration_s': float(t[-1]),
                             'build_time_s': t_build, 'ik_time_s': t_ik, 'cost': float(sol['f'])})
-                res.update(_release_errors(p, Q[p.n1], QD[p.n1], X_WG, v, w))
+                res.update(_release_errors(p, Q[p.n1], QD[p.n1], QDD[p.n1], X_WG, v, w))
                 return SwingPlan(traj, t_rel, time.perf_counter() - t0, rel.X_WB.copy(),
                                  Q[p.n1].copy(), QD[p.n1].copy(), res)
             last_reason = '; '.join(f'{name} violated between knots (by {amt:.3g})' for name, amt in bad)
@@ -676,15 +716,17 @@ def _plan_swing_once(scenario, q_start: np.ndarray, release: ReleaseState, X_GB:
     raise SwingInfeasible(last_reason or 'no release configuration candidate')
 
 
-def _release_errors(p, q, qd, X_WG, v, w):
+def _release_errors(p, q, qd, qdd, X_WG, v, w):
     d = p.model.createData()
     fid = p.model.getFrameId(rm.TCP_FRAME)
-    pin.forwardKinematics(p.model, d, q, qd)
+    pin.forwardKinematics(p.model, d, q, qd, qdd)
     pin.updateFramePlacements(p.model, d)
     X = d.oMf[fid]
     V = pin.getFrameVelocity(p.model, d, fid, pin.LOCAL_WORLD_ALIGNED)
+    A = pin.getFrameClassicalAcceleration(p.model, d, fid, pin.LOCAL_WORLD_ALIGNED)
+    F, nG = grasp_wrench_G(X.rotation, A.linear, V.angular, A.angular, p.X_GB, p.m_b, p.p_Bcm, p.I_Bcm)
     dR = X.rotation.T @ X_WG[:3, :3]
-    return {'release_position_error_m': float(np.linalg.norm(X.translation - X_WG[:3, 3])),
+    return {'release_pad_force_n': float(np.linalg.norm(F)), 'release_pad_torque_nm': float(np.linalg.norm(nG)),'release_position_error_m': float(np.linalg.norm(X.translation - X_WG[:3, 3])),
             'release_rotation_error_rad': float(np.linalg.norm(pin.log3(dR))),
             'release_velocity_error_m_s': float(np.linalg.norm(V.linear - v)),
             'release_angular_velocity_error_rad_s': float(np.linalg.norm(V.angular - w))}

@@ -139,9 +139,17 @@ def flip_count_ok(flip_angle_rad: float, flips: int, tolerance_rad: float) -> bo
     return abs(flip_angle_rad - 2.0 * math.pi * flips) <= tolerance_rad
 
 
-def is_at_rest(v_WBcm: np.ndarray, w_WB: np.ndarray, speed_m_s: float, omega_rad_s: float) -> bool:
-    """True when COM speed (m/s) and angular speed (rad/s) are below the thresholds."""
-    return bool(np.linalg.norm(v_WBcm) < speed_m_s and np.linalg.norm(w_WB) < omega_rad_s)
+def is_at_rest(v_WBcm: np.ndarray, w_WB: np.ndarray, speed_m_s: float, omega_rad_s: float,
+               z_B: np.ndarray | None = None) -> bool:
+    """True when COM speed (m/s) and angular speed (rad/s) are below the thresholds.
+    With the bottle axis z_B (world) given, a spin about that axis is ignored:
+    it does not change the bottle's posture (a standing bottle may keep turning
+    slowly on its base)."""
+    w = np.asarray(w_WB, float)
+    if z_B is not None:
+        z = np.asarray(z_B, float) / np.linalg.norm(z_B)
+        w = w - np.dot(w, z) * z
+    return bool(np.linalg.norm(v_WBcm) < speed_m_s and np.linalg.norm(w) < omega_rad_s)
 
 
 def classify(*, released: bool, dropped: bool, hit_robot: bool, settled: bool,
@@ -253,7 +261,7 @@ class ThrowMonitor:
         if self.phase == 'impact':
             if 'robot' in touching and self.first_impact_with != 'robot':
                 self.hit_robot = True
-            if is_at_rest(state.v_WBcm, state.w_WB, self.settle_speed, self.settle_omega):
+            if is_at_rest(state.v_WBcm, state.w_WB, self.settle_speed, self.settle_omega, state.X_WB[:3, 2]):
                 if math.isnan(self.t_rest_start):
                     self.t_rest_start = t
                 if t - self.t_rest_start >= SETTLE_HOLD_S:

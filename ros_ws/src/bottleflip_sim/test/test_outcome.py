@@ -118,3 +118,13 @@ def test_monitor_no_release_when_bottle_never_leaves():
         mon.update(BottleState(_X(), np.zeros(3), np.zeros(3), np.zeros(3), t), dt, {'robot'})
     assert mon.done and t < float(SC.sim['max_flight_time_s']) + 0.01
     assert mon.outcome().failure_reason == 'no_release'
+
+
+def test_axial_spin_does_not_prevent_rest():
+    import numpy as np
+    from bottleflip_sim.outcome import is_at_rest
+    z = np.array([0.0, 0.0, 1.0])
+    spin = np.array([0.0, 0.0, 0.5])          # standing bottle turning on its base
+    assert is_at_rest(np.zeros(3), spin, 0.01, 0.1, z)
+    assert not is_at_rest(np.zeros(3), spin, 0.01, 0.1)          # without the axis: counted
+    assert not is_at_rest(np.zeros(3), np.array([0.3, 0.0, 0.0]), 0.01, 0.1, z)   # tipping
