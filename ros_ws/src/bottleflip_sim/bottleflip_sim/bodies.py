@@ -73,7 +73,8 @@ def create_bottle(client: int, scenario, pos_W, quat_W_xyzw=(0.0, 0.0, 0.0, 1.0)
     p.changeDynamics(body, -1, mass=g['mass'], localInertiaDiagonal=list(g['inertia']),
                      lateralFriction=float(b.get('friction', 0.8)),
                      restitution=float(b.get('restitution', 0.0)),
-                     rollingFriction=0.0, spinningFriction=0.0,
+                     rollingFriction=float(b.get('rolling_friction_m', 0.0)),
+                     spinningFriction=float(b.get('spinning_friction_m', 0.0)),
                      linearDamping=0.0, angularDamping=0.0,
                      physicsClientId=client)
     for i, rgba in enumerate((BOTTLE_BODY_RGBA, BOTTLE_NECK_RGBA, BOTTLE_CAP_RGBA)):

@@ -42,6 +42,12 @@ bottle:                     # half-filled 0.5 l bottle (DESIGN.md)
   inertia_com_kg_m2: [0.00105, 0.00105, 0.000225]   # Ixx, Iyy, Izz about the COM
   friction: 0.8             # plastic on the platform
   restitution: 0.0
+  # Rolling/spinning friction (m, PyBullet's torsional coefficients): the
+  # dissipation a rigid disc lacks (flexing plastic, sloshing water). Without it a
+  # landed bottle wobbles on its rim like Euler's disk for seconds. 0.0005 m gives
+  # 2.5 mN m of rolling resistance: under 2 % of the 0.15 N m gravity torque about the rim.
+  rolling_friction_m: 0.0005
+  spinning_friction_m: 0.002
   # Default placement on the start platform (bottle frame, world) and the
   # randomisation bounds used by scene resets with randomize_bottle.
   default_xy_offset_m: [0.0, 0.0]
@@ -98,7 +104,7 @@ sim:
   settle_speed_m_s: 0.01     # bottle at rest below this speed ...
   settle_omega_rad_s: 0.1    # ... and this angular speed
   max_flight_time_s: 3.0
-  max_settle_time_s: 3.0
+  max_settle_time_s: 5.0
 
 success:
   upright_tolerance_deg: 10.0
