@@ -54,14 +54,21 @@ def _finite(x):
     return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
 
 
-def release_error(planned: dict | None, actual: dict | None) -> dict:
+def release_error(planned: dict | None, actual: dict | None, dt_s: float = 0.0, g_m_s2: float = 9.81) -> dict:
     """Planned vs actual release: COM position (m), COM velocity (m/s) and
-    angular velocity (rad/s) error norms."""
+    angular velocity (rad/s) error norms. dt_s: how much later (s) than the
+    planned release instant the actual state was taken (the bottle leaves the
+    pads a few ms after the open command); the planned state is carried
+    along its ballistic flight by dt_s first, so only real errors count."""
     if not planned or not actual:
-        return {'position_m': None, 'velocity_m_s': None, 'omega_rad_s': None}
-    err = lambda a, b: float(np.linalg.norm(np.subtract(planned[a], actual[b])))  # noqa: E731
-    return {'position_m': err('p_WBcm', 'p_WBcm'), 'velocity_m_s': err('v_WBcm', 'v_WBcm'),
-            'omega_rad_s': err('w_WB', 'w_WB')}
+        return {'position_m': None, 'velocity_m_s': None, 'omega_rad_s': None, 'dt_s': None}
+    g = np.array([0.0, 0.0, -g_m_s2])
+    p = np.asarray(planned['p_WBcm']) + np.asarray(planned['v_WBcm']) * dt_s + 0.5 * g * dt_s ** 2
+    v = np.asarray(planned['v_WBcm']) + g * dt_s
+    return {'position_m': float(np.linalg.norm(p - actual['p_WBcm'])),
+            'velocity_m_s': float(np.linalg.norm(v - actual['v_WBcm'])),
+            'omega_rad_s': float(np.linalg.norm(np.subtract(planned['w_WB'], actual['w_WB']))),
+            'dt_s': float(dt_s)}
 
 
 def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize: bool = True,
@@ -105,7 +112,12 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
     if ex is not None:
         rec['release_actual'] = _state(ex.release_actual)
         rec['release_command_state'] = _state(getattr(ex, 'release_command_state', None))
-        rec['release_error'] = release_error(rec['release_planned'], rec['release_actual'])
+        dt = 0.0
+        plan = last.get('throw_plan')
+        if ex.release_actual is not None and plan is not None and 'throw_t_start' in last:
+            dt = ex.release_actual.t - last['throw_t_start'] - plan.swing.t_release
+        rec['release_error'] = release_error(rec['release_planned'], rec['release_actual'], dt,
+                                             float(sc.sim.get('gravity_m_s2', 9.81)))
         rec['slip_translation_m'] = float(ex.slip_translation) if _finite(ex.slip_translation) else None
         rec['slip_rotation_rad'] = float(ex.slip_rotation) if _finite(ex.slip_rotation) else None
         rec['max_tracking_error_rad'] = float(ex.max_tracking_error)
@@ -121,7 +133,8 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
                               final_p_WB=_vec(out.final_X_WB[:3, 3]))
         rec['failure_reason'] = out.failure_reason or ('' if rep.success else rep.phase)
     else:
-        rec['failure_reason'] = '' if rep.success else f'{rep.phase}: {rep.message}'
+        # Grouped by phase (the message keeps the details).
+        rec['failure_reason'] = '' if rep.success else f'{rep.phase} failed'
     return rec
 
 

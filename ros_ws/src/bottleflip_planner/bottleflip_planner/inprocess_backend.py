@@ -104,6 +104,7 @@ class InProcessBackend:
         t_open = max(0.0, plan.swing.t_release - release_lead_s)
         events = [{'time_from_start': t_open, 't': t_open, 'command': 'open', 'width_m': self.open_width,
                    'force_n': 0.0, 'is_release': True}]
+        self.last['throw_t_start'] = self.world.t     # sim time the swing starts (records)
         r = self.world.execute(plan.swing.traj, events, is_throw=True, flips=plan.release.flips)
         self.last['throw_execution'] = r
         if not r.success and r.outcome is None:
