@@ -165,7 +165,7 @@ def main():
     try:
         from bottleflip_planner.release import ReleaseInfeasible, plan_release
         for k in range(a.targets):
-            d = 1.0 + (k % 4) * 0.33
+            d = 2.0 + (k % 4) * 0.25   # the band where release_arm + swing are feasible (bench_frontier)
             az = np.radians(-60 + 120 * (k // 4) / max(1, (a.targets - 1) // 4))
             p = np.array([d * np.cos(az), d * np.sin(az), 0.0])
             t = time.perf_counter()
