@@ -32,6 +32,7 @@ class Proc:
     popen: subprocess.Popen
     log_path: str
     cmd: list = field(default_factory=list)
+    stopped: bool = False     # stopped on purpose by the test (not a crash)
 
     @property
     def pid(self) -> int:
@@ -107,6 +108,7 @@ class RosTestEnv:
 
     def stop(self, proc: Proc, timeout: float = 8.0) -> int | None:
         """Ctrl-C the process (SIGINT), then SIGTERM, then SIGKILL; by its PID/group."""
+        proc.stopped = True
         if proc.alive():
             for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
                 try:
@@ -151,7 +153,7 @@ class RosTestEnv:
 
     def _check_alive(self, what: str):
         for p in self.procs:
-            if not p.alive():
+            if not p.stopped and not p.alive():
                 raise RuntimeError(f'{p.name} exited (rc {p.popen.poll()}) while waiting for {what}:\n{p.log()}')
 
     def wait_for_service(self, name: str, timeout: float = 30.0):

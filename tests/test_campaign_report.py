@@ -10,7 +10,7 @@ from harness import ROOT
 def test_small_campaign_records_and_report(tmp_path):
     out = tmp_path / 'campaign'
     r = subprocess.run([sys.executable, os.path.join(ROOT, 'bench', 'evaluate.py'), '--n', '2', '--workers', '1',
-                        '--distance', '1.8', '2.0', '--azimuth', '-10', '10', '--seed', '5', '--out', str(out),
+                        '--distance', '2.0', '2.2', '--azimuth', '-10', '10', '--seed', '5', '--out', str(out),
                         '--report', '--video', '1'],
                        capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -18,7 +18,7 @@ def test_small_campaign_records_and_report(tmp_path):
     recs = [json.loads(x) for x in lines]
     assert [x['index'] for x in recs] == [0, 1]
     for rec in recs:
-        assert 1.8 <= rec['target_distance_m'] <= 2.0
+        assert 2.0 <= rec['target_distance_m'] <= 2.2
         assert -10 <= rec['target_azimuth_deg'] <= 10
         assert rec['wall_time_s'] > 0 and rec['sim_time_s'] > 1.0
         assert isinstance(rec['success'], bool) and rec['phase']

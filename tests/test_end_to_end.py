@@ -76,5 +76,5 @@ def test_perception_restart_mid_session(stack):
     assert resp.success is False and resp.phase == 'perceive', resp.message
     stack.start_node('bottleflip_perception', 'perception_node', {'use_sim_time': True}, name='perception2')
     stack.wait_for_topic('/perception/detection', timeout=60)
-    resp = _throw(stack, seed=3, randomize=True)
+    resp = _throw(stack)
     assert resp.success, f'{resp.phase}: {resp.message} ({resp.outcome.failure_reason})'

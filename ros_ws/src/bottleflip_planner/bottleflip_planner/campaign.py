@@ -17,7 +17,7 @@ import numpy as np
 RECORD_VERSION = 1
 
 # Target sampling region of the default campaign (world frame).
-DEFAULT_TARGET_REGION = {'distance_m': (1.2, 1.9), 'azimuth_deg': (-35.0, 35.0), 'height_m': (0.0, 0.0)}
+DEFAULT_TARGET_REGION = {'distance_m': (2.0, 2.3), 'azimuth_deg': (-30.0, 30.0), 'height_m': (0.0, 0.0)}
 
 
 def sample_target(rng: np.random.Generator, region: dict = DEFAULT_TARGET_REGION) -> np.ndarray:

@@ -76,9 +76,10 @@ class RosBackend:
         req = ResetScene.Request()
         req.randomize_bottle = bool(request.randomize_bottle)
         req.seed = int(request.seed)
-        if request.p_W_target is not None:
-            req.target_pose.position = mc.point(request.p_W_target)
-            req.target_pose.orientation.w = 1.0
+        # Always explicit: an all-zero pose would leave the sim's target where the last throw put it.
+        p = self.n.scenario.p_W_target if request.p_W_target is None else request.p_W_target
+        req.target_pose.position = mc.point(p)
+        req.target_pose.orientation.w = 1.0
         resp = self._call(self.n.cli_reset, req, self._timeout('reset'), 'reset', 'scene reset')
         if not resp.success:
             raise PhaseFailed('reset', f'scene reset refused: {resp.message}')

@@ -43,8 +43,8 @@ class InProcessBackend:
     def reset(self, request: ThrowRequest) -> dict:
         self.last = {}
         try:
-            res = self.world.reset(randomize=request.randomize_bottle, target_xyz=request.p_W_target,
-                                   seed=request.seed)
+            target = self.sc.p_W_target if request.p_W_target is None else request.p_W_target
+            res = self.world.reset(randomize=request.randomize_bottle, target_xyz=target, seed=request.seed)
         except ValueError as e:
             raise PhaseFailed('reset', str(e)) from None
         self.last['X_WB_initial'] = res['X_WB']   # evaluation only (campaign records)

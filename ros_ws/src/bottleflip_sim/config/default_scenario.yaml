@@ -60,7 +60,7 @@ start_platform:
   friction: 0.8
 
 target_platform:
-  center_xyz: [1.50, 0.0, 0.0]   # top centre
+  center_xyz: [2.10, 0.30, 0.0]  # top centre; one flip is feasible for the iiwa7 from ~2.0 m (bench/results/frontier.json)
   size_xyz: [0.20, 0.20, 0.75]
   friction: 0.8
 
