@@ -58,7 +58,7 @@ def test_plan_meets_constraints_with_exact_flight(p_t):
 
 def test_spawned_release_lands_upright_in_pybullet():
     results = []
-    with FreeBottleScene(SC) as scene:
+    with FreeBottleScene(SC, [1.5, 0.0, 0.0]) as scene:
         for p_t in TARGETS[:3]:
             rs = plan_release(SC, p_t)
             scene.move_target(p_t)
@@ -89,7 +89,7 @@ def test_two_flips_with_relaxed_limits():
     rs = plan_release(SC, np.array([1.5, 0.0, 0.0]), flips=2, options=opts)
     imp = F.impact(rs.X_WB, rs.w_WB, rs.v_WBcm, 0.0, P)
     assert abs(abs(math.degrees(imp.flip_angle)) - 720.0) <= 45.0 + 1e-6
-    with FreeBottleScene(SC) as scene:
+    with FreeBottleScene(SC, [1.5, 0.0, 0.0]) as scene:
         r = scene.run(rs.X_WB, rs.w_WB, rs.v_WBcm)
     assert r.upright and r.on_target, f'two-flip spawn failed: {r.reason}'
     assert abs(abs(r.flip_angle_deg) - 720.0) < 60.0
@@ -101,7 +101,7 @@ def test_forward_flip_option():
     rs = plan_release(SC, np.array([1.5, 0.0, 0.0]), options=opts)
     assert rs.w_WB @ rs.X_WB[:3, 1] > 0, 'forward flip: w along +y_B'
     assert rs.impact_angle > 0, 'forward flips land over-rotated, leading edge first'
-    with FreeBottleScene(SC) as scene:
+    with FreeBottleScene(SC, [1.5, 0.0, 0.0]) as scene:
         r = scene.run(rs.X_WB, rs.w_WB, rs.v_WBcm)
     assert r.success, f'forward flip spawn failed: {r.reason}'
     assert r.flip_angle_deg > 300.0
