@@ -70,7 +70,7 @@ def test_unreachable_target_is_refused_with_reason(planner):
     assert resp.success is False
     assert resp.message.startswith('plan_throw refused'), resp.message
     # and the node keeps serving a good request after it
-    resp = planner.call(PlanThrow, '/plan_throw', _throw_request(2.2, 0.0), timeout=60)
+    resp = planner.call(PlanThrow, '/plan_throw', _throw_request(2.1, 0.3), timeout=60)
     assert resp.success is True, resp.message
     assert math.isfinite(resp.release.flight_time)
 
