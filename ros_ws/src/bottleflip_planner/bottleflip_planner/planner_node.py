@@ -68,13 +68,14 @@ class PlannerNode(Node):
             self.scenario = self.scenario.with_profile(prof)
         self.default_start = None  # post-grasp configuration for the default bottle placement
 
+        self._init_default_start()
+        if self.get_parameter('warm_up').value:
+            self._warm_up()
+        # Advertised only now, so that a visible service is a ready one.
         self.create_service(PlanThrow, '/plan_throw', self.on_plan_throw)
         self.create_service(PlanRelease, '/plan_release', self.on_plan_release)
         self.create_service(PlanSwing, '/plan_swing', self.on_plan_swing)
         self.create_service(PlanGrasp, '/plan_grasp', self.on_plan_grasp)
-        self._init_default_start()
-        if self.get_parameter('warm_up').value:
-            self._warm_up()
         self.get_logger().info(
             f'planner ready (profile {self.scenario.profile_name}): /plan_throw /plan_release /plan_swing /plan_grasp')
 
