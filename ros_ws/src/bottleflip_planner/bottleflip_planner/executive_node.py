@@ -50,7 +50,8 @@ class RosBackend:
 
     # -- helpers ---------------------------------------------------------
     def _call(self, client, req, timeout, phase, what):
-        if not client.wait_for_service(timeout_sec=min(timeout, 5.0)):
+        # Discovery of a service advertised late can take seconds on the SHM transport.
+        if not client.wait_for_service(timeout_sec=min(timeout, 30.0)):
             raise PhaseFailed(phase, f'{what}: service {client.srv_name} not available')
         done = threading.Event()
         fut = client.call_async(req)

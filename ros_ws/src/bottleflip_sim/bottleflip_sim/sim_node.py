@@ -349,7 +349,8 @@ class SimNode(Node):
         except WorldError as exc:
             resp.success, resp.message = False, f'bottle_pose/target_pose: {exc}'
             return resp
-        target = None if X_T is None else X_T[:3, 3]
+        # All-zero = the scenario's target (World.reset(None) would keep the last throw's).
+        target = self.sc.p_W_target if X_T is None else X_T[:3, 3]
         try:
             info = self._run_job(lambda: self.world.reset(bottle_pose=X_WB, randomize=bool(req.randomize_bottle),
                                                           target_xyz=target, seed=int(req.seed)))
