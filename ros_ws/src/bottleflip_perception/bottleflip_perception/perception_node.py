@@ -57,7 +57,7 @@ class PerceptionNode(Node):
     def __init__(self):
         super().__init__('perception_node')
         d = self.declare_parameter
-        d('scenario_path', '')           # scenario YAML ('' = packaged default)
+        d('scenario', '')                # scenario YAML ('' = packaged default), as in every node
         d('params_path', '')             # perception.yaml ('' = packaged default)
         d('max_joint_state_age_s', 0.05)
         d('process_rate_hz', 5.0)        # 0 = every depth frame
@@ -65,7 +65,7 @@ class PerceptionNode(Node):
         d('joint_wait_s', 0.1)           # wall time to wait for the joint state of an image
         d('log_throttle_s', 2.0)
         gp = self.get_parameter
-        path = gp('scenario_path').value or None
+        path = gp('scenario').value or None
         self.sc = load_scenario(path)
         self.params = load_detector_params(gp('params_path').value or None)
         self.max_js_age = float(gp('max_joint_state_age_s').value)
