@@ -37,11 +37,13 @@ class InProcessBackend:
         self.shape = BottleShape.from_scenario(scenario)
         self.det_params = load_detector_params()
         self.open_width = release_open_width_m
+        self.X_GB = None   # bottle in the TCP frame after the grasp (None: the nominal cap grasp)
         self.last = {}   # per-throw records for campaigns: grasp plan, executions, detection
 
     # -- steps -----------------------------------------------------------------
     def reset(self, request: ThrowRequest) -> dict:
         self.last = {}
+        self.X_GB = None
         try:
             target = self.sc.p_W_target if request.p_W_target is None else request.p_W_target
             res = self.world.reset(randomize=request.randomize_bottle, target_xyz=target, seed=request.seed)
@@ -94,7 +96,7 @@ class InProcessBackend:
     def plan_throw(self, p_W_target, flips, q_start):
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
         try:
-            plan = plan_throw(self.sc, p, flips, q_start, getattr(self, 'X_GB', _nominal_X_GB(self.sc)))
+            plan = plan_throw(self.sc, p, flips, q_start, self.X_GB)
         except (TargetError, ThrowInfeasible) as e:
             raise PhaseFailed('plan_throw', str(e)) from None
         self.last['throw_plan'] = plan
@@ -111,9 +113,3 @@ class InProcessBackend:
             raise PhaseFailed('swing', f'swing execution failed: {r.message}')
         return r
 
-
-def _nominal_X_GB(scenario) -> np.ndarray:
-    b = scenario.bottle
-    X = np.diag([1.0, -1.0, -1.0, 1.0])
-    X[2, 3] = b['cap_z_m'] + b['cap_length_m'] / 2 - 0.01
-    return X

@@ -22,7 +22,7 @@ from . import targets
 from .grasp import GraspInfeasible, plan_grasp
 from .release import ReleaseInfeasible
 from .release_arm import plan_release_arm
-from .swing import SwingInfeasible, plan_swing
+from .swing import SwingInfeasible, default_X_GB, plan_swing
 from .throw_planner import ThrowInfeasible, plan_throw
 
 WORLD_FRAME = 'world'
@@ -90,7 +90,7 @@ class PlannerNode(Node):
         except GraspInfeasible as e:
             self.get_logger().error(f'default post-grasp configuration unavailable: {e}')
             self.default_start = self.scenario.home_q.copy()
-            self.default_X_GB = _nominal_X_GB(self.scenario)
+            self.default_X_GB = default_X_GB()
 
     def _warm_up(self):
         t0 = time.perf_counter()
@@ -221,13 +221,6 @@ class PlannerNode(Node):
             self.get_logger().info(text)
         else:
             self.get_logger().warn(text)
-
-
-def _nominal_X_GB(scenario) -> np.ndarray:
-    b = scenario.bottle
-    X = np.diag([1.0, -1.0, -1.0, 1.0])
-    X[2, 3] = b['cap_z_m'] + b['cap_length_m'] / 2 - 0.01
-    return X
 
 
 def _desc(text):
