@@ -47,7 +47,16 @@ def _release(rs):
             'impact_angle': float(rs.impact_angle), 'flips': int(rs.flips),
             'landing_point': _vec(rs.landing_point),
             'release_time_tolerance': float(rs.release_time_tolerance),
-            'velocity_tolerance': float(rs.velocity_tolerance)}
+            'velocity_tolerance': float(rs.velocity_tolerance),
+            # the residual the arm's commanded state was corrected by (release_residual.py)
+            'release_residual': _residual_dict(rs.meta.get('release_residual'))}
+
+
+def _residual_dict(res):
+    if res is None:
+        return None
+    from .release_residual import FIELDS
+    return {k: float(getattr(res, k)) for k in FIELDS}
 
 
 def _finite(x):

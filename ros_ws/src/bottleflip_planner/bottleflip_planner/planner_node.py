@@ -22,6 +22,7 @@ from . import targets
 from .grasp import GraspInfeasible, plan_grasp
 from .release import ReleaseInfeasible
 from .release_arm import plan_release_arm
+from .release_residual import ReleaseResidual, commanded_release
 from .swing import SwingInfeasible, default_X_GB, plan_swing
 from .throw_planner import ThrowInfeasible, plan_throw
 
@@ -147,7 +148,10 @@ class PlannerNode(Node):
         try:
             rs = mc.msg_to_release(req.release)
             q0 = joint_state_to_q(req.start)
-            plan = plan_swing(self.scenario, self.default_start if q0 is None else q0, rs, self.default_X_GB)
+            # rs is the free flight wanted; the arm holds the bottle at the commanded state
+            rs_cmd = commanded_release(rs, ReleaseResidual.from_scenario(self.scenario))
+            plan = plan_swing(self.scenario, self.default_start if q0 is None else q0, rs_cmd,
+                              self.default_X_GB)
             resp.trajectory = mc.traj_to_msg(plan.traj)
             resp.release_time = mc.sec_to_duration(plan.t_release)
             resp.success, resp.message = True, f'swing planned: release at {plan.t_release:.3f} s'

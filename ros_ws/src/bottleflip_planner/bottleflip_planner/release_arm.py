@@ -24,6 +24,7 @@ import numpy as np
 from bottleflip_planner import landing as landing_model
 from bottleflip_planner import release as REL
 from bottleflip_planner.flight import BottleParams
+from bottleflip_planner.release_residual import ReleaseResidual, commanded_release
 from bottleflip_planner.release_state import ReleaseState
 
 _ARM: dict = {}
@@ -50,7 +51,9 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     x = ca.vertcat(T, a_u, e, z0, th0, w, vs, vz, q, qd)
     rho_t, z_t, flips, a_bias, settle, psi = [ca.SX.sym(n) for n in
                                               ('rho_t', 'z_t', 'flips', 'a_bias', 'settle', 'psi')]
-    p = ca.vertcat(rho_t, z_t, flips, a_bias, settle, psi)
+    # release residual (release_residual.py): free flight minus the held state
+    r_al, r_up, r_w = [ca.SX.sym(n) for n in ('r_al', 'r_up', 'r_w')]
+    p = ca.vertcat(rho_t, z_t, flips, a_bias, settle, psi, r_al, r_up, r_w)
     sg = REL._sense(opts)
     g0 = params.gravity_m_s2
     R, hc = params.base_radius_m, params.com_z_m
@@ -76,9 +79,12 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     p_cm = a_u * u + e * nv + z0 * ez
     p_WG = p_cm + Lg * zb
     R_WG = ca.horzcat(yaw_sign * xb, -yaw_sign * yb, -zb)
-    v_cm = vs * d + vz * ez
-    v_WG = v_cm + w * Lg * xb
-    w_WG = w * yb
+    # The arm holds the bottle at the commanded state; it flies with the
+    # planned one (vs, vz, w) = commanded + residual.
+    v_cmd = (vs - r_al) * d + (vz - r_up) * ez
+    w_cmd = w - r_w
+    v_WG = v_cmd + w_cmd * Lg * xb
+    w_WG = w_cmd * yb
     Rq, pq = fpose(q)
     lin, ang = fvel(q, qd)
     E = ca.mtimes(R_WG.T, Rq)
@@ -131,7 +137,7 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
 # needs a total rotation of ~305 deg (DESIGN.md's success bound is 300): with
 # the planar default 315 deg (flip margin 45) no arm-feasible release exists.
 ARM_DEFAULTS = {
-    'flip_margin_rad': math.radians(55.0),
+    'flip_margin_rad': math.radians(56.0),
     'lateral_offset_m': (-0.6, 0.6),
     'pitch_rad': (math.radians(-45.0), math.radians(45.0)),
     'arm_tcp_z_m': (0.15, 1.2),
@@ -141,6 +147,10 @@ ARM_DEFAULTS = {
     'v_cm_max_m_s': 5.0,
     'w_max_rad_s': 10.0,
     'warmup_distances_m': (1.4, 1.8, 2.1),   # canonical targets solved on first use per height
+    # Impact angle aimed at, relative to the centre of the model's stable window
+    # (rad, the NLP's sign: - = more under-rotated). Arm-thrown bottles stand over
+    # a narrower window than spawned ones (bench/results/landing_window_arm.json).
+    'impact_bias_rad': math.radians(2.5),
 }
 _SOLVERS: dict = {}
 
@@ -149,12 +159,18 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
                      options: dict | None = None, q_seed=None) -> ReleaseState:
     """Release state whose pose and twist the arm produces within its joint
     position and velocity limits. Arguments as release.plan_release (options
-    also take ARM_DEFAULTS keys); q_seed: (7,) rad start configuration for
+    also take ARM_DEFAULTS keys and 'release_residual', a ReleaseResidual:
+    default the scenario's planner.release_residual); q_seed: (7,) rad start configuration for
     the release IK (default: a search with release_reach). meta['q_release'],
     meta['qd_release'] (rad, rad/s) and meta['joint_velocity_ratio'] (max
     |qd_i| / limit_i) are filled. Raises release.ReleaseInfeasible."""
     t_start = time.perf_counter()
-    opts = REL.release_options(scenario, {**ARM_DEFAULTS, **(options or {})})
+    options = dict(options or {})
+    residual = options.pop('release_residual', None)
+    if residual is None:
+        residual = ReleaseResidual.from_scenario(scenario)
+    r_vec = residual.as_vector()
+    opts = REL.release_options(scenario, {**ARM_DEFAULTS, **options})
     params = BottleParams.from_scenario(scenario)
     fit = REL.window_fit(params, opts['mu'], REL._sense(opts))
     p_t = np.asarray(p_W_target, float).reshape(3)
@@ -178,9 +194,9 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
             # so later targets start from a turned neighbour (see _solve_one)
             for rho_c in opts['warmup_distances_m']:
                 _solve_one(entry, scenario, opts, rho_c, p_t[2], flips, 0.0, yaw_sign, q_seed,
-                           settle, lib)
+                           settle, lib, r_vec)
         sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed,
-                         settle, lib)
+                         settle, lib, r_vec)
         if sol is not None:
             f_val, xv = sol
             ratio = float(np.max(np.abs(xv[15:22]) / vmax))
@@ -208,16 +224,20 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     if yaw_sign < 0:
         rs.X_WB = rs.X_WB @ np.diag([-1.0, -1.0, 1.0, 1.0])    # B Rz(pi): same bottle
         X_WG = REL.X_WG_from_X_WB(rs.X_WB, opts['p_GB_z_m'])
-    v_WG = rs.v_WBcm + np.cross(rs.w_WB, X_WG[:3, 3] - rs.p_WBcm)
+    # the TCP twist the arm is commanded to (the bottle flies with rs = that + residual)
+    cmd = commanded_release(rs, residual)
+    v_WG = cmd.v_WBcm + np.cross(cmd.w_WB, X_WG[:3, 3] - cmd.p_WBcm)
     rs.meta.update(solve_time_s=time.perf_counter() - t_start, window=win[:2] if win else None,
-                   X_WG=X_WG, p_WG=X_WG[:3, 3].copy(), v_WG=v_WG, w_WG=rs.w_WB.copy(),
+                   release_residual=residual,
+                   X_WG=X_WG, p_WG=X_WG[:3, 3].copy(), v_WG=v_WG, w_WG=cmd.w_WB.copy(),
                    q_release=xv[8:15].copy(), qd_release=xv[15:22].copy(),
                    joint_velocity_ratio=ratio, lateral_offset_m=q['e'],
                    flip_sense=opts['flip_sense'], landing_margin=margin)
     return rs
 
 
-def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib):
+def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib,
+               residual=(0.0, 0.0, 0.0)):
     """Solve the arm-aware NLP for one target; start from the two library
     solutions nearest in distance (turned by the azimuth difference: the
     scene is symmetric about the base z-axis, so a release for a target at the
@@ -230,7 +250,8 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
             yield _rotate_guess((xv_l, psi_l), psi)
         yield from _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed)
     for x0 in guesses():
-        res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, 0.0, settle, psi],
+        res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, opts['impact_bias_rad'], settle, psi,
+                                        *residual],
                               lbx=entry['lbx'], ubx=entry['ubx'], lbg=entry['lbg'],
                               ubg=entry['ubg'])
         if entry['solver'].stats()['success']:

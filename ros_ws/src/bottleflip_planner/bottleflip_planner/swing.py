@@ -90,6 +90,10 @@ class SwingOptions:
     release_force_max_n: float | None = None  # hard bound on |pad force| at release (None: only the cost)
     weight_release_force: float = 0.3         # cost on the pad wrench at release (unloaded release)
     release_torque_max_nm: float = 0.2
+    # Hard bound on the pad torque about the flip axis y_G at release (N m; None:
+    # none). That torque vanishes while the pads open, over a time that jitters by
+    # ~0.3 ms, so it sets the scatter of the bottle's pitch rate in flight.
+    release_pitch_torque_max_nm: float | None = None
     max_spin_rad_s: float = 1.5          # |w . z_G| while holding
     weight_spin: float = 0.05
     grasp_check_midpoints: bool = True   # grasp wrench also at mid-interval in the NLP
@@ -295,6 +299,9 @@ class _SwingProblem:
         F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
         weight_n = self.m_b * 9.81
         cost += o.weight_release_force * (ca.sumsqr(F) / weight_n**2 + ca.sumsqr(nG) / (0.1 * weight_n)**2)
+        if o.release_pitch_torque_max_nm is not None:
+            add(nG[1], -o.release_pitch_torque_max_nm, o.release_pitch_torque_max_nm,
+                'release pitch torque (unloaded release)')
         if o.release_force_max_n is not None:
             add(ca.sumsqr(F), 0, o.release_force_max_n**2, 'release force (unloaded release)')
             add(ca.sumsqr(nG), 0, o.release_torque_max_nm**2, 'release force (unloaded release)')
@@ -726,7 +733,9 @@ def _release_errors(p, q, qd, qdd, X_WG, v, w):
     A = pin.getFrameClassicalAcceleration(p.model, d, fid, pin.LOCAL_WORLD_ALIGNED)
     F, nG = grasp_wrench_G(X.rotation, A.linear, V.angular, A.angular, p.X_GB, p.m_b, p.p_Bcm, p.I_Bcm)
     dR = X.rotation.T @ X_WG[:3, :3]
-    return {'release_pad_force_n': float(np.linalg.norm(F)), 'release_pad_torque_nm': float(np.linalg.norm(nG)),'release_position_error_m': float(np.linalg.norm(X.translation - X_WG[:3, 3])),
+    return {'release_pad_force_n': float(np.linalg.norm(F)), 'release_pad_torque_nm': float(np.linalg.norm(nG)),
+            'release_pad_torque_G_nm': [float(v) for v in np.ravel(nG)],
+            'release_position_error_m': float(np.linalg.norm(X.translation - X_WG[:3, 3])),
             'release_rotation_error_rad': float(np.linalg.norm(pin.log3(dR))),
             'release_velocity_error_m_s': float(np.linalg.norm(V.linear - v)),
             'release_angular_velocity_error_rad_s': float(np.linalg.norm(V.angular - w))}

@@ -16,14 +16,19 @@ import numpy as np
 
 from .release import ReleaseInfeasible, plan_release
 from .release_arm import plan_release_arm
-from .swing import SwingInfeasible, plan_swing
+from .release_residual import ReleaseResidual, commanded_release
+from .swing import SwingInfeasible, SwingOptions, plan_swing
 from .targets import TargetError, check_target
 
 # Release settings tried in turn: (name, arm-aware?, options). The joint-velocity
 # headroom left at release goes first (it leaves the swing room to accelerate).
+# Swing options per attempt: the swing may run at 97.5 % of the joint velocity
+# limits (the simulated controller only brakes above 100 %). With the release
+# residual compensated (release_residual.py) one flip needs more than 93 % of
+# the joint velocity limits at release, so 95 % comes first.
 RELEASE_ATTEMPTS = (
-    ('arm vf 0.93', True, {}),
-    ('arm vf 0.97', True, {'velocity_fraction': 0.97}),
+    ('arm vf 0.95', True, {'velocity_fraction': 0.95}, {'velocity_fraction': 0.975}),
+    ('arm vf 0.97', True, {'velocity_fraction': 0.97}, {'velocity_fraction': 0.975}),
 )
 
 
@@ -50,13 +55,17 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, attempts=RE
     p = np.asarray(p_W_target, float)
     reasons = []
     release_time = swing_time = 0.0
-    for name, arm, opts in attempts:
+    residual = ReleaseResidual.from_scenario(scenario)
+    for name, arm, opts, swing_opts in attempts:
         if time.perf_counter() - t0 > max_time_s:
             reasons.append(f'{name}: skipped, planning time budget {max_time_s:.0f} s used up')
             break
         t1 = time.perf_counter()
         try:
-            rs = plan_release_arm(scenario, p, flips, options=opts) if arm else plan_release(scenario, p, flips, opts)
+            if arm:
+                rs = plan_release_arm(scenario, p, flips, options={**opts, 'release_residual': residual})
+            else:
+                rs = plan_release(scenario, p, flips, opts)
         except ReleaseInfeasible as e:
             release_time += time.perf_counter() - t1
             reasons.append(f'{name}: release {e}')
@@ -64,13 +73,17 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, attempts=RE
         t2 = time.perf_counter()
         release_time += t2 - t1
         try:
-            sw = plan_swing(scenario, q_start, rs, X_GB)
+            # the arm is commanded the held state that makes the bottle fly as rs
+            sw = plan_swing(scenario, q_start, commanded_release(rs, residual), X_GB,
+                            SwingOptions(**swing_opts) if swing_opts else None)
         except SwingInfeasible as e:
             swing_time += time.perf_counter() - t2
             reasons.append(f'{name}: swing {e}')
             continue
         swing_time += time.perf_counter() - t2
         info = {'attempt': name, 'release_solve_time': release_time, 'swing_solve_time': swing_time,
+                'release_pad_force_n': sw.diagnostics.get('release_pad_force_n'),
+                'release_pad_torque_G_nm': sw.diagnostics.get('release_pad_torque_G_nm'),
                 'solve_time': time.perf_counter() - t0, 'attempts_failed': list(reasons)}
         return ThrowPlan(rs, sw, info)
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))

@@ -126,7 +126,12 @@ def test_arm_aware_release_is_produced_by_the_arm():
     assert np.linalg.norm(X.rotation - X_WG[:3, :3]) < 1e-6
     V = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
     assert np.linalg.norm(V.linear - rs.meta['v_WG']) < 1e-6
-    assert np.linalg.norm(V.angular - rs.w_WB) < 1e-6
+    assert np.linalg.norm(V.angular - rs.meta['w_WG']) < 1e-6
+    # the arm holds the commanded state; the bottle flies with rs = commanded + residual
+    from bottleflip_planner.release_residual import ReleaseResidual, throw_frame
+    res = ReleaseResidual.from_scenario(SC)
+    _, a = throw_frame(rs.v_WBcm)
+    assert np.linalg.norm(rs.w_WB - res.dw_flip_rad_s * a - V.angular) < 1e-6
     ratio = float(np.max(np.abs(qd) / SC.velocity_limits))
     assert ratio <= 0.93 + 1e-6, f'joint velocity ratio {ratio:.3f} > 0.93'
     assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)

@@ -221,6 +221,7 @@ class World:
             p.changeDynamics(self.robot, self.link_index[name],
                              lateralFriction=float(g['pad_friction']),
                              spinningFriction=float(g.get('pad_spinning_friction', 0.0)),
+                             frictionAnchor=int(bool(g.get('pad_friction_anchor', False))),
                              physicsClientId=c)
         self.finger_link_ids = {self.link_index[n] for n in FINGER_LINKS}
         self.tcp_link = self.link_index[TCP_FRAME]

@@ -24,6 +24,12 @@ gripper:                    # WSG 50 with rubber finger pads
   grip_force_n: 80.0        # force used for a throw grasp
   pad_friction: 1.0         # rubber on plastic (dry), Coulomb coefficient
   pad_spinning_friction: 0.002
+  # PyBullet friction anchors on the pads: a sticking contact holds its
+  # anchor point instead of creeping under the solver's finite iterations
+  # (friction stays Coulomb-limited by mu N). Without them the held cap creeps
+  # in the grasp: release pitch-rate scatter 0.167 rad/s without, 0.069 with
+  # (bench/results/grasp_anchor_{off,on}.json, 40 throws each).
+  pad_friction_anchor: true
   mass_kg: 1.2
   # Open command -> bottle free of the pads, measured in the simulator (bench/bench_sim.py).
   # The executive sends the release open this much before the planned release instant.
@@ -109,3 +115,14 @@ sim:
 success:
   upright_tolerance_deg: 10.0
   flip_tolerance_deg: 60.0
+
+planner:
+  # Release residual (bottleflip_planner/release_residual.py): the bottle's
+  # free flight minus the state the arm holds it in at the release instant,
+  # in the throw frame (along the horizontal throw direction, up, about the
+  # flip axis z x d). The planner commands the arm "planned - residual".
+  # Calibrated by bench/calibrate_release.py (bench/results/release_residual.json).
+  release_residual:
+    dv_along_m_s: 0.064
+    dv_up_m_s: -0.086
+    dw_flip_rad_s: -0.037
