@@ -93,11 +93,19 @@ def run_inprocess(args, tasks):
             progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
     else:
         ctx = mp.get_context('spawn')
-        with ctx.Pool(args.workers, initializer=_init_worker,
-                      initargs=(args.profile, args.scenario, args.video_dir)) as pool:
+        pool = ctx.Pool(args.workers, initializer=_init_worker,
+                        initargs=(args.profile, args.scenario, args.video_dir))
+        try:
             for rec in pool.imap_unordered(_run_task, tasks):
                 records.append(rec)
                 progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
+            pool.close()
+        except KeyboardInterrupt:
+            # Ctrl-C (or SIGINT to this process alone): stop the workers, keep what is done
+            sys.stderr.write(f'\ninterrupted: keeping the {len(records)} finished throws\n')
+            pool.terminate()
+        finally:
+            pool.join()
     return sorted(records, key=lambda r: r['index'])
 
 

@@ -5,6 +5,8 @@
 #   scripts/evaluate.sh campaign [--n 200 --workers 2 --mode inprocess|ros --video 0 --report ...]
 #   scripts/evaluate.sh report results/<campaign-dir>
 #   scripts/evaluate.sh bench <sim|perception|release|swing|frontier|grasp|all>
+#   scripts/evaluate.sh calibrate [--n 40 --seed 7]      # release residual (bench/calibrate_release.py)
+#   scripts/evaluate.sh landing-window results/<campaign-dir> ...   # arm-thrown landing window
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -15,6 +17,8 @@ cmd="${1:-}"; shift || true
 case "$cmd" in
   campaign) exec python bench/evaluate.py "$@";;
   report) exec python bench/report.py "$@";;
+  calibrate) exec python bench/calibrate_release.py "$@";;
+  landing-window) exec python bench/landing_window_arm.py "$@";;
   bench)
     which="${1:-all}"; shift || true
     if [ "$which" = all ]; then
@@ -25,5 +29,5 @@ case "$cmd" in
       [ -f "bench/bench_$which.py" ] || { echo "no benchmark bench/bench_$which.py" >&2; exit 2; }
       exec python "bench/bench_$which.py" "$@"
     fi;;
-  *) sed -n '2,8p' "$0"; exit 2;;
+  *) sed -n '2,10p' "$0"; exit 2;;
 esac

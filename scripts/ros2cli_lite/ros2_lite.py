@@ -193,11 +193,12 @@ class Session:
             self.rclpy.spin_once(self.node, timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
 
     def discover(self, max_seconds):
-        """Spin until the graph is discovered: at least 2 s, another node seen
-        and the graph unchanged for 1.5 s, or max_seconds (there is no ros2
-        daemon here; SHM discovery of several participants takes seconds)."""
+        """Spin until the graph is discovered: at least 2.5 s, another node seen
+        and the graph unchanged for 2 s, or max_seconds (there is no ros2
+        daemon here; SHM discovery of several participants takes seconds, and
+        a loaded machine delivers a node's endpoints well after the node)."""
         start = time.monotonic()
-        end = start + max_seconds
+        end = start + max(max_seconds, 3.0)
         last, stable_since = None, time.monotonic()
         while time.monotonic() < end:
             self.spin_for(0.1)
@@ -206,7 +207,7 @@ class Session:
                     tuple(sorted(n for n, _ in self.node.get_service_names_and_types())))
             if snap != last:
                 last, stable_since = snap, time.monotonic()
-            elif nodes and time.monotonic() - stable_since > 1.5 and time.monotonic() - start > 2.0:
+            elif nodes and time.monotonic() - stable_since > 2.0 and time.monotonic() - start > 2.5:
                 return
 
     def close(self):

@@ -133,9 +133,12 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     return dict(solver=solver, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, warm={})
 
 
-# At 100 % of the iiwa7 joint velocity limits one backflip to a z = 0 platform
-# needs a total rotation of ~305 deg (DESIGN.md's success bound is 300): with
-# the planar default 315 deg (flip margin 45) no arm-feasible release exists.
+# At 95-97 % of the iiwa7 joint velocity limits one backflip to a z = 0
+# platform turns ~304 deg (DESIGN.md's success bound is 300): with the planar
+# default 315 deg (flip margin 45) no arm-feasible release exists. With the
+# release residual compensated the flown flip matches the plan (the simulator
+# counts from the open command, ~2.4 deg earlier), so a 56 deg margin leaves
+# ~6 deg to the bound against a ~3 deg scatter.
 ARM_DEFAULTS = {
     'flip_margin_rad': math.radians(56.0),
     'lateral_offset_m': (-0.6, 0.6),
@@ -148,8 +151,9 @@ ARM_DEFAULTS = {
     'w_max_rad_s': 10.0,
     'warmup_distances_m': (1.4, 1.8, 2.1),   # canonical targets solved on first use per height
     # Impact angle aimed at, relative to the centre of the model's stable window
-    # (rad, the NLP's sign: - = more under-rotated). Arm-thrown bottles stand over
-    # a narrower window than spawned ones (bench/results/landing_window_arm.json).
+    # (rad; + = more under-rotated). Arm-thrown bottles stand from ~4.5 deg above
+    # the model's over-rotated edge up to its under-rotated edge (spawned ones
+    # over the whole model window): bench/results/landing_window_arm.json.
     'impact_bias_rad': math.radians(2.5),
 }
 _SOLVERS: dict = {}

@@ -93,7 +93,7 @@ class SwingOptions:
     # Hard bound on the pad torque about the flip axis y_G at release (N m; None:
     # none). That torque vanishes while the pads open, over a time that jitters by
     # ~0.3 ms, so it sets the scatter of the bottle's pitch rate in flight.
-    release_pitch_torque_max_nm: float | None = None
+    release_pitch_torque_max_nm: float | None = 0.03
     max_spin_rad_s: float = 1.5          # |w . z_G| while holding
     weight_spin: float = 0.05
     grasp_check_midpoints: bool = True   # grasp wrench also at mid-interval in the NLP
@@ -624,18 +624,22 @@ def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.nd
     passed the dense limit check; raises SwingInfeasible(reason) otherwise.
 
     First tries an unloaded release (pad force <= options.release_force_max_n
-    at the release instant, robust to the release timing); if that fails,
-    plans without it (diagnostics['unloaded_release'] says which)."""
+    and pitch torque <= options.release_pitch_torque_max_nm at the release
+    instant, robust to the release timing); if that fails, plans without
+    them (diagnostics['unloaded_release'] says which)."""
     t0 = time.perf_counter()
     opts = options or SwingOptions()
     try:
         plan = _plan_swing_once(scenario, q_start, release, X_GB, opts)
-        plan.diagnostics['unloaded_release'] = plan.diagnostics['release_pad_force_n'] <= 3.0
+        plan.diagnostics['unloaded_release'] = (opts.release_force_max_n is not None
+                                                or opts.release_pitch_torque_max_nm is not None)
     except SwingInfeasible as e:
-        if opts.release_force_max_n is None or not e.reason.startswith('optimisation failed'):
+        unloaded = opts.release_force_max_n is not None or opts.release_pitch_torque_max_nm is not None
+        if not unloaded or not e.reason.startswith('optimisation failed'):
             raise
-        plan = _plan_swing_once(scenario, q_start, release, X_GB, replace(opts, release_force_max_n=None))
-        plan.diagnostics['unloaded_release'] = plan.diagnostics['release_pad_force_n'] <= 3.0
+        plan = _plan_swing_once(scenario, q_start, release, X_GB,
+                                replace(opts, release_force_max_n=None, release_pitch_torque_max_nm=None))
+        plan.diagnostics['unloaded_release'] = False
     plan.solve_time = time.perf_counter() - t0
     return plan
 

@@ -20,15 +20,15 @@ from .release_residual import ReleaseResidual, commanded_release
 from .swing import SwingInfeasible, SwingOptions, plan_swing
 from .targets import TargetError, check_target
 
-# Release settings tried in turn: (name, arm-aware?, options). The joint-velocity
-# headroom left at release goes first (it leaves the swing room to accelerate).
-# Swing options per attempt: the swing may run at 97.5 % of the joint velocity
-# limits (the simulated controller only brakes above 100 %). With the release
-# residual compensated (release_residual.py) one flip needs more than 93 % of
-# the joint velocity limits at release, so 95 % comes first.
+# Attempts: (name, arm-aware?, release options, swing options). With the
+# release residual compensated (release_residual.py) one flip needs 95-97 % of
+# the joint velocity limits at release; the swing may run at 97.5 % (the
+# simulated controller only brakes above 100 %). The second attempt aims at
+# the model window's centre instead of the arm-thrown window's.
+_SWING = {'velocity_fraction': 0.975}
 RELEASE_ATTEMPTS = (
-    ('arm vf 0.95', True, {'velocity_fraction': 0.95}, {'velocity_fraction': 0.975}),
-    ('arm vf 0.97', True, {'velocity_fraction': 0.97}, {'velocity_fraction': 0.975}),
+    ('arm vf 0.97', True, {'velocity_fraction': 0.97}, _SWING),
+    ('arm vf 0.97 centred', True, {'velocity_fraction': 0.97, 'impact_bias_rad': 0.0}, _SWING),
 )
 
 

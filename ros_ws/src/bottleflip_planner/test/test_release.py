@@ -112,8 +112,8 @@ def test_arm_aware_release_is_produced_by_the_arm():
 
     from bottleflip_planner.release_arm import plan_release_arm
     from bottleflip_sim import robot_model as rm
-    p_t = np.array([1.5, 0.0, 0.0])
-    rs = plan_release_arm(SC, p_t)
+    p_t = np.array([2.1, 0.3, 0.0])
+    rs = plan_release_arm(SC, p_t, options={'velocity_fraction': 0.97})   # what /plan_throw tries
     q, qd = rs.meta['q_release'], rs.meta['qd_release']
     model = rm.pinocchio_model(SC)
     data = model.createData()
@@ -133,7 +133,7 @@ def test_arm_aware_release_is_produced_by_the_arm():
     _, a = throw_frame(rs.v_WBcm)
     assert np.linalg.norm(rs.w_WB - res.dw_flip_rad_s * a - V.angular) < 1e-6
     ratio = float(np.max(np.abs(qd) / SC.velocity_limits))
-    assert ratio <= 0.93 + 1e-6, f'joint velocity ratio {ratio:.3f} > 0.93'
+    assert ratio <= 0.97 + 1e-6, f'joint velocity ratio {ratio:.3f} > 0.97'
     assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
     with FreeBottleScene(SC, p_t) as scene:
         r = scene.run(rs.X_WB, rs.w_WB, rs.v_WBcm)

@@ -155,3 +155,29 @@ def test_weak_grip_raises_naming_the_grasp(q_start):
     sc = load_scenario(overrides={'gripper': {'grip_force_n': 3.0}})
     with pytest.raises(SwingInfeasible, match='grasp'):
         plan_swing(sc, q_start, make_release(), X_GB, OPTS)
+
+
+def test_release_pitch_torque_is_bounded_independently(model, plans):
+    """The pad torque about the flip axis y_G at the release instant, from
+    Pinocchio's TCP acceleration and the bottle's Newton-Euler equations
+    (grasp_wrench_G), stays within SwingOptions.release_pitch_torque_max_nm
+    when the plan reports an unloaded release."""
+    from bottleflip_planner.grasp_wrench import grasp_wrench_G
+    d = model.createData()
+    fid = model.getFrameId(rm.TCP_FRAME)
+    b = SC.bottle
+    checked = 0
+    for rel, plan in plans:
+        if not plan.diagnostics['unloaded_release']:
+            continue
+        q, qd, qdd = plan.traj.sample(plan.t_release)
+        pin.forwardKinematics(model, d, q, qd, qdd)
+        pin.updateFramePlacements(model, d)
+        V = pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        A = pin.getFrameClassicalAcceleration(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        _, n_G = grasp_wrench_G(d.oMf[fid].rotation, A.linear, V.angular, A.angular, X_GB,
+                                float(b['mass_kg']), np.array([0, 0, b['com_z_m']]),
+                                np.diag(b['inertia_com_kg_m2']))
+        assert abs(n_G[1]) <= OPTS.release_pitch_torque_max_nm + 0.01, n_G
+        checked += 1
+    assert checked >= 1, 'no plan had an unloaded release'

@@ -123,6 +123,6 @@ planner:
   # flip axis z x d). The planner commands the arm "planned - residual".
   # Calibrated by bench/calibrate_release.py (bench/results/release_residual.json).
   release_residual:
-    dv_along_m_s: 0.064
-    dv_up_m_s: -0.086
-    dw_flip_rad_s: -0.037
+    dv_along_m_s: 0.058
+    dv_up_m_s: -0.109
+    dw_flip_rad_s: 0.035
