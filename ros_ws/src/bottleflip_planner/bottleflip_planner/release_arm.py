@@ -151,10 +151,10 @@ ARM_DEFAULTS = {
     'w_max_rad_s': 10.0,
     'warmup_distances_m': (1.4, 1.8, 2.1),   # canonical targets solved on first use per height
     # Impact angle aimed at, relative to the centre of the model's stable window
-    # (rad; + = more under-rotated). Arm-thrown bottles stand from ~4.5 deg above
-    # the model's over-rotated edge up to its under-rotated edge (spawned ones
-    # over the whole model window): bench/results/landing_window_arm.json.
-    'impact_bias_rad': math.radians(2.5),
+    # (rad; + = more under-rotated): the pitch-rate scatter at release has a longer
+    # over-rotated tail, so the aim sits 1.5 deg towards the under-rotated edge
+    # (bench/results/landing_window_arm.json: where the campaign's bottles stood).
+    'impact_bias_rad': math.radians(1.5),
 }
 _SOLVERS: dict = {}
 

@@ -48,12 +48,16 @@ bottle:                     # half-filled 0.5 l bottle (DESIGN.md)
   inertia_com_kg_m2: [0.00105, 0.00105, 0.000225]   # Ixx, Iyy, Izz about the COM
   friction: 0.8             # plastic on the platform
   restitution: 0.0
-  # Rolling/spinning friction (m, PyBullet's torsional coefficients): the
-  # dissipation a rigid disc lacks (flexing plastic, sloshing water). Without it a
-  # landed bottle wobbles on its rim like Euler's disk for seconds. 0.0005 m gives
-  # 2.5 mN m of rolling resistance: under 2 % of the 0.15 N m gravity torque about the rim.
+  # Rolling friction (m, PyBullet's coefficient): the dissipation a rigid disc
+  # lacks (flexing plastic, sloshing water). Without it a landed bottle wobbles on
+  # its rim like Euler's disk for seconds. 0.0005 m gives 2.5 mN m of rolling
+  # resistance: under 2 % of the 0.15 N m gravity torque about the rim.
+  # Spinning (torsional) friction stays 0: a rim-edge contact has no torsional
+  # lever, and PyBullet's spinning friction on a rocking rim contact toppled
+  # bottles landing up to 8 deg inside the validated landing window
+  # (33 re-spawned campaign landings: docs/ARCHITECTURE.md).
   rolling_friction_m: 0.0005
-  spinning_friction_m: 0.002
+  spinning_friction_m: 0.0
   # Default placement on the start platform (bottle frame, world) and the
   # randomisation bounds used by scene resets with randomize_bottle.
   default_xy_offset_m: [0.0, 0.0]
