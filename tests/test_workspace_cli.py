@@ -85,8 +85,13 @@ def test_service_call_round_trip(ros):
     assert resp['success'] is True
     assert resp['message'] == 'target x=2.0 frame=world'
     assert resp['release']['landing_point']['x'] == 2.0
-    r = ros.ros2('service', 'list', '-t')
-    assert '/test/plan_release [bottleflip_interfaces/srv/PlanRelease]' in r.stdout
+    # Without a ros2 daemon a list is one discovery pass; on a loaded machine a
+    # node's endpoints can arrive after the graph looked stable: allow 3 passes.
+    for _ in range(3):
+        r = ros.ros2('service', 'list', '-t')
+        if '/test/plan_release [bottleflip_interfaces/srv/PlanRelease]' in r.stdout:
+            break
+    assert '/test/plan_release [bottleflip_interfaces/srv/PlanRelease]' in r.stdout, r.stdout
     r = ros.ros2('service', 'type', '/test/plan_release')
     assert r.stdout.strip() == 'bottleflip_interfaces/srv/PlanRelease'
 
