@@ -31,6 +31,7 @@ for pkg in ('bottleflip_sim', 'bottleflip_planner'):
 from bottleflip_planner import paper_baselines as PB  # noqa: E402
 from bottleflip_planner import release as REL  # noqa: E402
 from bottleflip_planner import release_arm as RA  # noqa: E402
+from bottleflip_planner import throw_planner as TP  # noqa: E402
 from bottleflip_planner.free_flight_check import FreeBottleScene  # noqa: E402
 from bottleflip_planner.release_state import ReleaseState  # noqa: E402
 from bottleflip_sim.scenario import load_scenario  # noqa: E402
@@ -101,7 +102,8 @@ def worker(args):
                     if name == 'release':
                         rs = REL.plan_release(sc, p_t)
                     elif name == 'release_arm':
-                        rs = RA.plan_release_arm(sc, p_t)
+                        # the release options /plan_throw tries first (throw_planner.RELEASE_ATTEMPTS)
+                        rs = RA.plan_release_arm(sc, p_t, options=TP.RELEASE_ATTEMPTS[0][2])
                     elif name == 'paper_naive':
                         rs = PB.plan_release_naive(sc, p_t)
                     else:

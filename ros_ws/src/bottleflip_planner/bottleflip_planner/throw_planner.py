@@ -9,6 +9,7 @@ Used by the planner node and the in-process backend alike. No ROS import.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -23,10 +24,14 @@ from .targets import TargetError, check_target
 # Attempts: (name, arm-aware?, release options, swing options). With the
 # release residual compensated (release_residual.py) one flip needs 95-97 % of
 # the joint velocity limits at release; the swing may run at 97.5 % (the
-# simulated controller only brakes above 100 %). The second attempt aims at
-# the model window's centre instead of the arm-thrown window's.
+# simulated controller only brakes above 100 %). The first attempt plans a
+# 306 deg flip (2 deg more than ARM_DEFAULTS' margin): over 200 throws it
+# removed the flips ending just under the 300 deg bound (6 of 200 with 304
+# deg first) at the same success rate. The last aims at the window centre.
 _SWING = {'velocity_fraction': 0.975}
 RELEASE_ATTEMPTS = (
+    ('arm vf 0.97 flip 306', True, {'velocity_fraction': 0.97, 'flip_margin_rad': math.radians(54.0)},
+     _SWING),
     ('arm vf 0.97', True, {'velocity_fraction': 0.97}, _SWING),
     ('arm vf 0.97 centred', True, {'velocity_fraction': 0.97, 'impact_bias_rad': 0.0}, _SWING),
 )
