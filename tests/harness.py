@@ -65,8 +65,6 @@ class RosTestEnv:
             'RMW_IMPLEMENTATION': os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp'),
             'PYTHONUNBUFFERED': '1',
         })
-        for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY'):
-            self.env.pop(k, None)
         self.procs: list[Proc] = []
         self._rclpy = None
         self._context = None

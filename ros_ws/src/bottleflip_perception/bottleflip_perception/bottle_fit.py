@@ -361,18 +361,23 @@ def fit_cap_along_rays(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape,
         pr += float(dx @ Lam @ dx)
         return float(np.mean(0.5 * c * c * np.log1p((r / c) ** 2)) + 0.5 * pr / len(r))
 
-    x = np.zeros(npar)
-    x[:3] = X_WB0[:3, 3]
-    r = residual(x)
-    cost = cost_of(r, x)
-    lam, h, converged, it = 1e-3, 1e-6, False, 0
-    for it in range(1, max_iterations + 1):
-        w = 1.0 / (1.0 + (r / c) ** 2)
+    def jacobian(x, r, h=1e-6):
+        """Forward-difference Jacobian of the residuals at x (r = residual(x))."""
         J = np.empty((len(r), npar))
         for k in range(npar):
             xk = x.copy()
             xk[k] += h
             J[:, k] = (residual(xk) - r) / h
+        return J
+
+    x = np.zeros(npar)
+    x[:3] = X_WB0[:3, 3]
+    r = residual(x)
+    cost = cost_of(r, x)
+    lam, converged, it = 1e-3, False, 0
+    for it in range(1, max_iterations + 1):
+        w = 1.0 / (1.0 + (r / c) ** 2)
+        J = jacobian(x, r)
         JtW = J.T * w
         A = JtW @ J
         b = -JtW @ r
@@ -397,11 +402,7 @@ def fit_cap_along_rays(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape,
             converged = True
             break
     w = 1.0 / (1.0 + (r / c) ** 2)
-    J = np.empty((len(r), npar))
-    for k in range(npar):
-        xk = x.copy()
-        xk[k] += h
-        J[:, k] = (residual(xk) - r) / h
+    J = jacobian(x, r)
     A = (J.T * w) @ J
     if fit_dilation:
         A[3, 3] += prior_w ** 2

@@ -14,6 +14,8 @@ import traceback
 
 import numpy as np
 
+from .release_residual import FIELDS as RESIDUAL_FIELDS
+
 RECORD_VERSION = 1
 
 # Target sampling region of the default campaign (world frame).
@@ -55,8 +57,7 @@ def _release(rs):
 def _residual_dict(res):
     if res is None:
         return None
-    from .release_residual import FIELDS
-    return {k: float(getattr(res, k)) for k in FIELDS}
+    return {k: float(getattr(res, k)) for k in RESIDUAL_FIELDS}
 
 
 def _finite(x):
