@@ -5,7 +5,7 @@ profiles.
 
 Two frontiers are reported:
 * release+swing (the system's): targets stepped outwards along each azimuth;
-  feasible when release.plan_release (options={'arm': True}: the release
+  feasible when release.plan (arm=True: the release
   planner's own arm model) returns a state AND the arm can hold it
   (release_reach.release_velocity_ratio <= 0.95, a quick necessary check) AND
   swing.plan_swing returns a verified swing. The farthest feasible step wins.
@@ -28,14 +28,13 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for pkg in ('bottleflip_sim', 'bottleflip_planner', 'bottleflip_perception'):
-    sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', pkg))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
-from bottleflip_planner.ik import solve_ik  # noqa: E402
-from bottleflip_planner.release_reach import easiest_backflip_release, release_velocity_ratio  # noqa: E402
-from bottleflip_planner.swing import SwingInfeasible, default_X_GB, plan_swing  # noqa: E402
-from bottleflip_sim import robot_model as rm  # noqa: E402
-from bottleflip_sim.scenario import load_scenario  # noqa: E402
+from bottleflip_planner.kinematics.ik import solve_ik  # noqa: E402
+from bottleflip_planner.release.reach import easiest_backflip_release, release_velocity_ratio  # noqa: E402
+from bottleflip_planner.swing.swing_nlp import SwingInfeasible, default_X_GB, plan_swing  # noqa: E402
+from bottleflip_core import robot_model as rm  # noqa: E402
+from bottleflip_core.scenario import load_scenario  # noqa: E402
 
 
 def post_grasp_q(sc):
@@ -46,15 +45,15 @@ def post_grasp_q(sc):
     return solve_ik(model, rm.TCP_FRAME, X, sc.home_q).q
 
 
-def system_frontier(sc, q0, az, z, distances, release_options=None):
+def system_frontier(sc, q0, az, z, distances, arm=True):
     """Farthest distance with release + swing feasible (stepping outwards)."""
-    from bottleflip_planner.release import ReleaseInfeasible, plan_release
+    from bottleflip_planner import release
     best, log = 0.0, []
     for dist in distances:
         p = np.array([dist * np.cos(az), dist * np.sin(az), z])
         try:
-            rs = plan_release(sc, p, 1, options=release_options)
-        except ReleaseInfeasible as e:
+            rs = release.plan(sc, p, 1, arm=arm)
+        except release.ReleaseInfeasible as e:
             log.append({'d': dist, 'stage': 'release', 'reason': e.reason[:80]})
             continue
         ratio = release_velocity_ratio(sc, rs, default_X_GB(), n_random=8)[0]
@@ -77,7 +76,7 @@ def main():
     ap.add_argument('--heights', nargs='+', type=float, default=[-0.2, 0.0, 0.2])
     ap.add_argument('--max-swings', type=int, default=3, help='swing attempts per cell')
     ap.add_argument('--release-plain', action='store_true',
-                    help="plan_release without its arm model (default: options={'arm': True})")
+                    help='release.plan without its arm model (default: arm=True)')
     ap.add_argument('--no-system', action='store_true', help='skip the release+swing frontier')
     ap.add_argument('--no-verify', action='store_true', help='skip the swing check of the arm-side frontier')
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'frontier.json'))
@@ -122,7 +121,7 @@ def main():
                 if not a.no_system:
                     t = time.perf_counter()
                     best, log = system_frontier(sc, q0, az, z, distances,
-                                                None if a.release_plain else {'arm': True})
+                                                not a.release_plain)
                     row.update({'system_distance_m': best, 'system_log': log,
                                 'system_time_s': time.perf_counter() - t})
                 rows.append(row)

@@ -26,10 +26,10 @@ import time
 
 import numpy as np
 
-from bottleflip_planner.grasp import GraspInfeasible, plan_grasp
-from bottleflip_planner.ik import fk
-from bottleflip_sim import robot_model as rm
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.grasp.grasp_plan import GraspInfeasible, plan_grasp
+from bottleflip_planner.kinematics.ik import fk
+from bottleflip_core import robot_model as rm
+from bottleflip_core.scenario import load_scenario
 
 OFFSET_M = 0.05
 HOME_JITTER_RAD = 0.1
@@ -41,7 +41,7 @@ HOLD_STEPS = 500
 def bench_ik(n: int = 500, seed: int = 0) -> dict:
     """IK round trip: poses of random configurations (full joint ranges and
     90 % of them) solved from home; success rate, iterations, time, errors."""
-    from bottleflip_planner.ik import solve_ik
+    from bottleflip_planner.kinematics.ik import solve_ik
     sc = load_scenario()
     model = rm.pinocchio_model(sc)
     rng = np.random.default_rng(seed + 2)

@@ -15,13 +15,12 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-for pkg in ('bottleflip_sim', 'bottleflip_planner'):
-    sys.path.insert(0, os.path.join(HERE, '..', 'ros_ws', 'src', pkg))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
-from bottleflip_planner.flight import BottleParams  # noqa: E402
-from bottleflip_planner.free_flight_check import FreeBottleScene, landing_spawn  # noqa: E402
-from bottleflip_planner.landing import calibrated_outcome  # noqa: E402
-from bottleflip_sim.scenario import load_scenario  # noqa: E402
+from bottleflip_planner.release.flight import BottleParams  # noqa: E402
+from free_flight_check import FreeBottleScene, landing_spawn  # noqa: E402
+from bottleflip_planner.release.landing import calibrated_outcome  # noqa: E402
+from bottleflip_core.scenario import load_scenario  # noqa: E402
 
 
 def sim_grid(sc, angles_deg, vxs, vzs, ws):

@@ -31,9 +31,8 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for sub in ('ros_ws/src/bottleflip_sim', 'ros_ws/src/bottleflip_perception',
-            'ros_ws/src/bottleflip_perception/test'):
-    sys.path.insert(0, os.path.join(ROOT, sub))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
+sys.path.insert(0, os.path.join(ROOT, 'ros_ws/src/bottleflip_perception/test'))
 
 from perception_scene import PerceptionScene, R_axis_angle, X_from  # noqa: E402
 

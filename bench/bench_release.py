@@ -25,16 +25,15 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-for pkg in ('bottleflip_sim', 'bottleflip_planner'):
-    sys.path.insert(0, os.path.join(HERE, '..', 'ros_ws', 'src', pkg))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
-from bottleflip_planner import paper_baselines as PB  # noqa: E402
-from bottleflip_planner import release as REL  # noqa: E402
-from bottleflip_planner import release_arm as RA  # noqa: E402
+import paper_baselines as PB  # noqa: E402
+from bottleflip_planner.release import flight_nlp as REL  # noqa: E402
+from bottleflip_planner.release import arm_nlp as RA  # noqa: E402
 from bottleflip_planner import throw_planner as TP  # noqa: E402
-from bottleflip_planner.free_flight_check import FreeBottleScene  # noqa: E402
-from bottleflip_planner.release_state import ReleaseState  # noqa: E402
-from bottleflip_sim.scenario import load_scenario  # noqa: E402
+from free_flight_check import FreeBottleScene  # noqa: E402
+from bottleflip_core.release_state import ReleaseState  # noqa: E402
+from bottleflip_core.scenario import load_scenario  # noqa: E402
 
 HEIGHTS_M = (-0.3, 0.0, 0.15)
 PLANNERS = ('release', 'release_arm', 'paper_naive', 'paper_rimless')

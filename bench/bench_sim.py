@@ -21,10 +21,10 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', 'bottleflip_sim'))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
-from bottleflip_sim.scenario import ARM_JOINT_NAMES, load_scenario  # noqa: E402
-from bottleflip_sim.trajectory import JointTrajectoryData  # noqa: E402
+from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario  # noqa: E402
+from bottleflip_core.trajectory import JointTrajectoryData  # noqa: E402
 from bottleflip_sim.world import World  # noqa: E402
 
 R_WG_DOWN = np.array([[-1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0]])

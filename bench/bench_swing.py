@@ -27,15 +27,14 @@ from dataclasses import replace
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for pkg in ('bottleflip_sim', 'bottleflip_planner', 'bottleflip_perception'):
-    sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', pkg))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
-from bottleflip_planner.ik import solve_ik  # noqa: E402
-from bottleflip_planner.release_state import ReleaseState  # noqa: E402
-from bottleflip_planner.swing import (SwingInfeasible, SwingOptions, ballistic_point_W,  # noqa: E402
+from bottleflip_planner.kinematics.ik import solve_ik  # noqa: E402
+from bottleflip_core.release_state import ReleaseState  # noqa: E402
+from bottleflip_planner.swing.swing_nlp import (SwingInfeasible, SwingOptions, ballistic_point_W,  # noqa: E402
                                       default_X_GB, plan_swing)
-from bottleflip_sim import robot_model as rm  # noqa: E402
-from bottleflip_sim.scenario import load_scenario  # noqa: E402
+from bottleflip_core import robot_model as rm  # noqa: E402
+from bottleflip_core.scenario import load_scenario  # noqa: E402
 
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 
@@ -90,8 +89,8 @@ def run_plans(sc, releases, q0, opts):
 
 def sim_check(sc, rels, opts, lead_s=0.005):
     """Grasp for real in the World, plan the swing from there and throw."""
-    from bottleflip_planner.inprocess_backend import InProcessBackend
-    from bottleflip_planner.throw_sequence import ThrowRequest
+    from bottleflip_executive.inprocess_backend import InProcessBackend
+    from bottleflip_executive.throw_sequence import ThrowRequest
     out = []
     be = InProcessBackend(sc)
     for i, rel in enumerate(rels):
@@ -163,7 +162,7 @@ def main():
     releases = [('handmade', handmade_release(rng, sc)) for _ in range(a.n)]
     release_rows = []
     try:
-        from bottleflip_planner.release import ReleaseInfeasible, plan_release
+        from bottleflip_planner.release.flight_nlp import ReleaseInfeasible, plan_release
         for k in range(a.targets):
             d = 2.0 + (k % 4) * 0.25   # the band where release_arm + swing are feasible (bench_frontier)
             az = np.radians(-60 + 120 * (k // 4) / max(1, (a.targets - 1) // 4))

@@ -22,12 +22,11 @@ import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for pkg in ('bottleflip_sim', 'bottleflip_planner', 'bottleflip_perception'):
-    sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', pkg))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from bottleflip_planner import release_residual as RR  # noqa: E402
-from bottleflip_sim.scenario import load_scenario  # noqa: E402
+from bottleflip_planner.release import residual as RR  # noqa: E402
+from bottleflip_core.scenario import load_scenario  # noqa: E402
 
 # Throws whose tracking went wrong (not the release) are left out of the fit.
 MAX_TRACKING_ERROR_RAD = 0.02

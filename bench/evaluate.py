@@ -23,20 +23,19 @@ import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for pkg in ('bottleflip_sim', 'bottleflip_planner', 'bottleflip_perception'):
-    sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', pkg))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
 import numpy as np  # noqa: E402
 
-from bottleflip_planner import campaign  # noqa: E402
+from bottleflip_executive import campaign  # noqa: E402
 
 _worker = {}
 
 
 def _init_worker(profile, scenario_path, video_dir):
     os.nice(5)
-    from bottleflip_planner.inprocess_backend import InProcessBackend
-    from bottleflip_sim.scenario import load_scenario
+    from bottleflip_executive.inprocess_backend import InProcessBackend
+    from bottleflip_core.scenario import load_scenario
     sc = load_scenario(scenario_path or None)
     if profile:
         sc = sc.with_profile(profile)

@@ -25,14 +25,13 @@ import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for pkg in ('bottleflip_sim', 'bottleflip_planner'):
-    sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', pkg))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
 import numpy as np  # noqa: E402
 
-from bottleflip_planner import landing  # noqa: E402
-from bottleflip_planner.flight import BottleParams, impact  # noqa: E402
-from bottleflip_sim.scenario import load_scenario  # noqa: E402
+from bottleflip_planner.release import landing  # noqa: E402
+from bottleflip_planner.release.flight import BottleParams, impact  # noqa: E402
+from bottleflip_core.scenario import load_scenario  # noqa: E402
 
 
 def _X(state) -> np.ndarray:

@@ -23,10 +23,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', 'bottleflip_planner'))
-sys.path.insert(0, os.path.join(ROOT, 'ros_ws', 'src', 'bottleflip_sim'))
+import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
-from bottleflip_planner import campaign  # noqa: E402
+from bottleflip_executive import campaign  # noqa: E402
 
 
 def _get(r, *keys):

@@ -53,7 +53,7 @@ SC_ARG=(); [ -n "$SCENARIO" ] && SC_ARG=(-p "scenario:=$SCENARIO")
 start sim bottleflip_sim bottleflip_sim ${SC_ARG[@]+"${SC_ARG[@]}"} -p "gui:=$GUI" -p "seed:=$SEED"
 start perception bottleflip_perception perception_node ${SC_ARG[@]+"${SC_ARG[@]}"} -p use_sim_time:=true
 start planner bottleflip_planner planner_node ${SC_ARG[@]+"${SC_ARG[@]}"} -p use_sim_time:=true
-start executive bottleflip_planner executive_node ${SC_ARG[@]+"${SC_ARG[@]}"} -p use_sim_time:=true
+start executive bottleflip_executive executive_node ${SC_ARG[@]+"${SC_ARG[@]}"} -p use_sim_time:=true
 
 echo "[start_all] waiting for the nodes (planner warm-up takes a few seconds) ..."
 WAIT_PIDS=(); for p in "${PIDS[@]}"; do WAIT_PIDS+=(--pid "$p"); done

@@ -16,7 +16,7 @@ def stack(ros_module):
     r.start_node('bottleflip_sim', 'bottleflip_sim', name='sim')
     r.start_node('bottleflip_perception', 'perception_node', {'use_sim_time': True}, name='perception')
     r.start_node('bottleflip_planner', 'planner_node', {'use_sim_time': True}, name='planner')
-    r.start_node('bottleflip_planner', 'executive_node', {'use_sim_time': True}, name='executive')
+    r.start_node('bottleflip_executive', 'executive_node', {'use_sim_time': True}, name='executive')
     for s in ('/sim/reset', '/sim/execute_trajectory', '/plan_throw', '/plan_grasp', '/throw'):
         r.wait_for_service(s, timeout=180)
     r.wait_for_topic('/perception/detection', timeout=60)

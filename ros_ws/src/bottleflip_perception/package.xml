@@ -12,7 +12,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>bottleflip_interfaces</exec_depend>
-  <exec_depend>bottleflip_sim</exec_depend>
+  <exec_depend>bottleflip_core</exec_depend>
   <!-- Python libraries from the venv (pip), named as rosdep keys. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>

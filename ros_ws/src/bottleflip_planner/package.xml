@@ -3,7 +3,7 @@
 <package format="3">
   <name>bottleflip_planner</name>
   <version>0.1.0</version>
-  <description>Release-state, swing and grasp planning (CasADi/IPOPT, Pinocchio) as ROS services, and the throw executive.</description>
+  <description>Release-state, swing and grasp planning (CasADi/IPOPT, Pinocchio) as ROS services.</description>
   <maintainer email="dev@bottleflip.example.com">bottleflip developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,8 +14,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>bottleflip_interfaces</exec_depend>
-  <exec_depend>bottleflip_sim</exec_depend>
-  <exec_depend>bottleflip_perception</exec_depend>
+  <exec_depend>bottleflip_core</exec_depend>
   <!-- Python libraries from the venv (pip), not rosdep keys here. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

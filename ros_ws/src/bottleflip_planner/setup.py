@@ -17,12 +17,11 @@ setup(
     zip_safe=True,
     maintainer='bottleflip developers',
     maintainer_email='dev@bottleflip.example.com',
-    description='Release, swing and grasp planning services and the throw executive.',
+    description='Release, swing and grasp planning services.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'planner_node = bottleflip_planner.planner_node:main',
-            'executive_node = bottleflip_planner.executive_node:main',
         ],
     },
 )

@@ -15,6 +15,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>bottleflip_interfaces</exec_depend>
+  <exec_depend>bottleflip_core</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- Python libraries from the venv (pip), named as rosdep keys. -->
   <exec_depend>python3-numpy</exec_depend>

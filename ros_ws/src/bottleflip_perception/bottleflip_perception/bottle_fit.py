@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from bottleflip_core.rotations import quat_from_R as quat_xyzw_from_R
+from bottleflip_core.rotations import rotation_from_rotvec
 
 
 @dataclass
@@ -127,29 +129,6 @@ def frame_from_axis(axis_W: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(a, x), a])
 
 
-def quat_xyzw_from_R(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w; ROS/PyBullet order) of a rotation matrix."""
-    R = np.asarray(R, float)
-    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    x = np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2
-    y = np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2
-    z = np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2
-    x = np.copysign(x, R[2, 1] - R[1, 2])
-    y = np.copysign(y, R[0, 2] - R[2, 0])
-    z = np.copysign(z, R[1, 0] - R[0, 1])
-    q = np.array([x, y, z, w])
-    return q / np.linalg.norm(q)
-
-
-def _rodrigues(w: np.ndarray) -> np.ndarray:
-    th = float(np.linalg.norm(w))
-    if th < 1e-12:
-        return np.eye(3)
-    k = w / th
-    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(th) * Kx + (1 - np.cos(th)) * Kx @ Kx
-
-
 @dataclass
 class BottleFit:
     """Fitted bottle pose and its quality.
@@ -248,7 +227,7 @@ def fit_bottle(p_W: np.ndarray, sigma_m: np.ndarray, shape: BottleShape, X_WB0: 
         for _ in range(8):
             step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-9), b)
             o_new = o + step[:3]
-            R_new = _rodrigues(step[3] * R[:, 0] + step[4] * R[:, 1]) @ R if fit_rotation else R
+            R_new = rotation_from_rotvec(step[3] * R[:, 0] + step[4] * R[:, 1]) @ R if fit_rotation else R
             delta_new = delta + (step[-1] if fit_dilation else 0.0)
             q_n, d_n, n_n = evaluate(o_new, R_new, delta_new)
             cost_n = robust_cost(d_n, delta_new)

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from bottleflip_sim import robot_model
-from bottleflip_sim.scenario import ARM_JOINT_NAMES, Scenario
+from bottleflip_core import robot_model
+from bottleflip_core.scenario import ARM_JOINT_NAMES, Scenario
 
 
 class CameraPoseFromJoints:

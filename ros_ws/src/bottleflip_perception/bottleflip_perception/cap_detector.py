@@ -23,12 +23,12 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 import yaml
 
-from bottleflip_sim.camera import CameraModel, project
+from bottleflip_core.camera_model import CameraModel, project
 
-from .bottle_fit import (BottleFit, BottleShape, fit_bottle, fit_cap_along_rays, frame_from_axis,
+from bottleflip_perception.bottle_fit import (BottleFit, BottleShape, fit_bottle, fit_cap_along_rays, frame_from_axis,
                          shape_sdf)
-from .point_cloud import world_points
-from .segmentation import SegmentationParams, segment_object
+from bottleflip_perception.point_cloud import world_points
+from bottleflip_perception.segmentation import SegmentationParams, segment_object
 
 # Status codes: the same values as bottleflip_interfaces/msg/CapDetection.
 OK = 0

@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
-from bottleflip_sim.camera import CameraModel, deproject
+from bottleflip_core.camera_model import CameraModel, deproject
 
-from .cap_detector import BAD_IMAGE, OK, CapDetection
-from .point_cloud import valid_depth_mask
+from bottleflip_perception.cap_detector import BAD_IMAGE, OK, CapDetection
+from bottleflip_perception.point_cloud import valid_depth_mask
 
 PAPER_MASK_OFFSET_M = 0.01   # "a small offset" behind the closest point
 

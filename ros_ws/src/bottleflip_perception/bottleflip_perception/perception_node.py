@@ -32,14 +32,14 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
-from bottleflip_sim.camera import CameraModel
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_core.camera_model import CameraModel
+from bottleflip_core.scenario import load_scenario
 
-from .bottle_fit import BottleShape, quat_xyzw_from_R
-from .camera_pose import CameraPoseFromJoints
-from .cap_detector import BAD_IMAGE, OK, STALE_INPUT, CapDetection, detect_cap, load_detector_params
-from .frame_sync import JointStateHistory
-from .image_codec import ImageFormatError, color_to_numpy, depth_to_numpy
+from bottleflip_perception.bottle_fit import BottleShape, quat_xyzw_from_R
+from bottleflip_perception.camera_pose import CameraPoseFromJoints
+from bottleflip_perception.cap_detector import BAD_IMAGE, OK, STALE_INPUT, CapDetection, detect_cap, load_detector_params
+from bottleflip_perception.frame_sync import JointStateHistory
+from bottleflip_perception.image_codec import ImageFormatError, color_to_numpy, depth_to_numpy
 
 WORLD_FRAME = 'world'
 # Rotation about the bottle axis is unobservable (the bottle is round): its

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bottleflip_sim.camera import CameraModel, deproject_image
+from bottleflip_core.camera_model import CameraModel, deproject_image
 
 
 def valid_depth_mask(depth: np.ndarray, model: CameraModel) -> np.ndarray:

@@ -9,9 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
-from bottleflip_sim import bodies, robot_model
-from bottleflip_sim.camera import CameraModel, render
-from bottleflip_sim.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, load_scenario
+from bottleflip_sim import bodies
+from bottleflip_core import robot_model
+from bottleflip_core.camera_model import CameraModel
+from bottleflip_sim.camera import render
+from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, load_scenario
 
 from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.camera_pose import CameraPoseFromJoints

@@ -22,7 +22,7 @@ from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
 
 from bottleflip_perception.image_codec import depth_to_bytes  # noqa: E402
-from bottleflip_sim.scenario import ARM_JOINT_NAMES  # noqa: E402
+from bottleflip_core.scenario import ARM_JOINT_NAMES  # noqa: E402
 
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

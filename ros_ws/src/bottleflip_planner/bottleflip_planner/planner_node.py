@@ -13,18 +13,18 @@ import traceback
 import numpy as np
 import rclpy
 from bottleflip_interfaces.srv import PlanGrasp, PlanRelease, PlanSwing, PlanThrow
-from bottleflip_sim import msg_conversions as mc
-from bottleflip_sim.scenario import ARM_JOINT_NAMES, load_scenario
+from bottleflip_core import msg_conversions as mc
+from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from . import targets
-from .grasp import GraspInfeasible, plan_grasp
-from .release import ReleaseInfeasible
-from .release_arm import plan_release_arm
-from .release_residual import ReleaseResidual, commanded_release
-from .swing import SwingInfeasible, default_X_GB, plan_swing
-from .throw_planner import ThrowInfeasible, plan_throw
+from bottleflip_core import targets
+from bottleflip_planner.grasp.grasp_plan import GraspInfeasible, plan_grasp
+from bottleflip_planner.release.flight_nlp import ReleaseInfeasible
+from bottleflip_planner.release.arm_nlp import plan_release_arm
+from bottleflip_planner.release.residual import ReleaseResidual, commanded_release
+from bottleflip_planner.swing.swing_nlp import SwingInfeasible, default_X_GB, plan_swing
+from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
 
 WORLD_FRAME = 'world'
 

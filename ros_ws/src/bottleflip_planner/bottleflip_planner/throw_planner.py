@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .release import ReleaseInfeasible, plan_release
-from .release_arm import plan_release_arm
-from .release_residual import ReleaseResidual, commanded_release
-from .swing import SwingInfeasible, SwingOptions, plan_swing
-from .targets import TargetError, check_target
+from bottleflip_planner.release.flight_nlp import ReleaseInfeasible, plan_release
+from bottleflip_planner.release.arm_nlp import plan_release_arm
+from bottleflip_planner.release.residual import ReleaseResidual, commanded_release
+from bottleflip_planner.swing.swing_nlp import SwingInfeasible, SwingOptions, plan_swing
+from bottleflip_core.targets import TargetError, check_target
 
 # Attempts: (name, arm-aware?, release options, swing options). With the
 # release residual compensated (release_residual.py) one flip needs 95-97 % of

@@ -5,12 +5,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from bottleflip_planner.collision_model import (Box, ClearanceFunctions, SPHERES_PER_LINK, _load_stl,
+from bottleflip_planner.swing.collision_model import (Box, ClearanceFunctions, SPHERES_PER_LINK, _load_stl,
                                                 box_signed_distance, build_collision_model)
-from bottleflip_planner.kinematics_casadi import CasadiKinematics
-from bottleflip_planner.swing import default_X_GB
-from bottleflip_sim import robot_model as rm
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.kinematics.casadi_fk import CasadiKinematics
+from bottleflip_planner.swing.swing_nlp import default_X_GB
+from bottleflip_core import robot_model as rm
+from bottleflip_core.scenario import load_scenario
 
 
 @pytest.fixture(scope='module')
@@ -57,7 +57,7 @@ def test_box_signed_distance_numpy_and_casadi():
 def test_clearance_positive_at_home_and_negative_in_the_platform(setup):
     """Home (bottle above the start platform): all clearances > 3 cm. The TCP
     lowered to 0.10 m above the platform top puts the bottle base inside it."""
-    from bottleflip_planner.ik import solve_ik
+    from bottleflip_planner.kinematics.ik import solve_ik
     sc, model, kin, cm = setup
     cf = ClearanceFunctions(kin, cm, default_X_GB(), with_bottle=True)
     assert cf(sc.home_q).min() > 0.03

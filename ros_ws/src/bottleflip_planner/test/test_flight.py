@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pybullet as p
 
-from bottleflip_planner import flight as F
+from bottleflip_planner.release import flight as F
 from bottleflip_sim import bodies
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_core.scenario import load_scenario
 
 SC = load_scenario()
 P = F.BottleParams.from_scenario(SC)

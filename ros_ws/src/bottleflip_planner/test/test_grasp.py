@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from bottleflip_planner.grasp import GraspInfeasible, GraspOptions, plan_grasp
-from bottleflip_planner.ik import fk
-from bottleflip_sim import robot_model as rm
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.grasp.grasp_plan import GraspInfeasible, GraspOptions, plan_grasp
+from bottleflip_planner.kinematics.ik import fk
+from bottleflip_core import robot_model as rm
+from bottleflip_core.scenario import load_scenario
 
 CAP_TOP_Z_B = 0.19
 
@@ -232,7 +232,7 @@ def test_start_beside_the_bottle_retreats_first(sc, model):
     cap top: the direct joint-space approach would sweep the open fingers
     through the bottle, so the plan first rises straight up; the open
     fingers (either width the gripper may start with) keep >= 3 mm clear."""
-    from bottleflip_planner.ik import solve_ik
+    from bottleflip_planner.kinematics.ik import solve_ik
     X = fk(model, rm.TCP_FRAME, sc.home_q)
     X[:3, 3] = [0.65, 0.0, 0.10]
     q_low = solve_ik(model, rm.TCP_FRAME, X, sc.home_q).q
@@ -248,7 +248,7 @@ def test_start_beside_the_bottle_retreats_first(sc, model):
     assert np.max(np.abs(qd) / sc.velocity_limits) <= 1.0
     assert np.max(np.abs(qdd) / sc.acceleration_limits) <= 1.0
     # Without the retreat there is no collision-free plan: check the claim.
-    from bottleflip_planner import grasp as g
+    from bottleflip_planner.grasp import grasp_plan as g
     ctx = (model, model.createData(), np.linalg.inv(plan.X_WB), g.bottle_geometry(sc), 0.0,
            GraspOptions())
     q_pre = plan.traj.sample(plan.segments['descent'][0])[0]

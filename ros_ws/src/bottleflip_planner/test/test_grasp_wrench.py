@@ -2,10 +2,10 @@
 import casadi as ca
 import numpy as np
 
-from bottleflip_planner.grasp_wrench import (GraspCapacity, grasp_utilisation, grasp_utilisation_squared,
+from bottleflip_planner.swing.grasp_wrench import (GraspCapacity, grasp_utilisation, grasp_utilisation_squared,
                                              grasp_wrench_G)
-from bottleflip_planner.swing import default_X_GB
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.swing.swing_nlp import default_X_GB
+from bottleflip_core.scenario import load_scenario
 
 SC = load_scenario()
 X_GB = default_X_GB()

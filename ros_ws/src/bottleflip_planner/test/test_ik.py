@@ -3,9 +3,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from bottleflip_planner.ik import fk, pose_error, solve_ik
-from bottleflip_sim import robot_model as rm
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.kinematics.ik import fk, pose_error, solve_ik
+from bottleflip_core import robot_model as rm
+from bottleflip_core.scenario import load_scenario
 
 TCP = rm.TCP_FRAME
 

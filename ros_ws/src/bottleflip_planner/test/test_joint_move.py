@@ -1,6 +1,6 @@
 import numpy as np
 
-from bottleflip_planner.joint_move import joint_move, move_duration
+from bottleflip_planner.kinematics.joint_move import joint_move, move_duration
 
 
 def test_quintic_move_respects_limits_densely():

@@ -4,10 +4,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from bottleflip_planner.kinematics_casadi import CasadiKinematics, bottle_payload
-from bottleflip_planner.swing import default_X_GB
-from bottleflip_sim import robot_model as rm
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.kinematics.casadi_fk import CasadiKinematics, bottle_payload
+from bottleflip_planner.swing.swing_nlp import default_X_GB
+from bottleflip_core import robot_model as rm
+from bottleflip_core.scenario import load_scenario
 
 TOL = 1e-9
 FRAMES = [rm.TCP_FRAME, rm.CAMERA_FRAME, 'lbr_iiwa_link_3', 'lbr_iiwa_link_7', rm.GRIPPER_BODY]

@@ -3,10 +3,10 @@ import math
 
 import numpy as np
 
-from bottleflip_planner import landing as L
-from bottleflip_planner.flight import BottleParams
-from bottleflip_planner.free_flight_check import FreeBottleScene, landing_spawn
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.release import landing as L
+from bottleflip_planner.release.flight import BottleParams
+from free_flight_check import FreeBottleScene, landing_spawn
+from bottleflip_core.scenario import load_scenario
 
 SC = load_scenario()
 P = BottleParams.from_scenario(SC)

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from bottleflip_planner import flight as F
-from bottleflip_planner import landing as L
-from bottleflip_planner.free_flight_check import FreeBottleScene
-from bottleflip_planner.release import ReleaseInfeasible, plan_release, release_options
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.release import flight as F
+from bottleflip_planner.release import landing as L
+from free_flight_check import FreeBottleScene
+from bottleflip_planner.release.flight_nlp import ReleaseInfeasible, plan_release, release_options
+from bottleflip_core.scenario import load_scenario
 
 SC = load_scenario()
 P = F.BottleParams.from_scenario(SC)
@@ -110,8 +110,8 @@ def test_forward_flip_option():
 def test_arm_aware_release_is_produced_by_the_arm():
     import pinocchio as pin
 
-    from bottleflip_planner.release_arm import plan_release_arm
-    from bottleflip_sim import robot_model as rm
+    from bottleflip_planner.release.arm_nlp import plan_release_arm
+    from bottleflip_core import robot_model as rm
     p_t = np.array([2.1, 0.3, 0.0])
     rs = plan_release_arm(SC, p_t, options={'velocity_fraction': 0.97})   # what /plan_throw tries
     q, qd = rs.meta['q_release'], rs.meta['qd_release']
@@ -128,7 +128,7 @@ def test_arm_aware_release_is_produced_by_the_arm():
     assert np.linalg.norm(V.linear - rs.meta['v_WG']) < 1e-6
     assert np.linalg.norm(V.angular - rs.meta['w_WG']) < 1e-6
     # the arm holds the commanded state; the bottle flies with rs = commanded + residual
-    from bottleflip_planner.release_residual import ReleaseResidual, throw_frame
+    from bottleflip_planner.release.residual import ReleaseResidual, throw_frame
     res = ReleaseResidual.from_scenario(SC)
     _, a = throw_frame(rs.v_WBcm)
     assert np.linalg.norm(rs.w_WB - res.dw_flip_rad_s * a - V.angular) < 1e-6

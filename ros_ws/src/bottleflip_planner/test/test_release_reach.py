@@ -3,11 +3,11 @@ release state, and the arm-side one-backflip throw."""
 import numpy as np
 import pinocchio as pin
 
-from bottleflip_planner.release_reach import max_backflip_distance, release_velocity_ratio
-from bottleflip_planner.release_state import ReleaseState
-from bottleflip_planner.swing import default_X_GB
-from bottleflip_sim import robot_model as rm
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.release.reach import max_backflip_distance, release_velocity_ratio
+from bottleflip_core.release_state import ReleaseState
+from bottleflip_planner.swing.swing_nlp import default_X_GB
+from bottleflip_core import robot_model as rm
+from bottleflip_core.scenario import load_scenario
 
 SC = load_scenario()
 X_GB = default_X_GB()

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from bottleflip_planner import release_residual as RR
-from bottleflip_planner.release_state import ReleaseState
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_planner.release import residual as RR
+from bottleflip_core.release_state import ReleaseState
+from bottleflip_core.scenario import load_scenario
 
 SC = load_scenario()
 
@@ -90,8 +90,8 @@ def test_release_planner_commands_the_arm_with_the_residual_removed():
     predicts is commanded + residual; with no residual they coincide."""
     import pinocchio as pin
 
-    from bottleflip_planner.release_arm import plan_release_arm
-    from bottleflip_sim import robot_model as rm
+    from bottleflip_planner.release.arm_nlp import plan_release_arm
+    from bottleflip_core import robot_model as rm
     p_t = np.array([2.1, 0.3, 0.0])
     model = rm.pinocchio_model(SC)
     fid = model.getFrameId(rm.TCP_FRAME)

@@ -7,14 +7,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from bottleflip_planner.collision_model import ClearanceFunctions, build_collision_model
-from bottleflip_planner.grasp_wrench import GraspCapacity, grasp_utilisation, grasp_wrench_G
-from bottleflip_planner.ik import solve_ik
-from bottleflip_planner.kinematics_casadi import CasadiKinematics
-from bottleflip_planner.release_state import ReleaseState
-from bottleflip_planner.swing import SwingInfeasible, SwingOptions, default_X_GB, plan_swing
-from bottleflip_sim import robot_model as rm
-from bottleflip_sim.scenario import ARM_JOINT_NAMES, load_scenario
+from bottleflip_planner.swing.collision_model import ClearanceFunctions, build_collision_model
+from bottleflip_planner.swing.grasp_wrench import GraspCapacity, grasp_utilisation, grasp_wrench_G
+from bottleflip_planner.kinematics.ik import solve_ik
+from bottleflip_planner.kinematics.casadi_fk import CasadiKinematics
+from bottleflip_core.release_state import ReleaseState
+from bottleflip_planner.swing.swing_nlp import SwingInfeasible, SwingOptions, default_X_GB, plan_swing
+from bottleflip_core import robot_model as rm
+from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
 
 SC = load_scenario()
 X_GB = default_X_GB()
@@ -162,7 +162,7 @@ def test_release_pitch_torque_is_bounded_independently(model, plans):
     Pinocchio's TCP acceleration and the bottle's Newton-Euler equations
     (grasp_wrench_G), stays within SwingOptions.release_pitch_torque_max_nm
     when the plan reports an unloaded release."""
-    from bottleflip_planner.grasp_wrench import grasp_wrench_G
+    from bottleflip_planner.swing.grasp_wrench import grasp_wrench_G
     d = model.createData()
     fid = model.getFrameId(rm.TCP_FRAME)
     b = SC.bottle

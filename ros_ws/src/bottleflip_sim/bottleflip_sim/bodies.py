@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pybullet as p
+from bottleflip_core.rotations import quat_from_R
 
 # Colours (RGBA): translucent blue body, white neck, red cap, so cameras see the cap.
 BOTTLE_BODY_RGBA = (0.2, 0.45, 0.95, 0.6)
@@ -130,30 +131,6 @@ def set_bottle_state(client: int, body: int, X_WB: np.ndarray, w_WB, v_WBcm,
     p.resetBasePositionAndOrientation(body, p_WBcm.tolist(), quat, physicsClientId=client)
     p.resetBaseVelocity(body, np.asarray(v_WBcm, float).tolist(),
                         np.asarray(w_WB, float).tolist(), physicsClientId=client)
-
-
-def quat_from_R(R: np.ndarray) -> list:
-    """Quaternion (x, y, z, w) of a 3x3 rotation matrix (robust branch choice)."""
-    R = np.asarray(R, float)
-    tr = np.trace(R)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        w, x = 0.25 * s, (R[2, 1] - R[1, 2]) / s
-        y, z = (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        w, x = (R[2, 1] - R[1, 2]) / s, 0.25 * s
-        y, z = (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        w, x = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s
-        y, z = 0.25 * s, (R[1, 2] + R[2, 1]) / s
-    else:
-        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        w, x = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s
-        y, z = (R[1, 2] + R[2, 1]) / s, 0.25 * s
-    q = np.array([x, y, z, w])
-    return (q / np.linalg.norm(q)).tolist()
 
 
 def create_platform(client: int, center_xyz_top, size_xyz, friction: float = 0.8,

@@ -21,8 +21,8 @@ import numpy as np
 import pinocchio as pin
 import pybullet as p
 
-from .robot_model import TCP_FRAME, pinocchio_model
-from .scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES
+from bottleflip_core.robot_model import TCP_FRAME, pinocchio_model
+from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES
 
 # Closed-loop natural frequency (rad/s) and damping ratio of the error dynamics.
 # 40 rad/s keeps the discrete loop (1 kHz, one step of delay) far from

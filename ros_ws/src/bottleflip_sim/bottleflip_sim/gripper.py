@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from .robot_model import FINGER_MAX_TRAVEL
+from bottleflip_core.robot_model import FINGER_MAX_TRAVEL
 
 # A closing gripper is "holding" once both fingers are slower than this (m/s)
 # while still apart by more than EMPTY_WIDTH_M (something is between them).

@@ -37,11 +37,11 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from bottleflip_interfaces.msg import GripperEvent, ReleaseState, ThrowOutcome
 from bottleflip_interfaces.srv import ExecuteTrajectory, ResetScene
 
-from .bodies import quat_from_R
-from .robot_model import CAMERA_FRAME
-from .scenario import load_scenario
-from .trajectory import JointTrajectoryData
-from .world import GripperEventData, World, WorldError
+from bottleflip_sim.bodies import quat_from_R
+from bottleflip_core.robot_model import CAMERA_FRAME
+from bottleflip_core.scenario import load_scenario
+from bottleflip_core.trajectory import JointTrajectoryData
+from bottleflip_sim.world import GripperEventData, World, WorldError
 
 WORLD_FRAME = 'world'
 # How long a service waits for the physics thread before giving up (wall s).

@@ -23,13 +23,14 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from . import bodies
-from .controller import JointController
-from .gripper import Gripper
-from .outcome import BottleState, ThrowMonitor, ThrowOutcomeData, footprint_inside
-from .robot_model import CAMERA_FRAME, FINGER_LINKS, TCP_FRAME, write_robot_urdf
-from .scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario, load_scenario
-from .trajectory import JointTrajectoryData, TrajectoryError, _cubic, _quintic
+from bottleflip_sim import bodies
+from bottleflip_sim.controller import JointController
+from bottleflip_sim.gripper import Gripper
+from bottleflip_sim.outcome import BottleState, ThrowMonitor, ThrowOutcomeData, footprint_inside
+from bottleflip_core.robot_model import CAMERA_FRAME, FINGER_LINKS, TCP_FRAME, write_robot_urdf
+from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario, load_scenario
+from bottleflip_core.trajectory import JointTrajectoryData, TrajectoryError, cubic_hermite, quintic_hermite
+from bottleflip_core.rotations import rotation_angle
 
 # A trajectory must start within this distance (rad) of the arm's current
 # position: the controller would otherwise jump.
@@ -135,15 +136,11 @@ def sample_dense(traj: JointTrajectoryData, times: np.ndarray):
             v = (q1 - q0) / h
             Q[inside], QD[inside] = q0 + s * (q1 - q0), v
         elif traj.qdd is not None:
-            Q[inside], QD[inside], QDD[inside] = _quintic(q0, traj.qd[k], traj.qdd[k], q1, traj.qd[k + 1],
+            Q[inside], QD[inside], QDD[inside] = quintic_hermite(q0, traj.qd[k], traj.qdd[k], q1, traj.qd[k + 1],
                                                           traj.qdd[k + 1], h, s)
         else:
-            Q[inside], QD[inside], QDD[inside] = _cubic(q0, traj.qd[k], q1, traj.qd[k + 1], h, s)
+            Q[inside], QD[inside], QDD[inside] = cubic_hermite(q0, traj.qd[k], q1, traj.qd[k + 1], h, s)
     return Q, QD, QDD
-
-
-def _rot_angle(R: np.ndarray) -> float:
-    return float(math.acos(float(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
 
 
 def _pose(pos, quat) -> np.ndarray:
@@ -418,7 +415,7 @@ class World:
         if self.X_GB_grasp is None:
             return float('nan'), float('nan')
         D = _inv(self.X_GB_grasp) @ self.X_GB()
-        return float(np.linalg.norm(self.X_GB()[:3, 3] - self.X_GB_grasp[:3, 3])), _rot_angle(D[:3, :3])
+        return float(np.linalg.norm(self.X_GB()[:3, 3] - self.X_GB_grasp[:3, 3])), rotation_angle(D[:3, :3])
 
     def bottle_contacts(self) -> set:
         """What the bottle touches now: subset of {'robot', 'finger', 'arm',
@@ -490,7 +487,7 @@ class World:
     def camera_model(self):
         """CameraModel of the wrist camera (intrinsics of every render)."""
         if self._camera_model is None:
-            from .camera import CameraModel
+            from bottleflip_core.camera_model import CameraModel
             self._camera_model = CameraModel.from_scenario(self.sc)
         return self._camera_model
 
@@ -498,7 +495,7 @@ class World:
         """Render the wrist camera at its current pose. Returns (rgb uint8
         HxWx3, depth float32 HxW m along optical z, NaN invalid, X_WC 4x4).
         noise: None = scenario.camera.depth_noise.enabled."""
-        from .camera import render
+        from bottleflip_sim.camera import render
         X_WC = self.X_W_link(CAMERA_FRAME)
         model = self.camera_model
         use_noise = model.noise_enabled if noise is None else bool(noise)

@@ -4,9 +4,10 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from bottleflip_sim.camera import CameraModel, deproject, deproject_image, project, render
-from bottleflip_sim.robot_model import R_from_rpy
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_core.camera_model import CameraModel, deproject, deproject_image, project
+from bottleflip_sim.camera import render
+from bottleflip_core.robot_model import R_from_rpy
+from bottleflip_core.scenario import load_scenario
 
 
 @pytest.fixture(scope='module')

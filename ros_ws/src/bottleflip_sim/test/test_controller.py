@@ -8,8 +8,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from bottleflip_sim.scenario import ARM_JOINT_NAMES, load_scenario
-from bottleflip_sim.trajectory import JointTrajectoryData
+from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
+from bottleflip_core.trajectory import JointTrajectoryData
 from bottleflip_sim.world import World
 
 

@@ -5,7 +5,7 @@ import numpy as np
 
 from bottleflip_sim.outcome import (BottleState, ThrowMonitor, classify, flip_axis, flip_count_ok,
                                     footprint_inside, landing_error, signed_flip, tilt_angle)
-from bottleflip_sim.scenario import load_scenario
+from bottleflip_core.scenario import load_scenario
 
 SC = load_scenario()
 

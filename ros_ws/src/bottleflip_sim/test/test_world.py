@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from bottleflip_sim.camera import deproject, project
-from bottleflip_sim.scenario import ARM_JOINT_NAMES, load_scenario
-from bottleflip_sim.trajectory import JointTrajectoryData
+from bottleflip_core.camera_model import deproject, project
+from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
+from bottleflip_core.trajectory import JointTrajectoryData
 from bottleflip_sim.world import World, WorldError, _inv
 
 G_W = np.array([0.0, 0.0, -9.81])

@@ -22,8 +22,8 @@ from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectoryPoint  # noqa: E402
 
 from bottleflip_interfaces.srv import ExecuteTrajectory, ResetScene  # noqa: E402
-from bottleflip_sim.camera import CameraModel  # noqa: E402
-from bottleflip_sim.scenario import ARM_JOINT_NAMES, load_scenario  # noqa: E402
+from bottleflip_core.camera_model import CameraModel  # noqa: E402
+from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario  # noqa: E402
 
 PKG = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

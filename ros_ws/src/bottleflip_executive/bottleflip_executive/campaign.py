@@ -1,0 +1,225 @@
+"""Randomised full-throw campaigns in-process, and their records (no ROS).
+
+One record (a flat-ish dict, JSON-serialisable) per throw: scenario, plan,
+actual release, outcome, timings. The ground-truth bottle pose is read here
+for *evaluation only* (perception error, slip); perception itself never sees it.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import traceback
+
+import numpy as np
+
+from bottleflip_planner.release.residual import FIELDS as RESIDUAL_FIELDS
+
+RECORD_VERSION = 1
+
+# Target sampling region of the default campaign (world frame).
+DEFAULT_TARGET_REGION = {'distance_m': (2.0, 2.3), 'azimuth_deg': (-30.0, 30.0), 'height_m': (0.0, 0.0)}
+
+
+def sample_target(rng: np.random.Generator, region: dict = DEFAULT_TARGET_REGION) -> np.ndarray:
+    """A target platform top centre (world, m) uniform in distance/azimuth/height."""
+    d = rng.uniform(*region['distance_m'])
+    az = math.radians(rng.uniform(*region['azimuth_deg']))
+    h = rng.uniform(*region['height_m']) if region['height_m'][1] > region['height_m'][0] else region['height_m'][0]
+    return np.array([d * math.cos(az), d * math.sin(az), h])
+
+
+def _vec(v):
+    return None if v is None else [float(x) for x in np.asarray(v, float).ravel()]
+
+
+def _state(s):
+    if s is None:
+        return None
+    return {'p_WB': _vec(s.X_WB[:3, 3]), 'z_B': _vec(s.X_WB[:3, 2]), 'w_WB': _vec(s.w_WB),
+            'v_WBcm': _vec(s.v_WBcm), 'p_WBcm': _vec(s.p_WBcm)}
+
+
+def _release(rs):
+    if rs is None:
+        return None
+    return {'p_WB': _vec(rs.X_WB[:3, 3]), 'z_B': _vec(rs.X_WB[:3, 2]), 'w_WB': _vec(rs.w_WB),
+            'v_WBcm': _vec(rs.v_WBcm), 'p_WBcm': _vec(rs.p_WBcm), 'flight_time': float(rs.flight_time),
+            'impact_angle': float(rs.impact_angle), 'flips': int(rs.flips),
+            'landing_point': _vec(rs.landing_point),
+            'release_time_tolerance': float(rs.release_time_tolerance),
+            'velocity_tolerance': float(rs.velocity_tolerance),
+            # the residual the arm's commanded state was corrected by (release_residual.py)
+            'release_residual': _residual_dict(rs.meta.get('release_residual'))}
+
+
+def _residual_dict(res):
+    if res is None:
+        return None
+    return {k: float(getattr(res, k)) for k in RESIDUAL_FIELDS}
+
+
+def _finite(x):
+    return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def release_error(planned: dict | None, actual: dict | None, dt_s: float = 0.0, g_m_s2: float = 9.81) -> dict:
+    """Planned vs actual release: COM position (m), COM velocity (m/s) and
+    angular velocity (rad/s) error norms. dt_s: how much later (s) than the
+    planned release instant the actual state was taken (the bottle leaves the
+    pads a few ms after the open command); the planned state is carried
+    along its ballistic flight by dt_s first, so only real errors count."""
+    if not planned or not actual:
+        return {'position_m': None, 'velocity_m_s': None, 'omega_rad_s': None, 'dt_s': None}
+    g = np.array([0.0, 0.0, -g_m_s2])
+    p = np.asarray(planned['p_WBcm']) + np.asarray(planned['v_WBcm']) * dt_s + 0.5 * g * dt_s ** 2
+    v = np.asarray(planned['v_WBcm']) + g * dt_s
+    return {'position_m': float(np.linalg.norm(p - actual['p_WBcm'])),
+            'velocity_m_s': float(np.linalg.norm(v - actual['v_WBcm'])),
+            'omega_rad_s': float(np.linalg.norm(np.subtract(planned['w_WB'], actual['w_WB']))),
+            'dt_s': float(dt_s)}
+
+
+def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize: bool = True,
+            flips: int = 1, options=None) -> dict:
+    """Run one throw through `backend` (InProcessBackend) and build its record."""
+    from bottleflip_executive.throw_sequence import SequenceOptions, ThrowRequest, run_throw
+    world = backend.world
+    sc = backend.sc
+    opts = options or SequenceOptions(release_lead_s=float(sc.gripper.get('release_latency_s', 0.0)))
+    req = ThrowRequest(p_W_target=target, flips=flips, reset_scene=True, randomize_bottle=randomize, seed=seed)
+    sim_t0 = world.t
+    wall0 = time.perf_counter()
+    try:
+        rep = run_throw(backend, req, opts)
+        error = None
+    except Exception:  # noqa: BLE001 - a campaign records crashes instead of stopping
+        rep, error = None, traceback.format_exc()
+    rec = {'version': RECORD_VERSION, 'index': index, 'seed': seed, 'flips': flips,
+           'profile': sc.profile_name, 'target': _vec(world.target_center),
+           'wall_time_s': time.perf_counter() - wall0, 'sim_time_s': world.t - sim_t0}
+    d = float(np.hypot(*world.target_center[:2]))
+    rec['target_distance_m'] = d
+    rec['target_azimuth_deg'] = math.degrees(math.atan2(world.target_center[1], world.target_center[0]))
+    if rep is None:
+        rec.update(success=False, phase='crash', message=error.strip().splitlines()[-1], failure_reason='crash',
+                   traceback=error)
+        return rec
+    rec.update(success=bool(rep.success), phase=rep.phase, message=rep.message,
+               phase_durations_s={k: float(v) for k, v in rep.phase_durations.items()},
+               perceive_attempts=rep.perceive_attempts, plan=dict(rep.plan_info))
+    last = backend.last
+    # Perception error, against the ground truth (evaluation only).
+    det = last.get('detection')
+    X_WB0 = last.get('X_WB_initial')
+    if det is not None and det.ok and X_WB0 is not None:
+        b = sc.bottle
+        p_cap_true = X_WB0[:3, 3] + X_WB0[:3, 2] * (b['cap_z_m'] + b['cap_length_m'] / 2)
+        rec['cap_error_m'] = float(np.linalg.norm(det.p_W_cap - p_cap_true))
+    rec['release_planned'] = _release(rep.release_planned)
+    ex = last.get('throw_execution')
+    if ex is not None:
+        rec['release_actual'] = _state(ex.release_actual)
+        rec['release_command_state'] = _state(getattr(ex, 'release_command_state', None))
+        dt = 0.0
+        plan = last.get('throw_plan')
+        if ex.release_actual is not None and plan is not None and 'throw_t_start' in last:
+            dt = ex.release_actual.t - last['throw_t_start'] - plan.swing.t_release
+        rec['release_error'] = release_error(rec['release_planned'], rec['release_actual'], dt,
+                                             float(sc.sim.get('gravity_m_s2', 9.81)))
+        rec['slip_translation_m'] = float(ex.slip_translation) if _finite(ex.slip_translation) else None
+        rec['slip_rotation_rad'] = float(ex.slip_rotation) if _finite(ex.slip_rotation) else None
+        rec['max_tracking_error_rad'] = float(ex.max_tracking_error)
+        rec['release_tracking_error_rad'] = (float(ex.release_tracking_error)
+                                             if _finite(ex.release_tracking_error) else None)
+        rec['torque_saturated_steps'] = int(getattr(ex, 'torque_saturated_steps', 0))
+    out = rep.outcome
+    if out is not None:
+        rec['outcome'] = {k: (float(getattr(out, k)) if _finite(getattr(out, k, None)) else None)
+                          for k in ('flip_angle', 'landing_error', 'tilt', 'settle_time', 'flight_time')}
+        rec['outcome'].update(upright=bool(out.upright), on_target=bool(out.on_target),
+                              success=bool(out.success), first_impact_with=getattr(out, 'first_impact_with', ''),
+                              final_p_WB=_vec(out.final_X_WB[:3, 3]))
+        rec['failure_reason'] = out.failure_reason or ('' if rep.success else rep.phase)
+    else:
+        # Grouped by phase (the message keeps the details).
+        rec['failure_reason'] = '' if rep.success else f'{rep.phase} failed'
+    return rec
+
+
+def write_records(records: list, out_dir: str, name: str = 'records') -> dict:
+    """Write records as JSON lines and a flat CSV; returns the paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    jl = os.path.join(out_dir, f'{name}.jsonl')
+    with open(jl, 'w') as f:
+        for r in records:
+            f.write(json.dumps(r) + '\n')
+    csv_path = os.path.join(out_dir, f'{name}.csv')
+    cols = ['index', 'seed', 'profile', 'target_distance_m', 'target_azimuth_deg', 'success', 'phase',
+            'failure_reason', 'outcome.flip_angle', 'outcome.landing_error', 'outcome.tilt',
+            'outcome.settle_time', 'cap_error_m', 'slip_translation_m', 'slip_rotation_rad',
+            'release_error.position_m', 'release_error.velocity_m_s', 'release_error.omega_rad_s',
+            'plan.solve_time', 'wall_time_s', 'sim_time_s']
+    with open(csv_path, 'w') as f:
+        f.write(','.join(cols) + '\n')
+        for r in records:
+            row = []
+            for c in cols:
+                v = r
+                for part in c.split('.'):
+                    v = v.get(part) if isinstance(v, dict) else None
+                row.append('' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v).replace(',', ';')))
+            f.write(','.join(row) + '\n')
+    return {'jsonl': jl, 'csv': csv_path}
+
+
+def read_records(path: str) -> list:
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def summarize(records: list) -> dict:
+    """Campaign summary: success rate, failure reasons, error statistics."""
+    n = len(records)
+    ok = [r for r in records if r.get('success')]
+
+    def stat(key_fn):
+        vals = [v for v in (key_fn(r) for r in records) if v is not None and math.isfinite(v)]
+        if not vals:
+            return None
+        a = np.asarray(vals)
+        return {'n': len(a), 'median': float(np.median(a)), 'p95': float(np.percentile(a, 95)),
+                'mean': float(a.mean()), 'max': float(a.max())}
+
+    reasons = {}
+    for r in records:
+        if not r.get('success'):
+            k = r.get('failure_reason') or r.get('phase') or 'unknown'
+            reasons[k] = reasons.get(k, 0) + 1
+    get = lambda *ks: (lambda r: _dig(r, ks))  # noqa: E731
+    return {
+        'throws': n, 'successes': len(ok), 'success_rate': (len(ok) / n) if n else None,
+        'failure_reasons': reasons,
+        'landing_error_m': stat(get('outcome', 'landing_error')),
+        'landing_error_success_m': stat(lambda r: _dig(r, ('outcome', 'landing_error')) if r.get('success') else None),
+        'tilt_rad': stat(get('outcome', 'tilt')),
+        'flip_angle_rad': stat(get('outcome', 'flip_angle')),
+        'cap_error_m': stat(get('cap_error_m')),
+        'slip_translation_m': stat(get('slip_translation_m')),
+        'slip_rotation_rad': stat(get('slip_rotation_rad')),
+        'release_position_error_m': stat(get('release_error', 'position_m')),
+        'release_velocity_error_m_s': stat(get('release_error', 'velocity_m_s')),
+        'release_omega_error_rad_s': stat(get('release_error', 'omega_rad_s')),
+        'plan_time_s': stat(get('plan', 'solve_time')),
+        'wall_time_s': stat(get('wall_time_s')),
+        'sim_time_s': stat(get('sim_time_s')),
+    }
+
+
+def _dig(r, keys):
+    for k in keys:
+        if not isinstance(r, dict):
+            return None
+        r = r.get(k)
+    return r if isinstance(r, (int, float)) and not isinstance(r, bool) else None

@@ -1,0 +1,307 @@
+"""Arm-aware release planning: the release NLP of flight_nlp.py plus the arm's
+release configuration q and joint velocity qd as variables, so that the
+release pose and twist are produced by the iiwa within its joint position and
+velocity limits (a necessary condition for the swing; torque, grasp slip and
+clearance over the whole swing remain the swing planner's job).
+
+No ROS import. Variables x = [T, a_u, e, z0, th0, w, vs, vz, q (7), qd (7)]
+(see flight_nlp.py for the first eight). Extra constraints: FK(q) = X_WG of the
+release (TCP = X_WB X_BG, X_GB: p = (0, 0, 0.18), R = diag(1, -1, -1), the
+bottle yaw flip B Rz(pi) allowed), TCP twist J(q) qd = (v_WG, w_WG),
+|qd_i| <= velocity_fraction qd_max_i, q within the joint limits.
+Solve time is tens of ms (the 14 arm variables and the FK make it larger).
+
+Frames: W world (robot base, z up); B bottle; G gripper TCP. Units SI.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from bottleflip_planner.release import landing as landing_model
+from bottleflip_planner.release import flight_nlp as REL
+from bottleflip_planner.release.flight import BottleParams
+from bottleflip_planner.release.residual import ReleaseResidual, commanded_release
+from bottleflip_core.release_state import ReleaseState
+
+_ARM: dict = {}
+
+
+def _arm_functions(scenario):
+    from bottleflip_core import robot_model as rm
+
+    from bottleflip_planner.kinematics.casadi_fk import CasadiKinematics
+    key = (scenario.profile_name, repr(scenario.raw['robot']))
+    if key not in _ARM:
+        model = rm.pinocchio_model(scenario)
+        kin = CasadiKinematics(model)
+        _ARM[key] = (model, kin.frame_pose(rm.TCP_FRAME), kin.frame_velocity(rm.TCP_FRAME))
+    return _ARM[key]
+
+
+def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: float):
+    model, fpose, fvel = _arm_functions(scenario)
+    names = ('T', 'a_u', 'e', 'z0', 'th0', 'w', 'vs', 'vz')
+    T, a_u, e, z0, th0, w, vs, vz = [ca.SX.sym(n) for n in names]
+    q = ca.SX.sym('q', 7)
+    qd = ca.SX.sym('qd', 7)
+    x = ca.vertcat(T, a_u, e, z0, th0, w, vs, vz, q, qd)
+    rho_t, z_t, flips, a_bias, settle, psi = [ca.SX.sym(n) for n in
+                                              ('rho_t', 'z_t', 'flips', 'a_bias', 'settle', 'psi')]
+    # release residual (residual.py): free flight minus the held state
+    r_al, r_up, r_w = [ca.SX.sym(n) for n in ('r_al', 'r_up', 'r_w')]
+    p = ca.vertcat(rho_t, z_t, flips, a_bias, settle, psi, r_al, r_up, r_w)
+    sg = REL.flip_sense_sign(opts)
+    g0 = params.gravity_m_s2
+    R, hc = params.base_radius_m, params.com_z_m
+    Lg = opts['p_GB_z_m'] - hc
+    Dx, Dy = rho_t - a_u, -e
+    dist = ca.sqrt(Dx * Dx + Dy * Dy + 1e-12)
+    du, dn = Dx / dist, Dy / dist
+    a = th0 + w * T - sg * REL.TWO_PI * flips
+    s_e = vs * T - hc * ca.sin(a) + R * ca.cos(a)
+    z_e = z0 + vz * T - 0.5 * g0 * T * T - hc * ca.cos(a) - R * ca.sin(a)
+    vzT = vz - g0 * T
+    f = ca.vertcat(*REL.window_features(vs, vzT, w))
+    hi = ca.dot(ca.DM(fit['hi']), f)
+    lo = REL.softplus0(ca.dot(ca.DM(fit['lo']), f))
+    # world vectors
+    u = ca.vertcat(ca.cos(psi), ca.sin(psi), 0)
+    nv = ca.vertcat(-ca.sin(psi), ca.cos(psi), 0)
+    ez = ca.DM([0, 0, 1])
+    d = du * u + dn * nv
+    yb = ca.vertcat(-d[1], d[0], 0)
+    zb = ca.sin(th0) * d + ca.cos(th0) * ez
+    xb = ca.cos(th0) * d - ca.sin(th0) * ez
+    p_cm = a_u * u + e * nv + z0 * ez
+    p_WG = p_cm + Lg * zb
+    R_WG = ca.horzcat(yaw_sign * xb, -yaw_sign * yb, -zb)
+    # The arm holds the bottle at the commanded state; it flies with the
+    # planned one (vs, vz, w) = commanded + residual.
+    v_cmd = (vs - r_al) * d + (vz - r_up) * ez
+    w_cmd = w - r_w
+    v_WG = v_cmd + w_cmd * Lg * xb
+    w_WG = w_cmd * yb
+    Rq, pq = fpose(q)
+    lin, ang = fvel(q, qd)
+    E = ca.mtimes(R_WG.T, Rq)
+    g, lbg, ubg = [], [], []
+
+    def add(expr, lb, ub):
+        n = expr.numel()
+        g.append(expr)
+        lbg.extend([lb] * n)
+        ubg.extend([ub] * n)
+    add(z_e - z_t, 0.0, 0.0)
+    add(s_e + settle - dist, 0.0, 0.0)
+    add(a - 0.5 * (lo + hi) - a_bias, 0.0, 0.0)
+    add(hi - lo, opts['min_window_rad'], ca.inf)
+    add(vs * vs + vz * vz, 0.0, opts['v_cm_max_m_s'] ** 2)
+    add(sg * w * T - REL.TWO_PI * flips, -opts['flip_margin_rad'], opts['flip_margin_rad'])
+    add(vzT, -ca.inf, -0.5)
+    add(du, 0.05, ca.inf)
+    add(p_WG[2], *opts['arm_tcp_z_m'])
+    add(pq - p_WG, 0.0, 0.0)
+    add(ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]) / 2, 0.0, 0.0)
+    add(ca.trace(E), 1.0, ca.inf)
+    add(lin - v_WG, 0.0, 0.0)
+    add(ang - w_WG, 0.0, 0.0)
+    vmax = np.asarray(scenario.velocity_limits, float)
+    W = opts['weights']
+    J = (W['w'] * (w / opts['w_max_rad_s']) ** 2
+         + W['v'] * (vs * vs + vz * vz) / opts['v_cm_max_m_s'] ** 2
+         - W['window'] * (hi - lo) / math.radians(20.0)
+         + W['pitch'] * (th0 / math.radians(30.0)) ** 2
+         + opts['weight_joint_velocity'] * ca.sumsqr(qd / vmax) / 7.0
+         + 1e-3 * ca.sumsqr(q - ca.DM(scenario.home_q)))
+    wlo, whi = (-opts['w_max_rad_s'], 0.0) if sg < 0 else (0.0, opts['w_max_rad_s'])
+    lat = opts['lateral_offset_m']
+    qlo = model.lowerPositionLimit + opts['joint_margin_rad']
+    qhi = model.upperPositionLimit - opts['joint_margin_rad']
+    vf = opts['velocity_fraction']
+    lbx = np.concatenate([[opts['flight_time_s'][0], -1.0, lat[0], -1.0, opts['pitch_rad'][0], wlo,
+                           opts['min_vr_m_s'], -opts['v_cm_max_m_s']], qlo, -vf * vmax])
+    ubx = np.concatenate([[opts['flight_time_s'][1], 2.0, lat[1], 3.0, opts['pitch_rad'][1], whi,
+                           opts['v_cm_max_m_s'], opts['v_cm_max_m_s']], qhi, vf * vmax])
+    nlp = {'x': x, 'p': p, 'f': J, 'g': ca.vertcat(*g)}
+    solver = ca.nlpsol('release_arm', 'ipopt', nlp,
+                       {'ipopt.print_level': 0, 'print_time': False, 'ipopt.sb': 'yes',
+                        'ipopt.tol': 1e-8, 'ipopt.max_iter': 400})
+    return dict(solver=solver, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, warm={})
+
+
+# At 95-97 % of the iiwa7 joint velocity limits one backflip to a z = 0
+# platform turns ~304 deg (DESIGN.md's success bound is 300): with the planar
+# default 315 deg (flip margin 45) no arm-feasible release exists. With the
+# release residual compensated the flown flip matches the plan (the simulator
+# counts from the open command, ~2.4 deg earlier), so a 56 deg margin leaves
+# ~6 deg to the bound against a ~3 deg scatter.
+ARM_DEFAULTS = {
+    'flip_margin_rad': math.radians(56.0),
+    'lateral_offset_m': (-0.6, 0.6),
+    'pitch_rad': (math.radians(-45.0), math.radians(45.0)),
+    'arm_tcp_z_m': (0.15, 1.2),
+    'velocity_fraction': 0.93,       # of the joint velocity limits at release (swing: <= 0.9 usually swingable)
+    'joint_margin_rad': 0.05,
+    'weight_joint_velocity': 0.5,
+    'v_cm_max_m_s': 5.0,
+    'w_max_rad_s': 10.0,
+    'warmup_distances_m': (1.4, 1.8, 2.1),   # canonical targets solved on first use per height
+    # Impact angle aimed at, relative to the centre of the model's stable window
+    # (rad; + = more under-rotated): the pitch-rate scatter at release has a longer
+    # over-rotated tail, so the aim sits 1.5 deg towards the under-rotated edge
+    # (bench/results/landing_window_arm.json: where the campaign's bottles stood).
+    'impact_bias_rad': math.radians(1.5),
+}
+_SOLVERS: dict = {}
+
+
+def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
+                     options: dict | None = None, q_seed=None) -> ReleaseState:
+    """Release state whose pose and twist the arm produces within its joint
+    position and velocity limits. Arguments as release.plan_release (options
+    also take ARM_DEFAULTS keys and 'release_residual', a ReleaseResidual:
+    default the scenario's planner.release_residual); q_seed: (7,) rad start configuration for
+    the release IK (default: a search with reach.py). meta['q_release'],
+    meta['qd_release'] (rad, rad/s) and meta['joint_velocity_ratio'] (max
+    |qd_i| / limit_i) are filled. Raises release.ReleaseInfeasible."""
+    t_start = time.perf_counter()
+    options = dict(options or {})
+    residual = options.pop('release_residual', None)
+    if residual is None:
+        residual = ReleaseResidual.from_scenario(scenario)
+    r_vec = residual.as_vector()
+    opts = REL.release_options(scenario, {**ARM_DEFAULTS, **options})
+    params = BottleParams.from_scenario(scenario)
+    fit = REL.window_fit(params, opts['mu'], REL.flip_sense_sign(opts))
+    p_t = np.asarray(p_W_target, float).reshape(3)
+    psi = math.atan2(p_t[1], p_t[0])
+    rho_t = math.hypot(p_t[0], p_t[1])
+    if abs(psi) > opts['max_azimuth_rad'] + 1e-9:
+        raise REL.ReleaseInfeasible(f'behind the robot: target azimuth {math.degrees(psi):.1f} deg')
+    if rho_t < opts['min_target_distance_m']:
+        raise REL.ReleaseInfeasible(f'too close: target {rho_t:.2f} m from the base axis')
+    settle = landing_model.CALIBRATION['settle_offset_m']
+    vmax = np.asarray(scenario.velocity_limits, float)
+    best = None
+    for yaw_sign in (1.0, -1.0):
+        key = (REL.options_key(opts), repr(params), yaw_sign, scenario.profile_name)
+        if key not in _SOLVERS:
+            _SOLVERS[key] = _build(scenario, params, opts, fit, yaw_sign)
+        entry = _SOLVERS[key]
+        lib = entry['warm'].setdefault((flips, round(p_t[2], 2)), [])
+        if not lib:
+            # first use at this height: solve a few canonical targets (azimuth 0)
+            # so later targets start from a turned neighbour (see _solve_one)
+            for rho_c in opts['warmup_distances_m']:
+                _solve_one(entry, scenario, opts, rho_c, p_t[2], flips, 0.0, yaw_sign, q_seed,
+                           settle, lib, r_vec)
+        sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed,
+                         settle, lib, r_vec)
+        if sol is not None:
+            f_val, xv = sol
+            ratio = float(np.max(np.abs(xv[15:22]) / vmax))
+            if best is None or f_val < best[0]:
+                best = (f_val, xv, ratio, yaw_sign)
+    if best is None:
+        raise REL.ReleaseInfeasible(
+            f'infeasible: no release the arm can produce within {opts["velocity_fraction"]:.0%} '
+            f'of its joint velocity limits reaches {rho_t:.2f} m at height {p_t[2]:.2f} m '
+            f'with {flips} {opts["flip_sense"]} flip(s)')
+    _, xv, ratio, yaw_sign = best
+    q = REL.unpack_solution(xv[:8], rho_t)
+    rs = REL.to_release_state(q, psi, params, rho_t, p_t[2], flips, REL.flip_sense_sign(opts))
+    half = 0.5 * min(scenario.raw['target_platform']['size_xyz'][:2])
+    ok, margin = REL.landing_ok(0.0, q['z0'], q['th0'], q['w'], q['vs'], q['vz'], p_t[2],
+                                 q['dist'], params, opts, q['T'], flips, half)
+    if not ok:
+        raise REL.ReleaseInfeasible('infeasible: the exact landing check rejects the optimum')
+    a = q['th0'] + q['w'] * q['T'] - REL.flip_sense_sign(opts) * REL.TWO_PI * flips
+    win = landing_model.stable_window_near(a, q['vs'], q['vz'] - params.gravity_m_s2 * q['T'],
+                                           q['w'], params, opts['mu'])
+    rs.release_time_tolerance, rs.velocity_tolerance = REL.release_tolerances(q, params, opts, p_t[2],
+                                                                       flips, half, win)
+    X_WG = REL.X_WG_from_X_WB(rs.X_WB, opts['p_GB_z_m'])
+    if yaw_sign < 0:
+        rs.X_WB = rs.X_WB @ np.diag([-1.0, -1.0, 1.0, 1.0])    # B Rz(pi): same bottle
+        X_WG = REL.X_WG_from_X_WB(rs.X_WB, opts['p_GB_z_m'])
+    # the TCP twist the arm is commanded to (the bottle flies with rs = that + residual)
+    cmd = commanded_release(rs, residual)
+    v_WG = cmd.v_WBcm + np.cross(cmd.w_WB, X_WG[:3, 3] - cmd.p_WBcm)
+    rs.meta.update(solve_time_s=time.perf_counter() - t_start, window=win[:2] if win else None,
+                   release_residual=residual,
+                   X_WG=X_WG, p_WG=X_WG[:3, 3].copy(), v_WG=v_WG, w_WG=cmd.w_WB.copy(),
+                   q_release=xv[8:15].copy(), qd_release=xv[15:22].copy(),
+                   joint_velocity_ratio=ratio, lateral_offset_m=q['e'],
+                   flip_sense=opts['flip_sense'], landing_margin=margin)
+    return rs
+
+
+def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib,
+               residual=(0.0, 0.0, 0.0)):
+    """Solve the arm-aware NLP for one target; start from the two library
+    solutions nearest in distance (turned by the azimuth difference: the
+    scene is symmetric about the base z-axis, so a release for a target at the
+    same distance, turned with joint 1, is feasible), then from seeds.
+    Returns (cost, x) or None; appends successes to lib."""
+    near = sorted(lib, key=lambda e_: abs(e_[0] - rho_t))[:2]
+
+    def guesses():
+        for rho_l, psi_l, xv_l in near:
+            yield _rotate_guess((xv_l, psi_l), psi)
+        yield from _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed)
+    for x0 in guesses():
+        res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, opts['impact_bias_rad'], settle, psi,
+                                        *residual],
+                              lbx=entry['lbx'], ubx=entry['ubx'], lbg=entry['lbg'],
+                              ubg=entry['ubg'])
+        if entry['solver'].stats()['success']:
+            xv = np.asarray(res['x']).ravel()
+            lib.append((rho_t, psi, list(xv)))
+            del lib[:-64]
+            return float(res['f']), xv
+    return None
+
+
+def _rotate_guess(warm, psi_new):
+    """Warm start from a solution at another azimuth: joint 1 turns with it."""
+    xv, psi_old = warm
+    x = list(xv)
+    x[8] = x[8] + (psi_new - psi_old)
+    return x
+
+
+def _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed):
+    """Initial points: the planar NLP's solution with relaxed limits, its
+    release configuration from reach.py's search (velocity scaled into
+    the limits)."""
+    from bottleflip_planner.release.reach import release_configuration_search
+    out = []
+    p_t = np.array([rho_t * math.cos(psi), rho_t * math.sin(psi), z_t])
+    # the release beside the throw line, on the side away from the target's azimuth first
+    sides = [(0.3, 0.45), (-0.45, -0.3)] if psi <= 0 else [(-0.45, -0.3), (0.3, 0.45)]
+    for lat in sides:
+        relaxed = {k: opts[k] for k in ('flip_sense', 'pitch_rad')}
+        relaxed.update({'tcp_z_m': (0.3, 0.65), 'lateral_offset_m': lat,
+                        'w_max_rad_s': 7.0, 'v_cm_max_m_s': 4.5, 'v_tcp_max_m_s': 4.5})
+        try:
+            rs = REL.plan_release(scenario, p_t, flips, relaxed)
+        except REL.ReleaseInfeasible:
+            continue
+        ent, _ = REL.solver_for(scenario, REL.release_options(scenario, relaxed))
+        xr = ent['warm'].get((flips, round(z_t, 2)))
+        if xr is None:
+            continue
+        X_WB = rs.X_WB if yaw_sign > 0 else rs.X_WB @ np.diag([-1.0, -1.0, 1.0, 1.0])
+        X_WG = REL.X_WG_from_X_WB(X_WB)
+        v_WG = rs.v_WBcm + np.cross(rs.w_WB, X_WG[:3, 3] - rs.p_WBcm)
+        seeds = [scenario.home_q] if q_seed is None else [np.asarray(q_seed, float)]
+        cands = release_configuration_search(scenario, X_WG, v_WG, rs.w_WB, seeds, n_random=12,
+                                             n_refine=2)
+        for ratio, qv, qdv in cands[:2]:
+            scale = min(1.0, 0.85 / max(ratio, 1e-9))
+            out.append(list(xr) + list(qv) + list(qdv * scale))
+    return out
