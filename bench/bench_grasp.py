@@ -80,7 +80,7 @@ def bench_envelope() -> list:
     from bottleflip_sim.world import World
     sc = load_scenario()
     world = World(sc)
-    cap_top = sc.bottle['cap_z_m'] + sc.bottle['cap_length_m'] / 2
+    cap_top = sc.bottle.cap_top_z_m
     rows = []
     print(f'\n{"cap error W mm":>20s} {"held":>5s} {"lift m":>7s} {"p_GB mm (x, y, z)":>22s} '
           f'{"tilt in G deg":>14s}')
@@ -114,7 +114,7 @@ def bench_sim(m: int, seed: int = 0) -> dict:
     sc = load_scenario()
     world = World(sc)
     rng = np.random.default_rng(seed + 1)
-    cap_top = sc.bottle['cap_z_m'] + sc.bottle['cap_length_m'] / 2
+    cap_top = sc.bottle.cap_top_z_m
     runs, summary = [], {}
     try:
         for sigma in CAP_NOISE_SIGMAS_M:
@@ -181,7 +181,7 @@ def main(n: int = 100, m: int = 10, seed: int = 0) -> dict:
     sc = load_scenario()
     model = rm.pinocchio_model(sc)
     rng = np.random.default_rng(seed)
-    cap_top = sc.bottle['cap_z_m'] + sc.bottle['cap_length_m'] / 2
+    cap_top = sc.bottle.cap_top_z_m
     rows = []
     for profile in ('iiwa7', 'iiwa14'):
         scp = sc.with_profile(profile)

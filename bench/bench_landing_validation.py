@@ -50,7 +50,7 @@ def main():
     args = ap.parse_args()
     sc = load_scenario()
     P = BottleParams.from_scenario(sc)
-    mu = float(sc.bottle.get('friction', 0.8))
+    mu = sc.bottle.friction
     t0 = time.time()
     rows = []
     if args.sense in ('forward', 'both'):

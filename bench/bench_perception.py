@@ -42,7 +42,7 @@ from bottleflip_perception.paper_baseline import detect_cap_paper  # noqa: E402
 
 def placements(sc, n, rng, kind):
     """List of X_WB (4x4) ground-truth bottle poses."""
-    a = float(sc.bottle.get('random_xy_offset_m', 0.05))
+    a = sc.bottle.random_xy_offset_m
     out = []
     for _ in range(n):
         dx, dy = rng.uniform(-a, a, 2)
@@ -52,7 +52,7 @@ def placements(sc, n, rng, kind):
         if kind == 'upright':
             out.append(X_from(Rz, base))
         else:
-            r = float(sc.bottle['body_radius_m'])
+            r = sc.bottle.body_radius_m
             if rng.random() < 0.3:   # lying on its side, cap in a random horizontal direction
                 R = Rz @ R_axis_angle([1, 0, 0], np.pi / 2)
                 c = base + [0, 0, r] - R[:, 2] * 0.09   # centre the bottle on the offset
@@ -202,7 +202,7 @@ def main(argv=None):
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, 'w') as f:
         json.dump(dict(bench='perception', n_upright=args.n, n_tipped=args.n_tipped, seed=args.seed,
-                       resolution=[m.width, m.height], camera=sc.camera, home_q=sc.home_q.tolist(),
+                       resolution=[m.width, m.height], camera=sc.camera.to_dict(), home_q=sc.home_q.tolist(),
                        bounds=dict(err_median_mm=2.0, err_p95_mm=5.0, time_ms=30.0),
                        load_average=list(os.getloadavg()),
                        summary=summary, frames=rows), f, indent=1)

@@ -30,7 +30,7 @@ import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 import paper_baselines as PB  # noqa: E402
 from bottleflip_planner.release import flight_nlp as REL  # noqa: E402
 from bottleflip_planner.release import arm_nlp as RA  # noqa: E402
-from bottleflip_planner import throw_planner as TP  # noqa: E402
+from bottleflip_planner.planner_config import default_planner_config  # noqa: E402
 from free_flight_check import FreeBottleScene  # noqa: E402
 from bottleflip_core.release_state import ReleaseState  # noqa: E402
 from bottleflip_core.scenario import load_scenario  # noqa: E402
@@ -87,7 +87,7 @@ def worker(args):
             fn(sc, np.array([1.5, 0.0, 0.0]))
         except REL.ReleaseInfeasible:
             pass
-    Lg = 0.18 - float(sc.bottle['com_z_m'])
+    Lg = 0.18 - sc.bottle.com_z_m
     with FreeBottleScene(sc) as scene:
         for i_t, tgt in enumerate(targets):
             p_t = np.array(tgt)
@@ -101,8 +101,8 @@ def worker(args):
                     if name == 'release':
                         rs = REL.plan_release(sc, p_t)
                     elif name == 'release_arm':
-                        # the release options /plan_throw tries first (throw_planner.RELEASE_ATTEMPTS)
-                        rs = RA.plan_release_arm(sc, p_t, options=TP.RELEASE_ATTEMPTS[0][2])
+                        # the release options /plan_throw tries first (planner.yaml throw.attempts)
+                        rs = RA.plan_release_arm(sc, p_t, options=default_planner_config().attempts[0].release_options())
                     elif name == 'paper_naive':
                         rs = PB.plan_release_naive(sc, p_t)
                     else:
@@ -135,7 +135,7 @@ def worker(args):
                                        (-0.8 * rs.release_time_tolerance, 0.0),
                                        (0.0, 0.8 * rs.velocity_tolerance),
                                        (0.0, -0.8 * rs.velocity_tolerance)):
-                            X, w, v = _perturbed(rs, dt, dv, Lg, float(sc.bottle['com_z_m']))
+                            X, w, v = _perturbed(rs, dt, dv, Lg, sc.bottle.com_z_m)
                             pert.append(bool(scene.run(X, w, v).success))
                         entry['perturbed_success'] = pert
                 row[name] = entry

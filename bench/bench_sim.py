@@ -22,9 +22,10 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 import _paths  # noqa: E402,F401  (workspace packages on sys.path)
+from arm_ik import tcp_ik  # noqa: E402
 
 from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario  # noqa: E402
-from bottleflip_core.trajectory import JointTrajectoryData  # noqa: E402
+from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData  # noqa: E402
 from bottleflip_sim.world import World  # noqa: E402
 
 R_WG_DOWN = np.array([[-1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0]])
@@ -69,12 +70,12 @@ def grasp_traj(w, hold_s=0.1, lift_z=0.40):
         X[:3, 3] = X_WB[:3, 3] + [0, 0, dz]
         return X
     q0, _ = w.arm_state()
-    q_pre = w.solve_tcp_ik(X_WG(0.28), q0)[0]
-    q_g = w.solve_tcp_ik(X_WG(0.18), q_pre)[0]
-    q_up = w.solve_tcp_ik(X_WG(lift_z), q_g)[0]
+    q_pre = tcp_ik(w.sc, X_WG(0.28), q0)[0]
+    q_g = tcp_ik(w.sc, X_WG(0.18), q_pre)[0]
+    q_up = tcp_ik(w.sc, X_WG(lift_z), q_g)[0]
     tr = chain([(q0, q_pre, 1.0), (q_pre, q_g, 0.8), (q_g, q_g, 0.5), (q_g, q_up, 0.8),
                 (q_up, q_up, hold_s)])
-    return tr, [(0.0, 'open', 0.08, 80.0, False), (1.85, 'close', 0.0, 80.0, False)], q_up
+    return tr, [GripperEvent(0.0, 'open', 0.08, 80.0), GripperEvent(1.85, 'close', 0.0, 80.0)], q_up
 
 
 def rtf(w, camera_hz, sim_s=5.0):
@@ -109,7 +110,7 @@ def main():
     sc = load_scenario()
     w = World(sc, rate=0.0)
     out = {'machine': platform.node(), 'cpus': os.cpu_count(), 'repeats': args.repeats,
-           'physics_rate_hz': sc.sim['physics_rate_hz'], 'camera': f"{sc.camera['width']}x{sc.camera['height']}"}
+           'physics_rate_hz': sc.sim.physics_rate_hz, 'camera': f"{sc.camera.width}x{sc.camera.height}"}
 
     for hz in (0.0, 5.0):
         vals = [rtf(w, hz)[0] for _ in range(args.repeats)]
@@ -156,7 +157,8 @@ def main():
     w.execute(tr, ev)
     q_b = q_up + np.array([0, 0.7, 0, 0.6, 0, 0, 0])
     t = time.perf_counter()
-    res = w.execute(chain([(q_up, q_b, 0.8)]), [(0.38, 'open', 0.06, 80.0, True)], is_throw=True)
+    res = w.execute(chain([(q_up, q_b, 0.8)]), [GripperEvent(0.38, 'open', 0.06, 80.0, is_release=True)],
+                    is_throw=True)
     wall = time.perf_counter() - t
     o = res.outcome
     out['simple_throw'] = {

@@ -35,6 +35,7 @@ from bottleflip_planner.swing.swing_nlp import (SwingInfeasible, SwingOptions, b
                                       default_X_GB, plan_swing)
 from bottleflip_core import robot_model as rm  # noqa: E402
 from bottleflip_core.scenario import load_scenario  # noqa: E402
+from bottleflip_core.trajectory import GripperEvent  # noqa: E402
 
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 
@@ -56,7 +57,7 @@ def handmade_release(rng, sc) -> ReleaseState:
     p_cm = R @ np.array([rho, lat, z])
     X = np.eye(4)
     X[:3, :3] = R_WB
-    X[:3, 3] = p_cm - R_WB @ [0, 0, sc.bottle['com_z_m']]
+    X[:3, 3] = p_cm - R_WB @ [0, 0, sc.bottle.com_z_m]
     return ReleaseState(X_WB=X, w_WB=R @ np.array([0, -w, 0]),
                         v_WBcm=R @ (speed * np.array([np.cos(el), 0, np.sin(el)])),
                         p_WBcm=p_cm, flight_time=0.0, meta={'source': 'handmade'})
@@ -109,8 +110,7 @@ def sim_check(sc, rels, opts, lead_s=0.005):
             out.append({'ok': False, 'reason': 'swing: ' + e.reason})
             continue
         t_open = max(0.0, pl.t_release - lead_s)
-        ev = [{'time_from_start': t_open, 'command': 'open', 'width_m': 0.06, 'force_n': 0.0,
-               'is_release': True}]
+        ev = [GripperEvent(t_open, 'open', 0.06, 0.0, is_release=True)]
         r = be.world.execute(pl.traj, ev, is_throw=True, flips=1)
         ra, rc = r.release_actual, r.release_command_state
         if ra is None or rc is None:

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Calibrate the release residual (bottleflip_planner/release_residual.py).
+"""Calibrate the release residual (bottleflip_planner/release/residual.py).
 
     python bench/calibrate_release.py --n 40 --seed 7            # run throws, fit, print
     python bench/calibrate_release.py --records DIR [DIR ...]    # fit existing campaign records
@@ -9,7 +9,8 @@ residual, measures what still differs between the planned free flight and
 the bottle's actual flight after it left the pads (COM velocity along the
 throw and up, pitch rate about the flip axis, at the planned release
 instant), and proposes residual = current + mean remaining. Prints a table,
-the YAML lines for `planner.release_residual`, and writes JSON
+the YAML lines for `release_residual` in
+ros_ws/src/bottleflip_planner/config/planner.yaml, and writes JSON
 (default bench/results/release_residual.json). Run it again with the new
 values until the remaining mean is within its standard error.
 """
@@ -25,6 +26,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+from bottleflip_planner.planner_config import default_planner_config, packaged_config_path  # noqa: E402
 from bottleflip_planner.release import residual as RR  # noqa: E402
 from bottleflip_core.scenario import load_scenario  # noqa: E402
 
@@ -65,7 +67,7 @@ def main(argv=None):
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'release_residual.json'))
     args = ap.parse_args(argv)
     sc = load_scenario(args.scenario or None)
-    current = RR.ReleaseResidual.from_scenario(sc)
+    current = default_planner_config().release_residual
     if args.records:
         dirs = args.records
     else:
@@ -88,7 +90,7 @@ def main(argv=None):
     elif args.records:
         current = RR.ReleaseResidual()   # records from before the residual existed: planned with none
         print('calibrate_release: the records carry no release_residual: taken as planned with zero')
-    fit = RR.fit(samples(records, float(sc.sim.get('gravity_m_s2', 9.81))))
+    fit = RR.fit(samples(records, sc.sim.gravity_m_s2))
     proposed = {k: getattr(current, k) + fit[k]['mean'] for k in RR.FIELDS}
     print(f'\nrelease residual over {fit["n"]} throws (remaining = actual flight - planned flight)')
     print(f'{"component":<16} {"current":>9} {"remaining":>10} {"sd":>8} {"sem":>8} {"proposed":>9}')
@@ -97,9 +99,9 @@ def main(argv=None):
               f'{fit[k]["sem"]:>8.4f} {proposed[k]:>9.4f}')
     success = [bool(r.get('success')) for r in records]
     print(f'success in these throws: {sum(success)}/{len(success)}')
-    print('\nplanner:\n  release_residual:')
+    print(f'\n{packaged_config_path()}:\nrelease_residual:')
     for k in RR.FIELDS:
-        print(f'    {k}: {proposed[k]:.3f}')
+        print(f'  {k}: {proposed[k]:.3f}')
     result = {'command': ' '.join(['python', 'bench/calibrate_release.py'] + (argv or sys.argv[1:])),
               'records': dirs, 'current': {k: getattr(current, k) for k in RR.FIELDS},
               'remaining': fit, 'proposed': proposed,

@@ -3,6 +3,7 @@ requests answered with their reasons, and the node keeps serving."""
 import math
 import time
 
+import numpy as np
 import pytest
 import yaml
 
@@ -17,13 +18,16 @@ def planner(ros_module):
     return ros_module
 
 
-def _throw_request(x, y=0.0, z=0.0, frame='world', qw=1.0, flips=1):
+def _throw_request(x, y=0.0, z=0.0, frame='world', qw=1.0, flips=1, grasp_qw=None):
     from bottleflip_interfaces.srv import PlanThrow
     req = PlanThrow.Request()
     req.target.header.frame_id = frame
     req.target.pose.position.x, req.target.pose.position.y, req.target.pose.position.z = x, y, z
     req.target.pose.orientation.w = qw
     req.flips = flips
+    if grasp_qw is not None:
+        req.use_bottle_in_gripper = True
+        req.bottle_in_gripper.orientation.w = grasp_qw
     return req
 
 
@@ -53,6 +57,7 @@ def test_readme_plan_throw_command(planner):
     (dict(x=8.0), 'too far'),
     (dict(x=-2.0, y=0.1), 'behind the robot'),
     (dict(x=2.0, flips=0), 'flips'),
+    (dict(x=2.0, grasp_qw=0.5), 'bottle_in_gripper.orientation: quaternion norm'),
 ])
 def test_bad_plan_throw_requests_get_reasons(planner, kwargs, reason):
     from bottleflip_interfaces.srv import PlanThrow
@@ -84,6 +89,11 @@ def test_plan_grasp_bad_and_good(planner):
     resp = planner.call(PlanGrasp, '/plan_grasp', req, timeout=60)
     assert resp.success is True, resp.message
     assert len(resp.gripper_events) >= 2 and len(resp.post_grasp.position) == 7
+    # the bottle as it will be held (X_GB), for /plan_throw: the top-down cap grasp
+    from bottleflip_core import msg_conversions as mc
+    X_GB = mc.pose_to_X(resp.bottle_in_gripper)
+    assert abs(X_GB[2, 3] - 0.18) < 0.005 and np.linalg.norm(X_GB[:2, 3]) < 0.005
+    assert abs(X_GB[2, 2] + 1.0) < 1e-6        # bottle axis z_B = -z_G
     req.cap_pose.pose.position.x = float('nan')
     resp = planner.call(PlanGrasp, '/plan_grasp', req, timeout=60)
     assert resp.success is False and 'NaN' in resp.message

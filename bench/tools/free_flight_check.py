@@ -43,17 +43,17 @@ class FreeBottleScene:
         self.sc = scenario
         self.params = BottleParams.from_scenario(scenario)
         self.c = p.connect(p.DIRECT)
-        self.rate_hz = float(scenario.sim.get('physics_rate_hz', 1000))
+        self.rate_hz = scenario.sim.physics_rate_hz
         p.setGravity(0, 0, -self.params.gravity_m_s2, physicsClientId=self.c)
         p.setTimeStep(1.0 / self.rate_hz, physicsClientId=self.c)
-        tp = scenario.raw['target_platform']
-        self.p_W_target = np.asarray(p_W_target if p_W_target is not None else tp['center_xyz'],
+        tp = scenario.target_platform
+        self.p_W_target = np.asarray(p_W_target if p_W_target is not None else tp.center_xyz,
                                      float)
-        self.target_size = np.asarray(target_size_xyz or tp['size_xyz'], float)
+        self.target_size = np.asarray(target_size_xyz or tp.size_xyz, float)
         self.platform = bodies.create_platform(self.c, self.p_W_target, self.target_size,
-                                               tp.get('friction', 0.8))
-        fl = scenario.raw['floor']
-        self.floor = bodies.create_floor(self.c, fl['z_m'], fl.get('friction', 0.8))
+                                               tp.friction)
+        fl = scenario.floor
+        self.floor = bodies.create_floor(self.c, fl.z_m, fl.friction)
         self.bottle = bodies.create_bottle(self.c, scenario, [0, 0, 5.0])
 
     def close(self):
@@ -90,14 +90,11 @@ class FreeBottleScene:
         flip_dir_W: horizontal throw direction (unit) used for the flip angle;
         default = horizontal release velocity."""
         sim = self.sc.sim
-        max_settle_s = float(sim.get('max_settle_time_s', 3.0)) if max_settle_s is None \
-            else max_settle_s
-        v_settle = float(sim.get('settle_speed_m_s', 0.01))
-        w_settle = float(sim.get('settle_omega_rad_s', 0.1))
-        up_tol = math.radians(float(self.sc.raw.get('success', {}).get('upright_tolerance_deg',
-                                                                         10.0)))
-        flip_tol = math.radians(float(self.sc.raw.get('success', {}).get('flip_tolerance_deg',
-                                                                           60.0)))
+        max_settle_s = sim.max_settle_time_s if max_settle_s is None else max_settle_s
+        v_settle = sim.settle_speed_m_s
+        w_settle = sim.settle_omega_rad_s
+        up_tol = math.radians(self.sc.success.upright_tolerance_deg)
+        flip_tol = math.radians(self.sc.success.flip_tolerance_deg)
         v0 = np.asarray(v_WBcm0, float)
         d = np.array([v0[0], v0[1], 0.0]) if flip_dir_W is None else np.asarray(flip_dir_W, float)
         d = d / max(np.linalg.norm(d), 1e-12)
@@ -133,7 +130,7 @@ class FreeBottleScene:
                     break
             else:
                 t_rest = None
-            if t - t_imp > max_settle_s or X[2, 3] < self.sc.raw['floor']['z_m'] - 0.5:
+            if t - t_imp > max_settle_s or X[2, 3] < self.sc.floor.z_m - 0.5:
                 break
         X = bodies.bottle_pose(self.c, self.bottle)
         tilt = math.acos(float(np.clip(X[2, 2], -1, 1)))

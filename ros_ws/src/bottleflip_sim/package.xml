@@ -3,7 +3,7 @@
 <package format="3">
   <name>bottleflip_sim</name>
   <version>0.1.0</version>
-  <description>PyBullet simulator of the bottleflip world (KUKA iiwa + WSG 50 + water bottle): scenario, robot model, 1 kHz joint controller, contact gripper, throw outcome, wrist RGB-D camera, and the bottleflip_sim node.</description>
+  <description>PyBullet simulator of the bottleflip world (KUKA iiwa + WSG 50 + water bottle): the scene, 1 kHz joint controller, contact gripper, trajectory execution with timed gripper events, throw outcome, wrist RGB-D camera, and the bottleflip_sim node (the contracts it uses live in bottleflip_core).</description>
   <maintainer email="dev@bottleflip.example.com">bottleflip developers</maintainer>
   <license>Apache-2.0</license>
 

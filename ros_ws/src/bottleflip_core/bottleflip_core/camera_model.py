@@ -65,16 +65,13 @@ class CameraModel:
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> 'CameraModel':
         """Camera model from the scenario's `camera` section (noise from
-        camera.depth_noise; absent noise fields take the class defaults)."""
+        camera.depth_noise)."""
         c = scenario.camera
-        n = c.get('depth_noise', {}) or {}
-        return cls(width=int(c['width']), height=int(c['height']),
-                   fx=float(c['fx']), fy=float(c['fy']), cx=float(c['cx']), cy=float(c['cy']),
-                   near_m=float(c['near_m']), far_m=float(c['far_m']),
-                   noise_enabled=bool(n.get('enabled', True)),
-                   sigma_base_m=float(n.get('sigma_base_m', cls.sigma_base_m)),
-                   sigma_quad_per_m=float(n.get('sigma_quad_per_m', cls.sigma_quad_per_m)),
-                   dropout_fraction=float(n.get('dropout_fraction', cls.dropout_fraction)))
+        n = c.depth_noise
+        return cls(width=c.width, height=c.height, fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy,
+                   near_m=c.near_m, far_m=c.far_m, noise_enabled=n.enabled,
+                   sigma_base_m=n.sigma_base_m, sigma_quad_per_m=n.sigma_quad_per_m,
+                   dropout_fraction=n.dropout_fraction)
 
     @classmethod
     def from_K(cls, K: np.ndarray, width: int, height: int, near_m: float = 0.05,

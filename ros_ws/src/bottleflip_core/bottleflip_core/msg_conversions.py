@@ -1,7 +1,10 @@
 """Conversions between ROS messages and the plain data of the libraries.
 
 This is adapter code (it imports message types); the algorithms never import it.
-Shared by the sim, planner, perception and executive nodes.
+Shared by the sim, planner, perception and executive nodes: the one place a
+message becomes a core type and back, one function per conversion. Message ->
+core conversions check their input and raise a ValueError subclass whose
+message names the bad field (PoseError, TrajectoryError, JointStateError, ...).
 """
 from __future__ import annotations
 
@@ -12,23 +15,57 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from bottleflip_core.trajectory import JointTrajectoryData, TrajectoryError
+from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData, TrajectoryError
 from bottleflip_core.rotations import R_from_quat, quat_from_R
 
 
 # ---- time -------------------------------------------------------------------
-def duration_to_sec(d: Duration) -> float:
-    return float(d.sec) + float(d.nanosec) * 1e-9
+class TimeError(ValueError):
+    """A time or duration that cannot be used; the message names the field."""
 
 
-def sec_to_duration(t: float) -> Duration:
+def _sec_nanosec(t: float, field: str) -> tuple[int, int]:
+    """(sec, nanosec in [0, 1e9)) of t (s), rounded to the nanosecond."""
+    try:
+        t = float(t)
+    except (TypeError, ValueError):
+        raise TimeError(f'{field}: {t!r} is not a number') from None
     if not math.isfinite(t):
-        raise ValueError(f'duration {t} is not finite')
+        raise TimeError(f'{field}: {t} s is not finite')
     sec = math.floor(t)
     nsec = int(round((t - sec) * 1e9))
     if nsec >= 1_000_000_000:
         sec, nsec = sec + 1, nsec - 1_000_000_000
-    return Duration(sec=int(sec), nanosec=nsec)
+    return int(sec), nsec
+
+
+def _checked_sec(m, field: str) -> float:
+    if not 0 <= m.nanosec < 1_000_000_000:
+        raise TimeError(f'{field}.nanosec: {m.nanosec} outside [0, 1e9)')
+    return float(m.sec) + float(m.nanosec) * 1e-9
+
+
+def duration_to_sec(d: Duration, field: str = 'duration') -> float:
+    """builtin_interfaces/Duration -> s. Raises TimeError naming `field` for
+    nanosec >= 1e9."""
+    return _checked_sec(d, field)
+
+
+def sec_to_duration(t: float, field: str = 'duration') -> Duration:
+    """s (finite; may be negative) -> builtin_interfaces/Duration, to the
+    nanosecond. Raises TimeError naming `field` for NaN or infinity."""
+    sec, nsec = _sec_nanosec(t, field)
+    return Duration(sec=sec, nanosec=nsec)
+
+
+def sec_to_stamp(t: float, field: str = 'stamp'):
+    """Sim time t (s, finite, >= 0) -> builtin_interfaces/Time, to the
+    nanosecond. Raises TimeError naming `field`."""
+    from builtin_interfaces.msg import Time
+    sec, nsec = _sec_nanosec(t, field)
+    if sec < 0:
+        raise TimeError(f'{field}: {t} s is before the clock\'s start (0 s)')
+    return Time(sec=sec, nanosec=nsec)
 
 
 # ---- poses --------------------------------------------------------------------
@@ -53,27 +90,79 @@ def pose_to_X(pose: Pose, field: str = 'pose', require_unit_quaternion: bool = T
     return X
 
 
-def X_to_pose(X) -> Pose:
+def optional_pose_to_X(pose: Pose, field: str = 'pose') -> np.ndarray | None:
+    """geometry_msgs/Pose of a ResetScene request -> 4x4, or None for an
+    all-zero position ("use the default": no bottle or target can be at the
+    robot base, and a default Pose has the identity quaternion). The
+    quaternion is normalised; a zero-length one means identity (a position
+    only). Raises PoseError naming `field` for NaN or infinity."""
+    p, o = pose.position, pose.orientation
+    if not all(math.isfinite(v) for v in (p.x, p.y, p.z, o.x, o.y, o.z, o.w)):
+        raise PoseError(f'{field}: contains NaN or infinity')
+    if p.x == 0 and p.y == 0 and p.z == 0:
+        return None
+    q = [o.x, o.y, o.z, o.w] if math.sqrt(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2) >= 1e-9 else [0, 0, 0, 1]
+    X = np.eye(4)
+    X[:3, :3] = R_from_quat(q)
+    X[:3, 3] = [p.x, p.y, p.z]
+    return X
+
+
+def X_to_pose(X, field: str = 'pose') -> Pose:
+    """4x4 pose (m) -> geometry_msgs/Pose (unit quaternion). Raises PoseError
+    naming `field` when X is not a finite 4x4 matrix."""
     X = np.asarray(X, float)
+    if X.shape != (4, 4) or not np.all(np.isfinite(X)):
+        raise PoseError(f'{field}: expected a finite 4x4 pose, got shape {X.shape}')
     q = quat_from_R(X[:3, :3])
     return Pose(position=Point(x=float(X[0, 3]), y=float(X[1, 3]), z=float(X[2, 3])),
                 orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
 
 
-def vec3(v) -> Vector3:
-    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+def X_to_pose_stamped(X, stamp=None, frame_id: str = 'world'):
+    """4x4 pose (m) in `frame_id` -> geometry_msgs/PoseStamped (stamp: a
+    builtin_interfaces/Time, e.g. sec_to_stamp(t))."""
+    from geometry_msgs.msg import PoseStamped
+    m = PoseStamped()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.pose = X_to_pose(X)
+    return m
 
 
-def point(v) -> Point:
-    return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+def _three(v, field: str) -> np.ndarray:
+    a = np.asarray(v, float).reshape(-1)
+    if a.shape != (3,):
+        raise ValueError(f'{field}: expected 3 numbers, got {a.size}')
+    return a
 
 
-def np3(m) -> np.ndarray:
-    return np.array([m.x, m.y, m.z], float)
+def vec3(v, field: str = 'vector') -> Vector3:
+    """3 numbers -> geometry_msgs/Vector3 (ValueError naming `field` for another length)."""
+    x, y, z = (float(c) for c in _three(v, field))
+    return Vector3(x=x, y=y, z=z)
+
+
+def point(v, field: str = 'point') -> Point:
+    """3 numbers (m) -> geometry_msgs/Point (ValueError naming `field` for another length)."""
+    x, y, z = (float(c) for c in _three(v, field))
+    return Point(x=x, y=y, z=z)
+
+
+def np3(m, field: str | None = None) -> np.ndarray:
+    """geometry_msgs/Point or Vector3 -> (3,) array; with `field`, NaN or
+    infinity raise a ValueError naming it."""
+    a = np.array([m.x, m.y, m.z], float)
+    if field is not None and not np.all(np.isfinite(a)):
+        raise ValueError(f'{field}: contains NaN or infinity')
+    return a
 
 
 # ---- trajectories --------------------------------------------------------------
 def traj_to_msg(traj: JointTrajectoryData, frame_id: str = 'world') -> JointTrajectory:
+    """JointTrajectoryData (t s, q rad, qd rad/s, qdd rad/s^2) ->
+    trajectory_msgs/JointTrajectory (velocities / accelerations when given)."""
     msg = JointTrajectory()
     msg.header.frame_id = frame_id
     msg.joint_names = list(traj.joint_names)
@@ -90,7 +179,12 @@ def traj_to_msg(traj: JointTrajectoryData, frame_id: str = 'world') -> JointTraj
 
 
 def msg_to_traj(msg: JointTrajectory) -> JointTrajectoryData:
-    """JointTrajectory -> JointTrajectoryData; raises TrajectoryError naming the bad point."""
+    """JointTrajectory -> JointTrajectoryData (velocities used when every
+    point has them, accelerations when every point has both). Raises
+    TrajectoryError naming the bad point: no joint names, no points, a
+    position / velocity / acceleration count that is not one per joint, or a
+    time_from_start with nanosec >= 1e9. Values are checked by
+    JointTrajectoryData.validate (the simulator does)."""
     n = len(msg.joint_names)
     if n == 0:
         raise TrajectoryError('joint_names is empty')
@@ -106,7 +200,10 @@ def msg_to_traj(msg: JointTrajectory) -> JointTrajectoryData:
             raise TrajectoryError(f'point {i}: {len(p.velocities)} velocities for {n} joint names')
         if p.accelerations and len(p.accelerations) != n:
             raise TrajectoryError(f'point {i}: {len(p.accelerations)} accelerations for {n} joint names')
-        t.append(duration_to_sec(p.time_from_start))
+        try:
+            t.append(duration_to_sec(p.time_from_start, f'point {i}: time_from_start'))
+        except TimeError as exc:
+            raise TrajectoryError(str(exc)) from None
         q.append(list(p.positions))
         if have_v:
             qd.append(list(p.velocities))
@@ -116,36 +213,47 @@ def msg_to_traj(msg: JointTrajectory) -> JointTrajectoryData:
                                np.array(qd) if have_v else None, np.array(qdd) if have_a and have_v else None)
 
 
-def gripper_events_to_msgs(events):
-    from bottleflip_interfaces.msg import GripperEvent
+def gripper_events_to_msgs(events) -> list:
+    """GripperEvents (bottleflip_core.trajectory) -> bottleflip_interfaces/GripperEvent messages."""
+    from bottleflip_interfaces.msg import GripperEvent as GripperEventMsg
     out = []
-    for e in events:
-        m = GripperEvent()
-        m.time_from_start = sec_to_duration(float(e['t']))
-        m.command = GripperEvent.OPEN if e['command'] == 'open' else GripperEvent.CLOSE
-        m.width_m = float(e.get('width_m', 0.0))
-        m.force_n = float(e.get('force_n', 0.0))
-        m.is_release = bool(e.get('is_release', False))
+    for i, e in enumerate(events):
+        if not isinstance(e, GripperEvent):
+            raise TrajectoryError(f'gripper event {i}: expected a GripperEvent, got {type(e).__name__}')
+        m = GripperEventMsg()
+        m.time_from_start = sec_to_duration(e.time_from_start_s)
+        m.command = GripperEventMsg.OPEN if e.command == 'open' else GripperEventMsg.CLOSE
+        m.width_m = float(e.width_m)
+        m.force_n = float(e.force_n)
+        m.is_release = bool(e.is_release)
         out.append(m)
     return out
 
 
-def msgs_to_gripper_events(msgs):
-    from bottleflip_interfaces.msg import GripperEvent
+def msgs_to_gripper_events(msgs) -> list:
+    """bottleflip_interfaces/GripperEvent messages -> GripperEvents. Raises
+    TrajectoryError naming the event's index and field: a command neither
+    OPEN nor CLOSE, NaN, infinity or a negative value, nanosec >= 1e9, or
+    is_release on a CLOSE."""
+    from bottleflip_interfaces.msg import GripperEvent as GripperEventMsg
+    commands = {GripperEventMsg.OPEN: 'open', GripperEventMsg.CLOSE: 'close'}
     out = []
     for i, m in enumerate(msgs):
-        if m.command not in (GripperEvent.OPEN, GripperEvent.CLOSE):
+        if m.command not in commands:
             raise TrajectoryError(f'gripper event {i}: command {m.command} is neither OPEN (0) nor CLOSE (1)')
-        vals = (duration_to_sec(m.time_from_start), m.width_m, m.force_n)
-        if not all(math.isfinite(v) for v in vals):
-            raise TrajectoryError(f'gripper event {i}: NaN or infinite value')
-        out.append({'t': vals[0], 'command': 'open' if m.command == GripperEvent.OPEN else 'close',
-                    'width_m': float(m.width_m), 'force_n': float(m.force_n), 'is_release': bool(m.is_release)})
+        try:
+            t = duration_to_sec(m.time_from_start, 'time_from_start')
+            out.append(GripperEvent(t, commands[m.command], float(m.width_m), float(m.force_n),
+                                    bool(m.is_release)))
+        except (TimeError, TrajectoryError) as exc:
+            raise TrajectoryError(f'gripper event {i}: {str(exc).removeprefix("gripper event: ")}') from None
     return out
 
 
 # ---- release states --------------------------------------------------------------
 def release_to_msg(rs, frame_id: str = 'world'):
+    """A planned ReleaseState (bottleflip_core.release_state; world frame, SI)
+    -> bottleflip_interfaces/ReleaseState."""
     from bottleflip_interfaces.msg import ReleaseState as ReleaseStateMsg
     m = ReleaseStateMsg()
     m.pose.header.frame_id = frame_id
@@ -164,6 +272,8 @@ def release_to_msg(rs, frame_id: str = 'world'):
 
 
 def msg_to_release(m):
+    """bottleflip_interfaces/ReleaseState -> a planned ReleaseState. Raises
+    PoseError for a bad pose, NaN velocities or a NaN flight time."""
     from bottleflip_core.release_state import ReleaseState
     X = pose_to_X(m.pose.pose, 'release.pose.pose')
     vals = [m.velocity.angular.x, m.velocity.angular.y, m.velocity.angular.z,
@@ -176,3 +286,308 @@ def msg_to_release(m):
                         impact_velocity=np3(m.impact_velocity),
                         release_time_tolerance=float(m.release_time_tolerance),
                         velocity_tolerance=float(m.velocity_tolerance))
+
+
+
+# ---- measured bottle states and throw outcomes (the simulator's) ------------------
+def bottle_state_to_release_msg(state, flight_time: float = float('nan'), outcome=None,
+                                frame_id: str = 'world'):
+    """A measured BottleState (bottleflip_core.throw_outcome: X_WB, w_WB,
+    v_WBcm, p_WBcm in world, t sim s) -> bottleflip_interfaces/ReleaseState,
+    stamped with state.t; flight_time s (NaN: not known). With a
+    ThrowOutcomeData also the measured flips, impact angle and impact velocity
+    (last free-flight state) and the settled landing point. state None ->
+    an empty message."""
+    from bottleflip_interfaces.msg import ReleaseState as ReleaseStateMsg
+    m = ReleaseStateMsg()
+    if state is None:
+        return m
+    m.pose = X_to_pose_stamped(state.X_WB, sec_to_stamp(state.t, 'release.t'), frame_id)
+    m.velocity.angular = vec3(state.w_WB, 'release.w_WB')
+    m.velocity.linear = vec3(state.v_WBcm, 'release.v_WBcm')
+    m.com_position = point(state.p_WBcm, 'release.p_WBcm')
+    m.flight_time = float(flight_time)
+    if outcome is not None:
+        m.flips = int(round(outcome.flip_angle / (2 * math.pi)))
+        m.impact_angle = float(outcome.impact_angle)
+        if outcome.impact_state is not None:
+            m.impact_velocity = vec3(outcome.impact_state.v_WBcm, 'outcome.impact_state.v_WBcm')
+        m.landing_point = point(np.asarray(outcome.final_X_WB)[:3, 3], 'outcome.final_X_WB')
+    return m
+
+
+def release_msg_to_bottle_state(m, field: str = 'release'):
+    """bottleflip_interfaces/ReleaseState of a measured release -> BottleState
+    (t from the pose stamp), or None for an empty message (all-zero pose and
+    stamp). Raises PoseError naming the field for a bad pose and ValueError
+    for NaN velocities or COM."""
+    from bottleflip_core.throw_outcome import BottleState
+    p, o, st = m.pose.pose.position, m.pose.pose.orientation, m.pose.header.stamp
+    if (p.x, p.y, p.z, o.x, o.y, o.z, o.w, st.sec, st.nanosec) == (0, 0, 0, 0, 0, 0, 1, 0, 0):
+        return None
+    return BottleState(pose_to_X(m.pose.pose, f'{field}.pose.pose'),
+                       np3(m.velocity.angular, f'{field}.velocity.angular'),
+                       np3(m.velocity.linear, f'{field}.velocity.linear'),
+                       np3(m.com_position, f'{field}.com_position'),
+                       stamp_to_sec(st, f'{field}.pose.header.stamp'))
+
+
+def throw_outcome_to_msg(out, stamp=None, seed: int = 0, frame_id: str = 'world'):
+    """A ThrowOutcomeData (bottleflip_core.throw_outcome) -> bottleflip_interfaces/
+    ThrowOutcome; release_actual carries the separation state (out.release)
+    with the flight time, flips, impact angle and velocity and landing point.
+    seed: the scene's seed (kept modulo 2^32)."""
+    from bottleflip_interfaces.msg import ThrowOutcome
+    m = ThrowOutcome()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.success, m.upright, m.on_target = bool(out.success), bool(out.upright), bool(out.on_target)
+    m.flip_angle, m.landing_error, m.tilt = float(out.flip_angle), float(out.landing_error), float(out.tilt)
+    m.settle_time, m.failure_reason = float(out.settle_time), str(out.failure_reason)
+    m.final_pose = X_to_pose(out.final_X_WB, 'outcome.final_X_WB')
+    m.release_actual = bottle_state_to_release_msg(out.release, out.flight_time, out, frame_id)
+    m.slip_translation, m.slip_rotation = float(out.slip_translation), float(out.slip_rotation)
+    m.flight_time = float(out.flight_time)
+    m.seed = int(seed) & 0xFFFFFFFF
+    return m
+
+
+def msg_to_throw_outcome(m):
+    """bottleflip_interfaces/ThrowOutcome -> ThrowOutcomeData with what the
+    message carries: the verdict, angles, errors, times, final pose, slip and
+    the release (separation) state; impact_angle from release_actual.
+    Not carried: flip_axis_W, first_impact_with and impact_state (only its
+    COM velocity, in release_actual.impact_velocity). The seed is m.seed.
+    Raises PoseError / ValueError naming the field for bad poses."""
+    from bottleflip_core.throw_outcome import ThrowOutcomeData
+    out = ThrowOutcomeData(success=bool(m.success), upright=bool(m.upright), on_target=bool(m.on_target),
+                           flip_angle=float(m.flip_angle), landing_error=float(m.landing_error),
+                           tilt=float(m.tilt), settle_time=float(m.settle_time),
+                           failure_reason=str(m.failure_reason),
+                           final_X_WB=pose_to_X(m.final_pose, 'outcome.final_pose'),
+                           flight_time=float(m.flight_time),
+                           slip_translation=float(m.slip_translation), slip_rotation=float(m.slip_rotation))
+    out.release = release_msg_to_bottle_state(m.release_actual, 'outcome.release_actual')
+    out.impact_angle = float(m.release_actual.impact_angle)
+    return out
+
+
+def joint_state_to_msg(names, q, qd=None, effort=None, stamp=None):
+    """Joint names, positions (rad | m), velocities (rad/s | m/s) and efforts
+    (N m | N), one per name (qd, effort optional) -> sensor_msgs/JointState.
+    Raises JointStateError naming the field for mismatched lengths."""
+    from sensor_msgs.msg import JointState
+    m = JointState()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.name = [str(n) for n in names]
+    for field, v in (('position', q), ('velocity', qd), ('effort', effort)):
+        if v is None:
+            continue
+        v = np.asarray(v, float).reshape(-1)
+        if len(v) != len(m.name):
+            raise JointStateError(f'joint_state.{field}: {len(v)} values for {len(m.name)} names')
+        setattr(m, field, v.tolist())
+    return m
+
+
+def msg_to_joint_state(m, field: str = 'joint_state') -> tuple:
+    """sensor_msgs/JointState -> (names, q, qd, effort) arrays in the message's
+    order (qd, effort None when the message has none). Raises
+    JointStateError naming the field for mismatched lengths, NaN or infinity."""
+    names = list(m.name)
+    out = [names]
+    for part in ('position', 'velocity', 'effort'):
+        v = np.array(getattr(m, part), float)
+        if part != 'position' and v.size == 0:
+            out.append(None)
+            continue
+        if v.size != len(names):
+            raise JointStateError(f'{field}.{part}: {v.size} values for {len(names)} names')
+        if not np.all(np.isfinite(v)):
+            raise JointStateError(f'{field}.{part}: contains NaN or infinity')
+        out.append(v)
+    return tuple(out)
+
+
+# ---- throw targets and joint states ---------------------------------------------
+class JointStateError(ValueError):
+    """A joint state message that cannot be used; the message names the field."""
+
+
+def pose_stamped_to_X(msg, field: str = 'pose', frame_id: str = 'world') -> np.ndarray:
+    """geometry_msgs/PoseStamped -> 4x4 in `frame_id`; raises PoseError naming
+    the field on another frame, NaN or a non-unit quaternion."""
+    fid = msg.header.frame_id
+    if fid != frame_id:
+        raise PoseError(f"{field}.header.frame_id: unknown frame '{fid}', expected '{frame_id}'")
+    return pose_to_X(msg.pose, f'{field}.pose')
+
+
+def target_from_msg(msg, field: str = 'target', frame_id: str = 'world') -> np.ndarray:
+    """geometry_msgs/PoseStamped of a target platform's top centre -> p_W (3,)
+    m. Checks the frame (must be `frame_id`) and the pose (finite, unit
+    quaternion); where a target may be is bottleflip_core.targets.check_target's
+    job. Raises PoseError naming the field."""
+    return pose_stamped_to_X(msg, field, frame_id)[:3, 3].copy()
+
+
+def position_to_pose_stamped(p, frame_id: str = 'world'):
+    """A position p (3,) m in `frame_id` (a target platform's top centre, a
+    cap) -> geometry_msgs/PoseStamped with the identity orientation."""
+    from geometry_msgs.msg import PoseStamped
+    m = PoseStamped()
+    m.header.frame_id = frame_id
+    m.pose.position = point(p)
+    m.pose.orientation.w = 1.0
+    return m
+
+
+def joint_state_to_q(msg, field: str = 'start', joint_names=None) -> np.ndarray | None:
+    """sensor_msgs/JointState -> positions (rad) of `joint_names` in that order
+    (default the 7 arm joints, ARM_JOINT_NAMES); other joints (fingers) are
+    ignored. An empty message -> None ("not given"). Raises JointStateError
+    naming the field on mismatched lengths, missing joints, NaN or infinity."""
+    from bottleflip_core.scenario import ARM_JOINT_NAMES
+    names = list(ARM_JOINT_NAMES if joint_names is None else joint_names)
+    if not msg.name and not msg.position:
+        return None
+    if len(msg.name) != len(msg.position):
+        raise JointStateError(f'{field}: {len(msg.name)} names but {len(msg.position)} positions')
+    have = list(msg.name)
+    missing = [j for j in names if j not in have]
+    if missing:
+        raise JointStateError(f'{field}: missing arm joints {missing}')
+    q = np.array([msg.position[have.index(j)] for j in names], float)
+    if not np.all(np.isfinite(q)):
+        raise JointStateError(f'{field}: joint positions contain NaN or infinity')
+    return q
+
+
+def q_to_joint_state(q, joint_names=None):
+    """Arm joint positions (rad) -> sensor_msgs/JointState (default names: the
+    7 arm joints, ARM_JOINT_NAMES), e.g. a request's start state."""
+    from bottleflip_core.scenario import ARM_JOINT_NAMES
+    return joint_state_to_msg(ARM_JOINT_NAMES if joint_names is None else joint_names, q)
+
+
+# ---- camera images, camera info, perception results --------------------------------
+# The image buffer layout is bottleflip_core.image_codec (tested without ROS).
+def stamp_to_sec(stamp, field: str = 'stamp') -> float:
+    """builtin_interfaces/Time -> s, on the clock of the stamp (sim time with
+    use_sim_time). Raises TimeError naming `field` for nanosec >= 1e9."""
+    return _checked_sec(stamp, field)
+
+
+def image_to_depth(msg) -> np.ndarray:
+    """sensor_msgs/Image (32FC1 m, or 16UC1 mm) -> HxW float32 depth (m along
+    the optical z), NaN where invalid. Raises image_codec.ImageFormatError."""
+    from bottleflip_core.image_codec import depth_to_numpy
+    return depth_to_numpy(msg.encoding, msg.height, msg.width, msg.step, msg.data, bool(msg.is_bigendian))
+
+
+def image_to_rgb(msg) -> np.ndarray:
+    """sensor_msgs/Image (rgb8, bgr8, rgba8, bgra8) -> HxWx3 uint8 RGB.
+    Raises image_codec.ImageFormatError."""
+    from bottleflip_core.image_codec import color_to_numpy
+    return color_to_numpy(msg.encoding, msg.height, msg.width, msg.step, msg.data)
+
+
+def depth_to_image(depth, stamp=None, frame_id: str = 'camera_optical'):
+    """HxW depth (m) -> sensor_msgs/Image 32FC1 little-endian (NaN stays NaN)."""
+    from sensor_msgs.msg import Image
+    from bottleflip_core.image_codec import depth_to_bytes
+    m = Image()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.encoding, m.height, m.width, m.step, data = depth_to_bytes(depth)
+    m.is_bigendian = False
+    m.data = data
+    return m
+
+
+def rgb_to_image(rgb, stamp=None, frame_id: str = 'camera_optical'):
+    """HxWx3 uint8 RGB -> sensor_msgs/Image rgb8."""
+    from sensor_msgs.msg import Image
+    from bottleflip_core.image_codec import color_to_bytes
+    m = Image()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.encoding, m.height, m.width, m.step, data = color_to_bytes(rgb)
+    m.data = data
+    return m
+
+
+def camera_info_to_model(msg, like=None):
+    """sensor_msgs/CameraInfo -> CameraModel: K and size from the message,
+    clipping range and depth noise from `like` (a CameraModel, e.g. the
+    scenario's; None = the CameraModel defaults). Raises ValueError naming the
+    bad field when the size is zero or fx, fy are not positive."""
+    from bottleflip_core.camera_model import CameraModel
+    K = np.asarray(msg.k, float).reshape(3, 3)
+    if msg.width == 0 or msg.height == 0 or not K[0, 0] > 0 or not K[1, 1] > 0:
+        raise ValueError(f'camera_info: size {msg.width}x{msg.height}, fx {K[0, 0]:g} '
+                         f'(needs a size > 0 and k[0], k[4] > 0)')
+    if like is None:
+        return CameraModel.from_K(K, msg.width, msg.height)
+    return CameraModel.from_K(K, msg.width, msg.height, near_m=like.near_m, far_m=like.far_m,
+                              noise_enabled=like.noise_enabled, sigma_base_m=like.sigma_base_m,
+                              sigma_quad_per_m=like.sigma_quad_per_m, dropout_fraction=like.dropout_fraction)
+
+
+def camera_model_to_info(model, stamp=None, frame_id: str = 'camera_optical'):
+    """CameraModel -> sensor_msgs/CameraInfo (plumb_bob, no distortion, P = [K | 0])."""
+    from sensor_msgs.msg import CameraInfo
+    m = CameraInfo()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.height, m.width = int(model.height), int(model.width)
+    m.distortion_model = 'plumb_bob'
+    m.d = [0.0] * 5
+    K = model.K
+    m.k = K.reshape(-1).tolist()
+    m.r = np.eye(3).reshape(-1).tolist()
+    m.p = [K[0, 0], 0.0, K[0, 2], 0.0, 0.0, K[1, 1], K[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0]
+    return m
+
+
+def pose_cov_to_msg(X, cov):
+    """4x4 pose and 6x6 covariance (m^2, rad^2; x, y, z, rot about x, y, z)
+    -> geometry_msgs/PoseWithCovariance."""
+    from geometry_msgs.msg import PoseWithCovariance
+    m = PoseWithCovariance()
+    m.pose = X_to_pose(X)
+    m.covariance = [float(v) for v in np.asarray(cov, float).reshape(-1)]
+    return m
+
+
+def msg_to_pose_cov(m, field: str = 'pose') -> tuple:
+    """geometry_msgs/PoseWithCovariance -> (4x4 pose, 6x6 covariance);
+    raises PoseError naming `field` for a bad pose."""
+    return pose_to_X(m.pose, f'{field}.pose'), np.array(m.covariance, float).reshape(6, 6)
+
+
+def cap_detection_to_msg(det, X_W_cap=None, cov=None, stamp=None, frame_id: str = 'world'):
+    """A perception CapDetection (status, message, cap_points, bottle_points,
+    tilt_rad, axis_W; world frame, m, rad) -> bottleflip_interfaces/CapDetection.
+    The cap pose (4x4 in world, 6x6 covariance) is filled when X_W_cap is
+    given; an infinite tilt is sent as NaN."""
+    from bottleflip_interfaces.msg import CapDetection
+    m = CapDetection()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.status = int(det.status)
+    m.message = det.message
+    m.cap_points = int(det.cap_points)
+    m.bottle_points = int(det.bottle_points)
+    m.tilt = float(det.tilt_rad) if math.isfinite(det.tilt_rad) else float('nan')
+    if det.axis_W is not None:
+        m.axis = vec3(det.axis_W)
+    if X_W_cap is not None:
+        m.cap = pose_cov_to_msg(X_W_cap, cov)
+    return m

@@ -85,12 +85,12 @@ def _fixed(name, parent, child, xyz, rpy=(0, 0, 0)):
 def gripper_xml(scenario: Scenario) -> str:
     """URDF fragment of the gripper, camera and TCP frames (attached to link 7)."""
     g = scenario.gripper
-    m_body = float(g.get('mass_kg', 1.2)) - 0.1
+    m_body = g.mass_kg - 0.1
     bx, by, bz = BODY_SIZE
     finger_m = 0.05
     finger_box_z = BODY_SIZE[2] + FINGER_LEN / 2
-    v_finger = float(g['speed_m_s']) / 2
-    f_max = float(g['max_force_n'])
+    v_finger = g.speed_m_s / 2
+    f_max = g.max_force_n
     cam = scenario.camera
     xml = _fixed('flange_joint', 'lbr_iiwa_link_7', GRIPPER_BODY, (0, 0, FLANGE_Z))
     xml += _link(GRIPPER_BODY, m_body, _box_inertia(m_body, bx, by, bz), com=(0, 0, bz / 2),
@@ -108,7 +108,7 @@ def gripper_xml(scenario: Scenario) -> str:
                              (FINGER_THICK, FINGER_DEPTH, FINGER_LEN))], color='0.15 0.15 0.15 1')
     xml += _fixed('tcp_joint', GRIPPER_BODY, TCP_FRAME, (0, 0, TCP_Z))
     xml += _link(TCP_FRAME, 0.001, (1e-8, 1e-8, 1e-8))
-    xml += _fixed('camera_joint', GRIPPER_BODY, CAMERA_FRAME, cam['xyz'], cam['rpy'])
+    xml += _fixed('camera_joint', GRIPPER_BODY, CAMERA_FRAME, cam.xyz, cam.rpy)
     xml += _link(CAMERA_FRAME, 0.001, (1e-8, 1e-8, 1e-8))
     return xml
 

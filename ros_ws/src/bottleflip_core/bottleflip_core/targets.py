@@ -1,45 +1,69 @@
-"""Checks of a throw target before any optimisation runs (no ROS).
+"""The one check of a throw target, before any optimisation runs (no ROS).
 
-Each check returns a reason a user can act on: which quantity, its value, and
-the allowed range.
+The limits are arguments: their one definition is the planner's settings
+(bottleflip_planner/config/planner.yaml, `targets:`), loaded by
+bottleflip_planner.planner_config. Each refusal gives a reason a user can act
+on: which quantity, its value, and the allowed range.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
-
-# Defaults; the planner node exposes them as parameters.
-MIN_TARGET_DISTANCE_M = 1.0     # DESIGN.md: the target platform is 1.0 m or more away
-MAX_TARGET_DISTANCE_M = 4.0     # beyond any arm's reach here; the release planner finds the real edge
-MAX_AZIMUTH_RAD = math.radians(90.0)
-MIN_TARGET_HEIGHT_M = -0.6
-MAX_TARGET_HEIGHT_M = 0.6
 
 
 class TargetError(ValueError):
     """The target is unusable; str(e) names the reason."""
 
 
-def check_target(p_W_target, min_distance_m=MIN_TARGET_DISTANCE_M, max_distance_m=MAX_TARGET_DISTANCE_M,
-                 max_azimuth_rad=MAX_AZIMUTH_RAD, min_height_m=MIN_TARGET_HEIGHT_M,
-                 max_height_m=MAX_TARGET_HEIGHT_M) -> dict:
-    """Validate the target platform's top centre p_W_target (world, m).
+@dataclass(frozen=True)
+class TargetLimits:
+    """Where a target platform top centre may be (world frame W, base at the
+    origin): horizontal distance from the base z-axis (m), azimuth about it
+    (rad, 0 = +x), height (m)."""
+
+    min_distance_m: float
+    max_distance_m: float
+    max_azimuth_rad: float
+    min_height_m: float
+    max_height_m: float
+
+    def __post_init__(self):
+        for k in ('min_distance_m', 'max_distance_m', 'max_azimuth_rad', 'min_height_m', 'max_height_m'):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f'target limits {k}: must be a finite number, got {v!r}')
+        if not 0.0 <= self.min_distance_m < self.max_distance_m:
+            raise ValueError(f'target limits: need 0 <= min_distance_m < max_distance_m, got '
+                             f'{self.min_distance_m} and {self.max_distance_m}')
+        if not 0.0 < self.max_azimuth_rad <= math.pi:
+            raise ValueError(f'target limits max_azimuth_rad: {self.max_azimuth_rad} not in (0, pi]')
+        if not self.min_height_m < self.max_height_m:
+            raise ValueError(f'target limits: need min_height_m < max_height_m, got '
+                             f'{self.min_height_m} and {self.max_height_m}')
+
+
+def check_target(p_W_target, limits: TargetLimits) -> dict:
+    """Validate the target platform's top centre p_W_target (world, m) against
+    `limits`.
 
     Returns {'distance': m, 'azimuth': rad}; raises TargetError with the reason:
-    'not finite', 'too close', 'too far', 'behind the robot', 'too low/high'."""
+    'not finite', 'behind the robot', 'too close', 'too far', 'height'."""
     p = np.asarray(p_W_target, float)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise TargetError(f'target position is not finite: {p.tolist()}')
     d = float(math.hypot(p[0], p[1]))
     az = math.atan2(p[1], p[0])
-    if abs(az) > max_azimuth_rad:
+    if abs(az) > limits.max_azimuth_rad:
         raise TargetError(f'target is behind the robot: azimuth {math.degrees(az):.1f} deg, allowed '
-                          f'[-{math.degrees(max_azimuth_rad):.0f}, {math.degrees(max_azimuth_rad):.0f}] deg')
-    if d < min_distance_m:
-        raise TargetError(f'target too close: {d:.3f} m from the base, allowed >= {min_distance_m:.2f} m')
-    if d > max_distance_m:
-        raise TargetError(f'target too far: {d:.3f} m from the base, allowed <= {max_distance_m:.2f} m')
-    if not min_height_m <= p[2] <= max_height_m:
-        raise TargetError(f'target height {p[2]:.3f} m outside [{min_height_m:.2f}, {max_height_m:.2f}] m')
+                          f'[-{math.degrees(limits.max_azimuth_rad):.0f}, '
+                          f'{math.degrees(limits.max_azimuth_rad):.0f}] deg')
+    if d < limits.min_distance_m:
+        raise TargetError(f'target too close: {d:.3f} m from the base, allowed >= {limits.min_distance_m:.2f} m')
+    if d > limits.max_distance_m:
+        raise TargetError(f'target too far: {d:.3f} m from the base, allowed <= {limits.max_distance_m:.2f} m')
+    if not limits.min_height_m <= p[2] <= limits.max_height_m:
+        raise TargetError(f'target height {p[2]:.3f} m outside [{limits.min_height_m:.2f}, '
+                          f'{limits.max_height_m:.2f}] m')
     return {'distance': d, 'azimuth': az}

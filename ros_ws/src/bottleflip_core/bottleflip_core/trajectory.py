@@ -1,19 +1,65 @@
-"""Joint trajectories as plain arrays, and their interpolation.
+"""Joint trajectories as plain arrays, their interpolation, and the timed
+gripper events that go with them.
 
 The planners produce knots (t, q, qd[, qdd]); the simulator's controller
 samples them at 1 kHz. Between knots: quintic Hermite when accelerations are
 given (continuous acceleration, what a computed-torque controller wants),
-cubic Hermite otherwise. No ROS import.
+cubic Hermite otherwise. A motion's gripper commands are `GripperEvent`s on
+the same time axis (s from the trajectory's start). No ROS import.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+# The gripper commands of a GripperEvent (GripperEvent.msg: OPEN=0, CLOSE=1).
+GRIPPER_COMMANDS = ('open', 'close')
+
 
 class TrajectoryError(ValueError):
-    """A malformed trajectory; the message names the point and the reason."""
+    """A malformed trajectory or gripper event; the message names the point
+    or field and the reason."""
+
+
+@dataclass(frozen=True)
+class GripperEvent:
+    """A timed gripper command on a trajectory's time axis (GripperEvent.msg).
+
+    time_from_start_s: s from the trajectory's start, finite, >= 0.
+    command: 'open' | 'close'.
+    width_m: OPEN: pad-to-pad opening to open to (m, 0 = the gripper's
+      maximum); CLOSE: ignored (the fingers close until the force is reached).
+    force_n: force limit (N, each jaw; 0 = the gripper's maximum).
+    is_release: the OPEN that releases the bottle in a throw.
+
+    Checked on construction (TrajectoryError naming the field); the limits of a
+    particular gripper (max width and force) are checked by the simulator."""
+
+    time_from_start_s: float
+    command: str
+    width_m: float = 0.0
+    force_n: float = 0.0
+    is_release: bool = False
+
+    def __post_init__(self):
+        for name in ('time_from_start_s', 'width_m', 'force_n'):
+            v = getattr(self, name)
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise TrajectoryError(f'gripper event: {name} must be a number, got {v!r}') from None
+            if not math.isfinite(v) or v < 0:
+                raise TrajectoryError(f'gripper event: {name} = {v} must be finite and >= 0')
+            object.__setattr__(self, name, v)
+        if self.command not in GRIPPER_COMMANDS:
+            raise TrajectoryError(f"gripper event: command {self.command!r} is not 'open' or 'close'")
+        if not isinstance(self.is_release, (bool, np.bool_)):
+            raise TrajectoryError(f'gripper event: is_release must be a bool, got {self.is_release!r}')
+        object.__setattr__(self, 'is_release', bool(self.is_release))
+        if self.is_release and self.command != 'open':
+            raise TrajectoryError('gripper event: is_release needs an open command')
 
 
 @dataclass

@@ -1,5 +1,9 @@
 # The default bottleflip scenario: the world as data (DESIGN.md "Physical defaults").
 # Frames: world at the robot base, z up (REP 103). SI units throughout.
+# This file is the ONE place of every scenario value: bottleflip_core/scenario.py
+# declares the sections' names, types and units but repeats no value. A user's
+# scenario file is merged over this one, so it only needs the fields it changes;
+# an unknown key or a wrong type is an error naming the field (e.g. bottle.mas_kg).
 robot:
   profile: iiwa7            # iiwa7 (default, the paper's arm) | iiwa14 (see profiles below)
   base_xyz: [0.0, 0.0, 0.0]
@@ -119,14 +123,3 @@ sim:
 success:
   upright_tolerance_deg: 10.0
   flip_tolerance_deg: 60.0
-
-planner:
-  # Release residual (bottleflip_planner/release_residual.py): the bottle's
-  # free flight minus the state the arm holds it in at the release instant,
-  # in the throw frame (along the horizontal throw direction, up, about the
-  # flip axis z x d). The planner commands the arm "planned - residual".
-  # Calibrated by bench/calibrate_release.py (bench/results/release_residual.json).
-  release_residual:
-    dv_along_m_s: 0.058
-    dv_up_m_s: -0.109
-    dw_flip_rad_s: 0.035

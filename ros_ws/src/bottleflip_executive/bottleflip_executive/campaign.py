@@ -87,7 +87,7 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
     from bottleflip_executive.throw_sequence import SequenceOptions, ThrowRequest, run_throw
     world = backend.world
     sc = backend.sc
-    opts = options or SequenceOptions(release_lead_s=float(sc.gripper.get('release_latency_s', 0.0)))
+    opts = options or SequenceOptions.for_scenario(sc)
     req = ThrowRequest(p_W_target=target, flips=flips, reset_scene=True, randomize_bottle=randomize, seed=seed)
     sim_t0 = world.t
     wall0 = time.perf_counter()
@@ -114,8 +114,7 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
     det = last.get('detection')
     X_WB0 = last.get('X_WB_initial')
     if det is not None and det.ok and X_WB0 is not None:
-        b = sc.bottle
-        p_cap_true = X_WB0[:3, 3] + X_WB0[:3, 2] * (b['cap_z_m'] + b['cap_length_m'] / 2)
+        p_cap_true = X_WB0[:3, 3] + X_WB0[:3, 2] * sc.bottle.cap_top_z_m
         rec['cap_error_m'] = float(np.linalg.norm(det.p_W_cap - p_cap_true))
     rec['release_planned'] = _release(rep.release_planned)
     ex = last.get('throw_execution')
@@ -127,7 +126,7 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
         if ex.release_actual is not None and plan is not None and 'throw_t_start' in last:
             dt = ex.release_actual.t - last['throw_t_start'] - plan.swing.t_release
         rec['release_error'] = release_error(rec['release_planned'], rec['release_actual'], dt,
-                                             float(sc.sim.get('gravity_m_s2', 9.81)))
+                                             sc.sim.gravity_m_s2)
         rec['slip_translation_m'] = float(ex.slip_translation) if _finite(ex.slip_translation) else None
         rec['slip_rotation_rad'] = float(ex.slip_rotation) if _finite(ex.slip_rotation) else None
         rec['max_tracking_error_rad'] = float(ex.max_tracking_error)

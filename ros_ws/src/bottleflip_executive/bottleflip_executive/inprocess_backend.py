@@ -12,14 +12,15 @@ import numpy as np
 from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.camera_pose import CameraPoseFromJoints
 from bottleflip_perception.cap_detector import detect_cap, load_detector_params
-from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario
+from bottleflip_core.scenario import FINGER_JOINT_NAMES, Scenario
 from bottleflip_sim.world import World
 
-from bottleflip_planner.grasp.grasp_plan import GraspInfeasible, plan_grasp
-from bottleflip_planner.kinematics.joint_move import joint_move
 from bottleflip_core.targets import TargetError
+from bottleflip_planner.grasp.grasp_plan import GraspInfeasible, plan_grasp
+from bottleflip_planner.planner_config import PlannerConfig
 from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
+from bottleflip_executive.throw_steps import observation_move
 
 # With the fingers closed on nothing the pads meet at the centre line; on the
 # 20 mm cap each pad stops ~10 mm out. Below this the grasp missed.
@@ -30,20 +31,18 @@ class InProcessBackend:
     """Backend of throw_sequence.run_throw on a World in this process."""
 
     def __init__(self, scenario: Scenario, world: World | None = None, gui: bool = False,
-                 release_open_width_m: float = 0.06):
+                 planner_config: PlannerConfig | None = None):
         self.sc = scenario
         self.world = world or World(scenario, gui=gui)
         self.cam_fk = CameraPoseFromJoints(scenario)
         self.shape = BottleShape.from_scenario(scenario)
         self.det_params = load_detector_params()
-        self.open_width = release_open_width_m
-        self.X_GB = None   # bottle in the TCP frame after the grasp (None: the nominal cap grasp)
+        self.planner_config = planner_config   # None: the packaged planner.yaml
         self.last = {}   # per-throw records for campaigns: grasp plan, executions, detection
 
     # -- steps -----------------------------------------------------------------
     def reset(self, request: ThrowRequest) -> dict:
         self.last = {}
-        self.X_GB = None
         try:
             target = self.sc.p_W_target if request.p_W_target is None else request.p_W_target
             res = self.world.reset(randomize=request.randomize_bottle, target_xyz=target, seed=request.seed)
@@ -56,14 +55,12 @@ class InProcessBackend:
         return self.world.arm_state()[0]
 
     def move_to_observe(self) -> None:
-        q = self.current_q()
-        if np.max(np.abs(q - self.sc.home_q)) > 0.01:
-            tr = joint_move(ARM_JOINT_NAMES, q, self.sc.home_q, self.sc.velocity_limits,
-                            self.sc.acceleration_limits, 0.4)
+        tr = observation_move(self.sc, self.current_q())
+        if tr is not None:
             r = self.world.execute(tr, [], is_throw=False)
             if not r.success:
                 raise PhaseFailed('observe', f'move to the observation pose failed: {r.message}')
-        self.world.step(int(0.2 * self.sc.sim['physics_rate_hz']))  # let the arm come to rest
+        self.world.step(int(0.2 * self.sc.sim.physics_rate_hz))  # let the arm come to rest
 
     def perceive(self) -> CapEstimate:
         rgb, depth, _X_WC_sim = self.world.render_camera()   # the sim's pose is not used
@@ -91,23 +88,19 @@ class InProcessBackend:
         fingers = [q[names.index(j)] for j in FINGER_JOINT_NAMES]
         if min(fingers) < MIN_GRIP_FINGER_M:
             raise PhaseFailed('grasp', f'fingers closed to {min(fingers) * 1e3:.1f} mm: the grasp missed the cap')
-        self.X_GB = g.X_GB
 
-    def plan_throw(self, p_W_target, flips, q_start):
+    def plan_throw(self, p_W_target, flips, q_start, X_GB):
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
         try:
-            plan = plan_throw(self.sc, p, flips, q_start, self.X_GB)
+            plan = plan_throw(self.sc, p, flips, q_start, X_GB, self.planner_config)
         except (TargetError, ThrowInfeasible) as e:
             raise PhaseFailed('plan_throw', str(e)) from None
         self.last['throw_plan'] = plan
         return plan
 
-    def execute_throw(self, plan, release_lead_s: float):
-        t_open = max(0.0, plan.swing.t_release - release_lead_s)
-        events = [{'time_from_start': t_open, 't': t_open, 'command': 'open', 'width_m': self.open_width,
-                   'force_n': 0.0, 'is_release': True}]
+    def execute_throw(self, plan, gripper_events: list):
         self.last['throw_t_start'] = self.world.t     # sim time the swing starts (records)
-        r = self.world.execute(plan.swing.traj, events, is_throw=True, flips=plan.release.flips)
+        r = self.world.execute(plan.swing.traj, list(gripper_events), is_throw=True, flips=plan.release.flips)
         self.last['throw_execution'] = r
         if not r.success and r.outcome is None:
             raise PhaseFailed('swing', f'swing execution failed: {r.message}')

@@ -4,9 +4,12 @@ observe -> perceive -> plan grasp -> grasp + lift -> plan throw -> swing +
 timed release -> wait for the landing -> report.
 
 A backend performs each step: `InProcessBackend` (inprocess_backend.py) calls
-the libraries and a PyBullet World directly (campaigns, tests); the executive
-node's backend calls the ROS services of the other nodes. Both share this
-sequencer, so the logic a campaign measures is the logic the ROS stack runs.
+the libraries and a PyBullet World directly (campaigns, tests); `RosBackend`
+(ros_backend.py, the executive node's) calls the ROS services of the other
+nodes. Both share this sequencer, and it hands both the same inputs: the
+grasp's bottle-in-gripper pose X_GB goes to the throw planner, and the
+release event (open command `release_lead_s` before the planned release) is
+timed here. So the logic a campaign measures is the logic the ROS stack runs.
 No ROS import.
 """
 from __future__ import annotations
@@ -17,6 +20,8 @@ from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
+
+from bottleflip_core.trajectory import GripperEvent
 
 PHASES = ['reset', 'observe', 'perceive', 'plan_grasp', 'grasp', 'plan_throw', 'swing', 'landing', 'done']
 
@@ -64,14 +69,21 @@ class ThrowReport:
 
 
 class ThrowBackend(Protocol):
+    """The steps; each raises PhaseFailed(phase, reason) when it fails.
+    Frames: world W; joints in ARM_JOINT_NAMES order, rad."""
+
     def reset(self, request: ThrowRequest) -> dict: ...
     def move_to_observe(self) -> None: ...
     def perceive(self) -> CapEstimate: ...
     def current_q(self) -> np.ndarray: ...
+    # -> a grasp plan with .X_GB: bottle in the TCP frame once grasped (4x4, m)
     def plan_grasp(self, cap: CapEstimate, q_start: np.ndarray): ...
     def execute_grasp(self, grasp_plan) -> None: ...
-    def plan_throw(self, p_W_target: np.ndarray, flips: int, q_start: np.ndarray): ...
-    def execute_throw(self, throw_plan, release_lead_s: float): ...
+    # -> a throw plan with .release (ReleaseState), .info (dict), .t_release (s on its trajectory)
+    def plan_throw(self, p_W_target: np.ndarray | None, flips: int, q_start: np.ndarray,
+                   X_GB: np.ndarray | None): ...
+    # -> an execution with .outcome (None if no landing was reported)
+    def execute_throw(self, throw_plan, gripper_events: list): ...
 
 
 @dataclass
@@ -82,6 +94,23 @@ class SequenceOptions:
     # bench/bench_sim.py and the scenario's gripper.release_latency_s).
     release_lead_s: float = 0.0
     max_cap_std_m: float = 0.005            # refuse to grasp on a worse estimate
+    release_open_width_m: float = 0.06      # finger opening commanded at release, m
+
+    @classmethod
+    def for_scenario(cls, scenario, release_lead_s: float | None = None, **kw) -> 'SequenceOptions':
+        """Options whose release lead is the scenario's gripper.release_latency_s
+        (s) unless release_lead_s >= 0 is given; other fields from `kw`."""
+        if release_lead_s is None or release_lead_s < 0:
+            release_lead_s = scenario.gripper.release_latency_s
+        return cls(release_lead_s=float(release_lead_s), **kw)
+
+
+def release_event(t_release_s: float, release_lead_s: float, open_width_m: float) -> GripperEvent:
+    """The gripper event that lets the bottle go: open to open_width_m (m),
+    commanded release_lead_s before the planned release instant t_release_s
+    (s on the swing trajectory's time axis; never before its start)."""
+    t_open = max(0.0, float(t_release_s) - float(release_lead_s))
+    return GripperEvent(t_open, 'open', float(open_width_m), 0.0, is_release=True)
 
 
 def run_throw(backend: ThrowBackend, request: ThrowRequest, options: SequenceOptions | None = None,
@@ -139,13 +168,16 @@ def run_throw(backend: ThrowBackend, request: ThrowRequest, options: SequenceOpt
         done('grasp', t0)
 
         t0 = phase('plan_throw')
-        throw_plan = backend.plan_throw(request.p_W_target, request.flips, backend.current_q())
+        # the bottle as this grasp holds it, planned from the perceived cap
+        throw_plan = backend.plan_throw(request.p_W_target, request.flips, backend.current_q(),
+                                        getattr(grasp, 'X_GB', None))
         rep.release_planned = getattr(throw_plan, 'release', None)
         rep.plan_info = dict(getattr(throw_plan, 'info', {}) or {})
         done('plan_throw', t0)
 
         t0 = phase('swing')
-        execution = backend.execute_throw(throw_plan, opt.release_lead_s)
+        events = [release_event(throw_plan.t_release, opt.release_lead_s, opt.release_open_width_m)]
+        execution = backend.execute_throw(throw_plan, events)
         rep.execution = execution
         rep.outcome = getattr(execution, 'outcome', None)
         done('swing', t0)

@@ -23,26 +23,23 @@ from bottleflip_core.rotations import rotation_from_rotvec
 
 @dataclass
 class BottleShape:
-    """Bottle primitives in the bottle frame B (m)."""
+    """Bottle primitives in the bottle frame B (m); values from the scenario."""
 
-    body_radius: float = 0.03
-    body_length: float = 0.14
-    neck_radius: float = 0.03
-    neck_z: float = 0.14
-    cap_radius: float = 0.01
-    cap_length: float = 0.04
-    cap_z: float = 0.17
+    body_radius: float
+    body_length: float
+    neck_radius: float
+    neck_z: float
+    cap_radius: float
+    cap_length: float
+    cap_z: float
 
     @classmethod
     def from_scenario(cls, scenario) -> 'BottleShape':
-        """Shape from scenario.bottle (same fields and defaults as the simulator)."""
+        """Shape from scenario.bottle (the fields the simulator builds the bottle from)."""
         b = scenario.bottle
-        return cls(body_radius=float(b['body_radius_m']), body_length=float(b['body_length_m']),
-                   neck_radius=float(b.get('neck_radius_m', b['body_radius_m'])),
-                   neck_z=float(b.get('neck_z_m', b['body_length_m'])),
-                   cap_radius=float(b.get('cap_radius_m', 0.01)),
-                   cap_length=float(b.get('cap_length_m', 0.04)),
-                   cap_z=float(b.get('cap_z_m', 0.17)))
+        return cls(body_radius=b.body_radius_m, body_length=b.body_length_m,
+                   neck_radius=b.neck_radius_m, neck_z=b.neck_z_m, cap_radius=b.cap_radius_m,
+                   cap_length=b.cap_length_m, cap_z=b.cap_z_m)
 
     @property
     def cap_top_z(self) -> float:

@@ -52,9 +52,9 @@ class PerceptionScene:
                          for i in range(p.getNumJoints(self.robot, physicsClientId=c))}
             for n in FINGER_JOINT_NAMES:
                 p.resetJointState(self.robot, self._jid[n], fingers_m, physicsClientId=c)
-        for key in ('start_platform', 'target_platform'):
-            bodies.create_platform(c, self.sc.raw[key]['center_xyz'], self.sc.raw[key]['size_xyz'])
-        bodies.create_floor(c, self.sc.raw['floor']['z_m'])
+        for platform in (self.sc.start_platform, self.sc.target_platform):
+            bodies.create_platform(c, platform.center_xyz, platform.size_xyz)
+        bodies.create_floor(c, self.sc.floor.z_m)
         self.bottle = bodies.create_bottle(c, self.sc, self.sc.p_W_start)
         self.X_WB = X_from(p=self.sc.p_W_start)
         self.set_q(self.sc.home_q)

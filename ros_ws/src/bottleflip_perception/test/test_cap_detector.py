@@ -189,7 +189,7 @@ def test_home_view_sees_the_whole_bottle(scene, params):
     """The scenario's camera mount: from home_q the bottle at each corner of
     the +-random_xy_offset_m square is fully inside the image (not at the
     border) and its cap is seen."""
-    a = float(scene.sc.bottle['random_xy_offset_m'])
+    a = scene.sc.bottle.random_xy_offset_m
     for dx, dy in ((-a, -a), (-a, a), (a, -a), (a, a)):
         scene.place_upright(dx, dy, 0.0)
         _, depth = scene.render(noise=False)

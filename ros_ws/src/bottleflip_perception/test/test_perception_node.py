@@ -21,7 +21,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
 
-from bottleflip_perception.image_codec import depth_to_bytes  # noqa: E402
+from bottleflip_core.image_codec import depth_to_bytes  # noqa: E402
 from bottleflip_core.scenario import ARM_JOINT_NAMES  # noqa: E402
 
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -132,4 +132,13 @@ def test_node_detects_reports_bad_and_stale(ros):
     assert _wait(node, got, n + 1)
     assert got['det'][-1].status == CapDetection.STALE_INPUT, got['det'][-1].message
     assert 'stale' in got['det'][-1].message
+    # A malformed stamp (nanosec >= 1e9): the frame is dropped with a warning, the node keeps running.
+    n = len(got['det'])
+    img = Image()
+    img.header.stamp.sec, img.header.stamp.nanosec = int(t + 5.0), 1_500_000_000
+    img.encoding, img.height, img.width, img.step, img.data = depth_to_bytes(depth)
+    pubs['depth'].publish(img)
+    for _ in range(20):
+        rclpy.spin_once(node, timeout_sec=0.05)
+    assert len(got['det']) == n
     assert proc.poll() is None

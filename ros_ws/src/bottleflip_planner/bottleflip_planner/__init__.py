@@ -1,3 +1,5 @@
 """bottleflip planner: release state (`release`), swing (`swing`), grasp
-(`grasp`) and kinematics (`kinematics`), with `throw_planner` joining release
-and swing; `planner_node` is the ROS adapter. No ROS in the libraries."""
+(`grasp`) and kinematics (`kinematics`); `throw_planner` joins release and
+swing, `planner_config` loads config/planner.yaml (every planner setting,
+once), `planner_services` is the node's ROS-free core and `planner_node` the
+ROS adapter."""

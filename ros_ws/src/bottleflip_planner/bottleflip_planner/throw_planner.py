@@ -1,40 +1,28 @@
 """/plan_throw as a library: release state, then the swing, with fallbacks.
 
-Stage 1 is the arm-aware release planner (release_arm.plan_release_arm:
+Stage 1 is the arm-aware release planner (release.arm_nlp.plan_release_arm:
 the release pose and twist must come from a joint configuration and joint
 velocity within the limits); stage 2 the swing (swing.plan_swing). One flip
 is near the edge of what the iiwa 7 can do, so several release settings are
-tried in order of robustness, and the first that also yields a swing wins.
-Used by the planner node and the in-process backend alike. No ROS import.
+tried in order of robustness (planner.yaml `throw.attempts`), and the first
+that also yields a swing wins. The target is checked once, against
+planner.yaml's `targets`, and the release residual is applied here, once
+(`plan_swing_for_release`). Used by the planner node and the in-process
+backend alike. No ROS import.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from bottleflip_planner.release.flight_nlp import ReleaseInfeasible, plan_release
+from bottleflip_core.targets import TargetError, check_target
+from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
 from bottleflip_planner.release.arm_nlp import plan_release_arm
+from bottleflip_planner.release.flight_nlp import ReleaseInfeasible
 from bottleflip_planner.release.residual import ReleaseResidual, commanded_release
 from bottleflip_planner.swing.swing_nlp import SwingInfeasible, SwingOptions, plan_swing
-from bottleflip_core.targets import TargetError, check_target
-
-# Attempts: (name, arm-aware?, release options, swing options). With the
-# release residual compensated (release_residual.py) one flip needs 95-97 % of
-# the joint velocity limits at release; the swing may run at 97.5 % (the
-# simulated controller only brakes above 100 %). The first attempt plans a
-# 306 deg flip (2 deg more than ARM_DEFAULTS' margin): over 200 throws it
-# removed the flips ending just under the 300 deg bound (6 of 200 with 304
-# deg first) at the same success rate. The last aims at the window centre.
-_SWING = {'velocity_fraction': 0.975}
-RELEASE_ATTEMPTS = (
-    ('arm vf 0.97 flip 306', True, {'velocity_fraction': 0.97, 'flip_margin_rad': math.radians(54.0)},
-     _SWING),
-    ('arm vf 0.97', True, {'velocity_fraction': 0.97}, _SWING),
-    ('arm vf 0.97 centred', True, {'velocity_fraction': 0.97, 'impact_bias_rad': 0.0}, _SWING),
-)
 
 
 class ThrowInfeasible(ValueError):
@@ -43,34 +31,55 @@ class ThrowInfeasible(ValueError):
 
 @dataclass
 class ThrowPlan:
-    release: object            # ReleaseState
-    swing: object              # SwingPlan
+    release: object            # ReleaseState: the bottle's planned free flight (world)
+    swing: object              # SwingPlan: the arm's trajectory, releasing at swing.t_release
     info: dict = field(default_factory=dict)
 
+    @property
+    def t_release(self) -> float:
+        """Release instant on the swing trajectory's time axis, s."""
+        return float(self.swing.t_release)
 
-def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, attempts=RELEASE_ATTEMPTS,
-               max_time_s: float = 20.0) -> ThrowPlan:
+
+def plan_swing_for_release(scenario, q_start, release, X_GB=None, residual: ReleaseResidual | None = None,
+                           options: SwingOptions | None = None):
+    """The swing from rest at q_start (7 arm joints, rad) that makes the
+    bottle (held with X_GB, bottle in the TCP frame, 4x4, m; None = nominal
+    cap grasp) fly as `release` (ReleaseState, world): the arm is commanded
+    the held state `release - residual` (residual None = planner.yaml's).
+    Raises SwingInfeasible."""
+    if residual is None:
+        residual = default_planner_config().release_residual
+    return plan_swing(scenario, q_start, commanded_release(release, residual), X_GB, options)
+
+
+def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: PlannerConfig | None = None,
+               max_time_s: float | None = None) -> ThrowPlan:
     """Plan a throw to the target platform's top centre p_W_target (world, m)
     from rest at q_start (7 arm joints, rad) holding the bottle with X_GB
-    (bottle in the TCP frame, 4x4; None = nominal cap grasp).
+    (bottle in the TCP frame, 4x4; None = nominal cap grasp). config: the
+    planner settings (None = the packaged planner.yaml); max_time_s: wall-time
+    budget over the attempts (None = config.max_plan_time_s).
 
     Raises TargetError (bad target), ThrowInfeasible (no plan, with reasons)."""
     t0 = time.perf_counter()
-    check_target(p_W_target)
+    cfg = config or default_planner_config()
+    budget = cfg.max_plan_time_s if max_time_s is None else float(max_time_s)
+    check_target(p_W_target, cfg.targets)
     p = np.asarray(p_W_target, float)
     reasons = []
     release_time = swing_time = 0.0
-    residual = ReleaseResidual.from_scenario(scenario)
-    for name, arm, opts, swing_opts in attempts:
-        if time.perf_counter() - t0 > max_time_s:
-            reasons.append(f'{name}: skipped, planning time budget {max_time_s:.0f} s used up')
+    swing_budget = {} if cfg.swing_max_cpu_time_s is None else {'max_cpu_time_s': cfg.swing_max_cpu_time_s}
+    for attempt in cfg.attempts:
+        name = attempt.name
+        if time.perf_counter() - t0 > budget:
+            reasons.append(f'{name}: skipped, planning time budget {budget:.0f} s used up')
             break
         t1 = time.perf_counter()
         try:
-            if arm:
-                rs = plan_release_arm(scenario, p, flips, options={**opts, 'release_residual': residual})
-            else:
-                rs = plan_release(scenario, p, flips, opts)
+            rs = plan_release_arm(scenario, p, flips, options={**attempt.release_options(),
+                                                                'release_residual': cfg.release_residual,
+                                                                'target_limits': cfg.targets})
         except ReleaseInfeasible as e:
             release_time += time.perf_counter() - t1
             reasons.append(f'{name}: release {e}')
@@ -78,9 +87,9 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, attempts=RE
         t2 = time.perf_counter()
         release_time += t2 - t1
         try:
-            # the arm is commanded the held state that makes the bottle fly as rs
-            sw = plan_swing(scenario, q_start, commanded_release(rs, residual), X_GB,
-                            SwingOptions(**swing_opts) if swing_opts else None)
+            sw = plan_swing_for_release(scenario, q_start, rs, X_GB, cfg.release_residual,
+                                        SwingOptions(velocity_fraction=attempt.swing_velocity_fraction,
+                                                     **swing_budget))
         except SwingInfeasible as e:
             swing_time += time.perf_counter() - t2
             reasons.append(f'{name}: swing {e}')
@@ -94,4 +103,4 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, attempts=RE
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
 
 
-__all__ = ['plan_throw', 'ThrowPlan', 'ThrowInfeasible', 'TargetError', 'RELEASE_ATTEMPTS']
+__all__ = ['plan_throw', 'plan_swing_for_release', 'ThrowPlan', 'ThrowInfeasible', 'TargetError']

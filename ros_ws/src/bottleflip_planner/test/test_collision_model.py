@@ -35,7 +35,7 @@ def test_spheres_cover_every_mesh_vertex(setup):
 
 def test_bottle_spheres_cover_the_body_cylinder(setup):
     sc, _, _, cm = setup
-    r, L = sc.bottle['body_radius_m'], sc.bottle['body_length_m']
+    r, L = sc.bottle.body_radius_m, sc.bottle.body_length_m
     sph = [s for s in cm.spheres if s.group == 'bottle']
     pts = [np.array([r * np.cos(a), r * np.sin(a), z]) for a in np.linspace(0, 2 * np.pi, 12)
            for z in np.linspace(0, L, 15)]

@@ -102,16 +102,16 @@ def test_open_fingers_clear_cap_and_body(model, nominal):
 
 def test_gripper_events_wait_for_the_fingers(sc, nominal):
     ev = nominal.gripper_events
-    assert [e['command'] for e in ev] == ['open', 'close']
-    assert all(e['is_release'] is False for e in ev)
-    assert ev[0]['t'] == 0.0 and ev[0]['width_m'] == pytest.approx(0.08)
-    assert ev[1]['t'] == pytest.approx(nominal.t_close) and ev[1]['width_m'] == pytest.approx(0.02)
-    assert ev[1]['force_n'] == pytest.approx(sc.gripper['grip_force_n'])
+    assert [e.command for e in ev] == ['open', 'close']
+    assert all(e.is_release is False for e in ev)
+    assert ev[0].time_from_start_s == 0.0 and ev[0].width_m == pytest.approx(0.08)
+    assert ev[1].time_from_start_s == pytest.approx(nominal.t_close) and ev[1].width_m == pytest.approx(0.02)
+    assert ev[1].force_n == pytest.approx(sc.gripper.grip_force_n)
     # Opening from closed (0.08 m at 0.42 m/s) is done before the descent.
-    assert nominal.segments['descent'][0] >= 0.08 / sc.gripper['speed_m_s']
+    assert nominal.segments['descent'][0] >= 0.08 / sc.gripper.speed_m_s
     # The lift starts only after the fingers could travel 0.08 -> 0.02 m.
     wait = nominal.segments['lift'][0] - nominal.t_close
-    assert wait >= (0.08 - 0.02) / sc.gripper['speed_m_s'] + 0.1
+    assert wait >= (0.08 - 0.02) / sc.gripper.speed_m_s + 0.1
 
 
 def test_lift_goes_straight_up(model, nominal):
@@ -176,8 +176,7 @@ def test_bad_inputs_raise_with_reasons(sc, kwargs, words):
 
 def test_unreachable_platform_raises(sc):
     """A start platform moved 1.6 m away: the bottle on it is out of reach."""
-    far = sc.copy()
-    far.raw['start_platform']['center_xyz'] = [1.6, 0.0, 0.0]
+    far = sc.with_overrides({'start_platform': {'center_xyz': [1.6, 0.0, 0.0]}})
     with pytest.raises(GraspInfeasible, match='unreachable'):
         plan_grasp(far, np.array([1.6, 0.0, CAP_TOP_Z_B]), sc.home_q,
                    options=GraspOptions(seed=1))

@@ -9,9 +9,9 @@ from bottleflip_core.scenario import load_scenario
 
 SC = load_scenario()
 X_GB = default_X_GB()
-M = SC.bottle['mass_kg']
-P_BCM = np.array([0, 0, SC.bottle['com_z_m']])
-I_BCM = np.diag(SC.bottle['inertia_com_kg_m2'])
+M = SC.bottle.mass_kg
+P_BCM = np.array([0, 0, SC.bottle.com_z_m])
+I_BCM = np.diag(SC.bottle.inertia_com_kg_m2)
 R_WG_DOWN = np.diag([1.0, -1.0, -1.0])     # TCP pointing down, bottle upright below it
 Z3 = np.zeros(3)
 

@@ -80,7 +80,7 @@ def test_rnea_with_bottle_matches_pinocchio_with_appended_inertia(setup):
     m2 = model.copy()
     fr = model.frames[model.getFrameId(rm.TCP_FRAME)]
     b = sc.bottle
-    Ib = pin.Inertia(b['mass_kg'], np.array([0, 0, b['com_z_m']]), np.diag(b['inertia_com_kg_m2']))
+    Ib = pin.Inertia(b.mass_kg, np.array([0, 0, b.com_z_m]), np.diag(b.inertia_com_kg_m2))
     m2.inertias[fr.parentJoint] += (fr.placement * pin.SE3(X_GB[:3, :3], X_GB[:3, 3])).act(Ib)
     d2, d = m2.createData(), model.createData()
     f = kin_b.inverse_dynamics()

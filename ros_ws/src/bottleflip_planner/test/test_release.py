@@ -128,8 +128,9 @@ def test_arm_aware_release_is_produced_by_the_arm():
     assert np.linalg.norm(V.linear - rs.meta['v_WG']) < 1e-6
     assert np.linalg.norm(V.angular - rs.meta['w_WG']) < 1e-6
     # the arm holds the commanded state; the bottle flies with rs = commanded + residual
-    from bottleflip_planner.release.residual import ReleaseResidual, throw_frame
-    res = ReleaseResidual.from_scenario(SC)
+    from bottleflip_planner.planner_config import default_planner_config
+    from bottleflip_planner.release.residual import throw_frame
+    res = default_planner_config().release_residual     # what plan_release_arm uses by default
     _, a = throw_frame(rs.v_WBcm)
     assert np.linalg.norm(rs.w_WB - res.dw_flip_rad_s * a - V.angular) < 1e-6
     ratio = float(np.max(np.abs(qd) / SC.velocity_limits))

@@ -21,7 +21,7 @@ def _release_from_joints(model, q, qd):
     X_WG = d.oMf[fid].homogeneous
     V = pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
     X_WB = X_WG @ X_GB
-    p_cm = X_WB[:3, :3] @ [0, 0, SC.bottle['com_z_m']] + X_WB[:3, 3]
+    p_cm = X_WB[:3, :3] @ [0, 0, SC.bottle.com_z_m] + X_WB[:3, 3]
     return ReleaseState(X_WB=X_WB, w_WB=V.angular.copy(), v_WBcm=V.linear + np.cross(V.angular, p_cm - X_WG[:3, 3]),
                         p_WBcm=p_cm, flight_time=0.0)
 
@@ -49,6 +49,6 @@ def test_arm_side_backflip_throw_lands_at_the_platform_height():
     assert np.max(np.abs(qd) / SC.velocity_limits) <= 0.85 + 1e-6
     T = rel.flight_time
     p = rel.p_WBcm + rel.v_WBcm * T + 0.5 * np.array([0, 0, -9.81]) * T * T
-    assert abs(p[2] - SC.bottle['com_z_m']) < 1e-4 and abs(p[1]) < 1e-4 and abs(p[0] - D) < 1e-4
+    assert abs(p[2] - SC.bottle.com_z_m) < 1e-4 and abs(p[1]) < 1e-4 and abs(p[0] - D) < 1e-4
     # Backflip: w . (e_z x v) < 0 (the top rotates back towards the robot).
     assert np.dot(rel.w_WB, np.cross([0, 0, 1.0], rel.v_WBcm)) < 0

@@ -4,7 +4,10 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
+from bottleflip_planner.planner_config import (PlannerConfigError, default_planner_config,
+                                               packaged_config_path, parse_planner_config)
 from bottleflip_planner.release import residual as RR
 from bottleflip_core.release_state import ReleaseState
 from bottleflip_core.scenario import load_scenario
@@ -71,12 +74,14 @@ def test_bad_residuals_are_refused(kwargs, match):
         RR.ReleaseResidual(**kwargs)
 
 
-def test_scenario_residual_and_unknown_field():
-    res = RR.ReleaseResidual.from_scenario(SC)
-    assert not res.is_zero()        # the default scenario carries the calibration
-    bad = load_scenario(overrides={'planner': {'release_residual': {'dv_sideways': 0.1}}})
-    with pytest.raises(ValueError, match='unknown field'):
-        RR.ReleaseResidual.from_scenario(bad)
+def test_planner_config_residual_and_unknown_field():
+    res = default_planner_config().release_residual
+    assert not res.is_zero()        # planner.yaml carries the calibration
+    with open(packaged_config_path()) as f:
+        raw = yaml.safe_load(f)
+    raw['release_residual']['dv_sideways'] = 0.1
+    with pytest.raises(PlannerConfigError, match='release_residual.dv_sideways'):
+        parse_planner_config(raw)
 
 
 def test_no_horizontal_velocity_is_refused():

@@ -26,7 +26,7 @@ def make_release(p_cm=(0.6, 0.0, 0.3), speed=1.5, elevation_deg=45.0, w_y=-4.0, 
     c, s = np.cos(np.radians(tilt_deg)), np.sin(np.radians(tilt_deg))
     X = np.eye(4)
     X[:3, :3] = [[c, 0, s], [0, 1, 0], [-s, 0, c]]
-    X[:3, 3] = np.asarray(p_cm) - X[:3, :3] @ [0, 0, SC.bottle['com_z_m']]
+    X[:3, 3] = np.asarray(p_cm) - X[:3, :3] @ [0, 0, SC.bottle.com_z_m]
     a = np.radians(elevation_deg)
     return ReleaseState(X_WB=X, w_WB=np.array([0.0, w_y, 0.0]),
                         v_WBcm=speed * np.array([np.cos(a), 0.0, np.sin(a)]),
@@ -61,7 +61,7 @@ def _independent_check(model, plan, dt=0.001):
     m_b = model.copy()
     fr = model.frames[model.getFrameId(rm.TCP_FRAME)]
     b = SC.bottle
-    Ib = pin.Inertia(b['mass_kg'], np.array([0, 0, b['com_z_m']]), np.diag(b['inertia_com_kg_m2']))
+    Ib = pin.Inertia(b.mass_kg, np.array([0, 0, b.com_z_m]), np.diag(b.inertia_com_kg_m2))
     m_b.inertias[fr.parentJoint] += (fr.placement * pin.SE3(X_GB[:3, :3], X_GB[:3, 3])).act(Ib)
     d, d_b = model.createData(), m_b.createData()
     fid = model.getFrameId(rm.TCP_FRAME)
@@ -85,8 +85,8 @@ def _independent_check(model, plan, dt=0.001):
             V = pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
             A = pin.getFrameClassicalAcceleration(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
             F, n = grasp_wrench_G(d.oMf[fid].rotation, A.linear, V.angular, A.angular, X_GB,
-                                  b['mass_kg'], np.array([0, 0, b['com_z_m']]),
-                                  np.diag(b['inertia_com_kg_m2']))
+                                  b.mass_kg, np.array([0, 0, b.com_z_m]),
+                                  np.diag(b.inertia_com_kg_m2))
             out['grasp'] = max(out['grasp'], grasp_utilisation(F, n, cap).max())
     return out
 
@@ -124,7 +124,7 @@ def test_release_state_is_met(model, plans):
         assert np.abs(X_WB[:3, 3] - rel.X_WB[:3, 3]).max() < 1e-4
         assert np.abs(X_WB[:3, 2] - rel.X_WB[:3, 2]).max() < 1e-4
         assert np.abs(np.abs(X_WB[:3, 1] @ rel.X_WB[:3, 1]) - 1) < 1e-6
-        p_cm = X_WB[:3, :3] @ [0, 0, SC.bottle['com_z_m']] + X_WB[:3, 3]
+        p_cm = X_WB[:3, :3] @ [0, 0, SC.bottle.com_z_m] + X_WB[:3, 3]
         v_cm = V.linear + np.cross(V.angular, p_cm - X_WG[:3, 3])
         assert np.abs(v_cm - rel.v_WBcm).max() < 1e-3
         assert np.abs(V.angular - rel.w_WB).max() < 1e-3
@@ -176,8 +176,8 @@ def test_release_pitch_torque_is_bounded_independently(model, plans):
         V = pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
         A = pin.getFrameClassicalAcceleration(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
         _, n_G = grasp_wrench_G(d.oMf[fid].rotation, A.linear, V.angular, A.angular, X_GB,
-                                float(b['mass_kg']), np.array([0, 0, b['com_z_m']]),
-                                np.diag(b['inertia_com_kg_m2']))
+                                b.mass_kg, np.array([0, 0, b.com_z_m]),
+                                np.diag(b.inertia_com_kg_m2))
         assert abs(n_G[1]) <= OPTS.release_pitch_torque_max_nm + 0.01, n_G
         checked += 1
     assert checked >= 1, 'no plan had an unloaded release'

@@ -1,1 +1,2 @@
-"""bottleflip simulator: scenario, robot model, PyBullet world (no ROS) and the sim node."""
+"""bottleflip simulator: the PyBullet world (scene, controller, gripper, trajectory
+execution, throw outcome, camera; no ROS) and the sim node."""

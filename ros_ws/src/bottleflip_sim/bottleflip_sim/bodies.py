@@ -23,59 +23,39 @@ PLATFORM_RGBA = (0.55, 0.45, 0.35, 1.0)
 FLOOR_RGBA = (0.8, 0.8, 0.8, 1.0)
 
 
-def bottle_geometry(scenario) -> dict:
-    """Bottle primitive shapes in the bottle frame B (m), from scenario.bottle.
-
-    Returns dict with body_radius, body_length (cylinder z_B 0..body_length),
-    neck_radius, neck_z (sphere centre), cap_radius, cap_length, cap_z
-    (cylinder centre), com_z, mass (kg) and inertia (Ixx, Iyy, Izz about COM, kg m^2)."""
-    b = scenario.bottle
-    return dict(
-        body_radius=float(b['body_radius_m']),
-        body_length=float(b['body_length_m']),
-        neck_radius=float(b.get('neck_radius_m', b['body_radius_m'])),
-        neck_z=float(b.get('neck_z_m', b['body_length_m'])),
-        cap_radius=float(b.get('cap_radius_m', 0.01)),
-        cap_length=float(b.get('cap_length_m', 0.04)),
-        cap_z=float(b.get('cap_z_m', 0.17)),
-        com_z=float(b['com_z_m']),
-        mass=float(b['mass_kg']),
-        inertia=tuple(float(v) for v in b['inertia_com_kg_m2']),
-    )
-
-
 def create_bottle(client: int, scenario, pos_W, quat_W_xyzw=(0.0, 0.0, 0.0, 1.0)) -> int:
     """Create the bottle multibody; returns its PyBullet body id.
 
     pos_W: position of the bottle-frame origin B (base-disc centre) in world, m.
     quat_W_xyzw: orientation of B in world (PyBullet order x, y, z, w).
-    Compound shape: body cylinder (z_B 0..body_length), neck sphere, cap
-    cylinder. COM at z_B = com_z_m, diagonal inertia about the COM from the
-    scenario, friction/restitution from scenario.bottle, zero damping."""
-    g = bottle_geometry(scenario)
+    Compound shape from scenario.bottle (BottleSpec, m): body cylinder
+    (z_B 0..body_length_m), neck sphere centred at neck_z_m, cap cylinder
+    centred at cap_z_m. COM at z_B = com_z_m, diagonal inertia about the COM
+    (kg m^2), friction/restitution from scenario.bottle, zero damping."""
+    b = scenario.bottle
+    com_z, mass = float(b.com_z_m), float(b.mass_kg)
     shapes = [p.GEOM_CYLINDER, p.GEOM_SPHERE, p.GEOM_CYLINDER]
-    radii = [g['body_radius'], g['neck_radius'], g['cap_radius']]
-    lengths = [g['body_length'], 0.0, g['cap_length']]
-    frames = [[0, 0, g['body_length'] / 2], [0, 0, g['neck_z']], [0, 0, g['cap_z']]]
+    radii = [float(b.body_radius_m), float(b.neck_radius_m), float(b.cap_radius_m)]
+    lengths = [float(b.body_length_m), 0.0, float(b.cap_length_m)]
+    frames = [[0, 0, float(b.body_length_m) / 2], [0, 0, float(b.neck_z_m)], [0, 0, float(b.cap_z_m)]]
     col = p.createCollisionShapeArray(shapeTypes=shapes, radii=radii, lengths=lengths,
                                       collisionFramePositions=frames,
                                       physicsClientId=client)
     vis = p.createVisualShapeArray(shapeTypes=shapes, radii=radii, lengths=lengths,
                                    visualFramePositions=frames,
                                    physicsClientId=client)
-    com_B = [0.0, 0.0, g['com_z']]
-    body = p.createMultiBody(baseMass=g['mass'], baseCollisionShapeIndex=col,
+    com_B = [0.0, 0.0, com_z]
+    body = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col,
                              baseVisualShapeIndex=vis,
                              basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1],
                              baseInertialFramePosition=com_B,
                              baseInertialFrameOrientation=[0, 0, 0, 1],
                              physicsClientId=client)
-    b = scenario.bottle
-    p.changeDynamics(body, -1, mass=g['mass'], localInertiaDiagonal=list(g['inertia']),
-                     lateralFriction=float(b.get('friction', 0.8)),
-                     restitution=float(b.get('restitution', 0.0)),
-                     rollingFriction=float(b.get('rolling_friction_m', 0.0)),
-                     spinningFriction=float(b.get('spinning_friction_m', 0.0)),
+    p.changeDynamics(body, -1, mass=mass, localInertiaDiagonal=[float(v) for v in b.inertia_com_kg_m2],
+                     lateralFriction=float(b.friction),
+                     restitution=float(b.restitution),
+                     rollingFriction=float(b.rolling_friction_m),
+                     spinningFriction=float(b.spinning_friction_m),
                      linearDamping=0.0, angularDamping=0.0,
                      physicsClientId=client)
     for i, rgba in enumerate((BOTTLE_BODY_RGBA, BOTTLE_NECK_RGBA, BOTTLE_CAP_RGBA)):
@@ -87,7 +67,7 @@ def create_bottle(client: int, scenario, pos_W, quat_W_xyzw=(0.0, 0.0, 0.0, 1.0)
     X_WB = np.eye(4)
     X_WB[:3, :3] = np.asarray(p.getMatrixFromQuaternion(quat_W_xyzw)).reshape(3, 3)
     X_WB[:3, 3] = np.asarray(pos_W, float)
-    set_bottle_state(client, body, X_WB, np.zeros(3), np.zeros(3), com_z=g['com_z'])
+    set_bottle_state(client, body, X_WB, np.zeros(3), np.zeros(3), com_z=com_z)
     return body
 
 

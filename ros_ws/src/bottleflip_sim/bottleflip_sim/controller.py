@@ -64,8 +64,10 @@ class JointController:
         self.model = pinocchio_model(scenario, fingers_m=None)
         self.data = self.model.createData()
         names = ARM_JOINT_NAMES + FINGER_JOINT_NAMES
-        self._iq = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in names])
-        self._iv = np.array([self.model.joints[self.model.getJointId(n)].idx_v for n in names])
+        # Where the arm + finger joints (ARM_JOINT_NAMES + FINGER_JOINT_NAMES
+        # order) sit in the model's configuration and velocity vectors.
+        self.q_index = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in names])
+        self.v_index = np.array([self.model.joints[self.model.getJointId(n)].idx_v for n in names])
         self._j7 = self.model.getJointId(ARM_JOINT_NAMES[-1])
         self._inertia_j7 = self.model.inertias[self._j7].copy()
         self._X_J7_G = self.model.frames[self.model.getFrameId(TCP_FRAME)].placement
@@ -90,12 +92,12 @@ class JointController:
                          q_fingers: np.ndarray, qd_fingers: np.ndarray) -> np.ndarray:
         """Arm torques (N m) realising qdd (rad/s^2) at (q, qd), fingers at rest
         relative to the hand, payload included."""
-        iq, iv = self._iq, self._iv
+        iq, iv = self.q_index, self.v_index
         self._q[iq[:7]], self._q[iq[7:]] = q, q_fingers
         self._v[iv[:7]], self._v[iv[7:]] = qd, qd_fingers
         self._a[iv[:7]] = qdd        # finger entries stay 0
         tau = pin.rnea(self.model, self.data, self._q, self._v, self._a)
-        return np.asarray(tau)[self._iv[:7]]
+        return np.asarray(tau)[self.v_index[:7]]
 
     def disable_default_motors(self) -> None:
         """PyBullet gives every joint a velocity motor (target 0); switch them

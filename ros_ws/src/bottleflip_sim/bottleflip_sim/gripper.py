@@ -38,14 +38,15 @@ class GripperCommand:
 class Gripper:
     """Controls the two finger joints of the robot in PyBullet."""
 
-    def __init__(self, client: int, robot: int, finger_joint_indices: list, gripper_cfg: dict):
+    def __init__(self, client: int, robot: int, finger_joint_indices: list, spec):
+        """spec: the scenario's GripperSpec (max_force_n N, max_width_m m, speed_m_s m/s)."""
         self.client = client
         self.robot = robot
         self.fingers = list(finger_joint_indices)
-        self.max_force_n = float(gripper_cfg['max_force_n'])
-        self.max_width_m = min(float(gripper_cfg['max_width_m']), 2 * FINGER_MAX_TRAVEL)
+        self.max_force_n = float(spec.max_force_n)
+        self.max_width_m = min(float(spec.max_width_m), 2 * FINGER_MAX_TRAVEL)
         # speed_m_s is the opening speed of both fingers together.
-        self.finger_speed_m_s = float(gripper_cfg['speed_m_s']) / 2.0
+        self.finger_speed_m_s = float(spec.speed_m_s) / 2.0
         self.command = GripperCommand('open', self.max_width_m, self.max_force_n)
         self._coupling = p.createConstraint(
             robot, self.fingers[0], robot, self.fingers[1], jointType=p.JOINT_GEAR,

@@ -12,14 +12,16 @@ release (z_W x v_h / |.|), sign then chosen so that the flip angle is >= 0.
 
 Frames: W world (z up); B bottle frame (origin at the base-disc centre). SI
 units (m, rad, s). Pure functions plus one small state machine; no PyBullet,
-no ROS.
+no ROS. The data it produces (BottleState, ThrowOutcomeData) are contracts
+in bottleflip_core.throw_outcome, imported here for the sim's callers.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
+
+from bottleflip_core.throw_outcome import BottleState, ThrowOutcomeData
 
 # The bottle must stay below the settle thresholds this long to count as at rest (s).
 SETTLE_HOLD_S = 0.1
@@ -28,53 +30,6 @@ MIN_HORIZONTAL_SPEED_M_S = 1e-3
 
 FAILURE_REASONS = ('no_release', 'dropped_before_release', 'hit_robot', 'missed_platform',
                    'fell_over', 'wrong_flip_count', 'not_settled')
-
-
-@dataclass
-class BottleState:
-    """Bottle state at one instant, world frame: X_WB (4x4, m), w_WB (rad/s),
-    v_WBcm (COM velocity, m/s), p_WBcm (COM position, m), t (sim time, s)."""
-
-    X_WB: np.ndarray
-    w_WB: np.ndarray
-    v_WBcm: np.ndarray
-    p_WBcm: np.ndarray
-    t: float = 0.0
-
-
-@dataclass
-class ThrowOutcomeData:
-    """Result of one throw (see ThrowOutcome.msg). Angles rad, lengths m, times s."""
-
-    success: bool = False
-    upright: bool = False
-    on_target: bool = False
-    flip_angle: float = 0.0
-    landing_error: float = float('nan')
-    tilt: float = float('nan')
-    settle_time: float = float('nan')
-    failure_reason: str = ''
-    final_X_WB: np.ndarray = field(default_factory=lambda: np.eye(4))
-    flight_time: float = float('nan')
-    release: BottleState | None = None
-    flip_axis_W: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    first_impact_with: str = ''
-    slip_translation: float = float('nan')
-    slip_rotation: float = float('nan')
-    # Last free-flight state before the first impact, and the bottle axis'
-    # signed tilt past upright about the flip axis then (rad, + = over-rotated,
-    # leading edge first; the convention of ReleaseState.impact_angle).
-    impact_state: BottleState | None = None
-    impact_angle: float = float('nan')
-
-    def summary(self) -> str:
-        """One line for logs."""
-        verdict = 'SUCCESS' if self.success else f'FAIL({self.failure_reason})'
-        return (f'{verdict} flip={math.degrees(self.flip_angle):.1f}deg '
-                f'tilt={math.degrees(self.tilt):.1f}deg landing_error={self.landing_error:.3f}m '
-                f'on_target={self.on_target} upright={self.upright} '
-                f'flight={self.flight_time:.3f}s settle={self.settle_time:.3f}s '
-                f'impact={self.first_impact_with or "-"}')
 
 
 # ---- pure functions -----------------------------------------------------------
@@ -186,13 +141,13 @@ class ThrowMonitor:
     def __init__(self, scenario, target_center_W: np.ndarray, target_size_xyz: np.ndarray,
                  flips: int = 1):
         s = scenario.sim
-        self.settle_speed = float(s['settle_speed_m_s'])
-        self.settle_omega = float(s['settle_omega_rad_s'])
-        self.max_flight_s = float(s['max_flight_time_s'])
-        self.max_settle_s = float(s['max_settle_time_s'])
-        self.upright_tol = math.radians(float(scenario.raw['success']['upright_tolerance_deg']))
-        self.flip_tol = math.radians(float(scenario.raw['success']['flip_tolerance_deg']))
-        self.radius = float(scenario.bottle['body_radius_m'])
+        self.settle_speed = float(s.settle_speed_m_s)
+        self.settle_omega = float(s.settle_omega_rad_s)
+        self.max_flight_s = float(s.max_flight_time_s)
+        self.max_settle_s = float(s.max_settle_time_s)
+        self.upright_tol = math.radians(float(scenario.success.upright_tolerance_deg))
+        self.flip_tol = math.radians(float(scenario.success.flip_tolerance_deg))
+        self.radius = float(scenario.bottle.body_radius_m)
         self.target_center = np.asarray(target_center_W, float)
         self.target_size = np.asarray(target_size_xyz, float)
         self.flips = int(flips)

@@ -39,9 +39,9 @@ def test_intrinsics_from_scenario(model):
     sc = load_scenario()
     K = model.K
     assert K.shape == (3, 3)
-    assert abs(K[0, 0] - sc.camera['fx']) < 1e-12 and abs(K[1, 2] - sc.camera['cy']) < 1e-12
-    assert (model.width, model.height) == (sc.camera['width'], sc.camera['height'])
-    assert abs(model.sigma_quad_per_m - sc.camera['depth_noise']['sigma_quad_per_m']) < 1e-12
+    assert abs(K[0, 0] - sc.camera.fx) < 1e-12 and abs(K[1, 2] - sc.camera.cy) < 1e-12
+    assert (model.width, model.height) == (sc.camera.width, sc.camera.height)
+    assert abs(model.sigma_quad_per_m - sc.camera.depth_noise.sigma_quad_per_m) < 1e-12
 
 
 def test_project_deproject_round_trip(model):

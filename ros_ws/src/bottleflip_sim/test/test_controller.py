@@ -5,6 +5,7 @@ import os
 import sys
 
 import numpy as np
+from arm_ik import tcp_ik  # bench/tools (root conftest.py)
 import pybullet as p
 import pytest
 
@@ -129,12 +130,12 @@ def test_grip_force_at_most_the_limit_and_fingers_symmetric(world):
                                                        physicsClientId=world.client))
     f_right = sum(cp[9] for cp in p.getContactPoints(world.bottle, world.robot, -1, right,
                                                         physicsClientId=world.client))
-    f_max = world.sc.gripper['max_force_n']
+    f_max = world.sc.gripper.max_force_n
     assert 0.8 * f_max < f_left < 1.05 * f_max               # squeezes with the commanded 80 N
     assert 0.8 * f_max < f_right < 1.05 * f_max
     q_f, _ = world.gripper.state()
     assert abs(q_f[0] - q_f[1]) < 5e-4                         # jaws coupled (< 0.5 mm asymmetry)
-    assert abs(world.gripper.width() - 2 * world.sc.bottle['cap_radius_m']) < 1e-3
+    assert abs(world.gripper.width() - 2 * world.sc.bottle.cap_radius_m) < 1e-3
 
 
 def test_fingers_open_at_the_gripper_speed(world):
@@ -146,7 +147,7 @@ def test_fingers_open_at_the_gripper_speed(world):
     while world.gripper.width() < 0.02 + 0.95 * 0.06 and world.t - t0 < 1.0:
         world.step()
     t_open = world.t - t0
-    t_ideal = 0.95 * 0.06 / world.sc.gripper['speed_m_s']      # 0.136 s at 0.42 m/s
+    t_ideal = 0.95 * 0.06 / world.sc.gripper.speed_m_s      # 0.136 s at 0.42 m/s
     assert t_ideal * 0.95 < t_open < t_ideal * 1.2
     world.step(300)
     assert abs(world.gripper.width() - 0.08) < 1e-3
@@ -177,11 +178,11 @@ def test_controller_dynamics_equal_the_simulated_robot(world):
 
 
 def test_ik_helper_reaches_the_pose_in_the_simulated_robot(world):
-    """solve_tcp_ik (Pinocchio) vs. PyBullet's TCP link after executing the answer: < 1 mm."""
+    """tcp_ik (the planner's Pinocchio IK) vs. PyBullet's TCP link after executing the answer: < 1 mm."""
     world.reset()
     X_target = world.X_WG()
     X_target[:3, 3] += [0.05, 0.08, -0.06]
-    q, pos_err, rot_err = world.solve_tcp_ik(X_target)
+    q, pos_err, rot_err = tcp_ik(world.sc, X_target, world.arm_state()[0])
     assert pos_err < 1e-4 and rot_err < 1e-3
     q0, _ = world.arm_state()
     import test_world

@@ -116,7 +116,7 @@ def test_monitor_no_release_when_bottle_never_leaves():
     while not mon.done and t < 10:
         t += dt
         mon.update(BottleState(_X(), np.zeros(3), np.zeros(3), np.zeros(3), t), dt, {'robot'})
-    assert mon.done and t < float(SC.sim['max_flight_time_s']) + 0.01
+    assert mon.done and t < float(SC.sim.max_flight_time_s) + 0.01
     assert mon.outcome().failure_reason == 'no_release'
 
 

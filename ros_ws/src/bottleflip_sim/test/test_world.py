@@ -4,12 +4,13 @@ next to each assertion."""
 import math
 
 import numpy as np
+from arm_ik import tcp_ik  # bench/tools (root conftest.py)
 import pytest
 
 from bottleflip_core.camera_model import deproject, project
 from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
-from bottleflip_core.trajectory import JointTrajectoryData
-from bottleflip_sim.world import World, WorldError, _inv
+from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData, TrajectoryError
+from bottleflip_sim.world import World, WorldError
 
 G_W = np.array([0.0, 0.0, -9.81])
 # Grasp orientation: z_G down, x_G (closing) along -x_W, y_G along +y_W.
@@ -48,13 +49,13 @@ def grasp_and_lift(w, hold_s=0.2, lift_z=0.35):
     def X_WG(dz):
         return _X(R_WG_DOWN, X_WB[:3, 3] + [0, 0, dz])
     q0, _ = w.arm_state()
-    q_pre, e1, _ = w.solve_tcp_ik(X_WG(0.28), q0)
-    q_g, e2, _ = w.solve_tcp_ik(X_WG(0.18), q_pre)
-    q_up, e3, _ = w.solve_tcp_ik(X_WG(lift_z), q_g)
+    q_pre, e1, _ = tcp_ik(w.sc, X_WG(0.28), q0)
+    q_g, e2, _ = tcp_ik(w.sc, X_WG(0.18), q_pre)
+    q_up, e3, _ = tcp_ik(w.sc, X_WG(lift_z), q_g)
     assert max(e1, e2, e3) < 1e-4
     tr = rest_to_rest([(0.0, q0), (1.0, q_pre), (1.8, q_g), (2.3, q_g), (3.1, q_up),
                        (3.1 + hold_s, q_up)])
-    res = w.execute(tr, [(0.0, 'open', 0.08, 80.0, False), (1.85, 'close', 0.0, 80.0, False)])
+    res = w.execute(tr, [GripperEvent(0.0, 'open', 0.08, 80.0), GripperEvent(1.85, 'close', 0.0, 80.0)])
     assert res.success, res.message
     return res, q_up
 
@@ -63,7 +64,7 @@ def test_free_flight_follows_the_parabola_within_1mm(world):
     world.reset()
     X = _X(_Ry(0.3), [1.0, 0.8, 0.5])
     s0 = world.spawn_free_bottle(X, [0.5, 8.0, 0.3], [2.0, 0.0, 2.0])
-    I = np.diag(world.sc.bottle['inertia_com_kg_m2'])
+    I = np.diag(world.sc.bottle.inertia_com_kg_m2)
     L0 = s0.X_WB[:3, :3] @ I @ s0.X_WB[:3, :3].T @ s0.w_WB
     world.step(500)
     s = world.bottle_state()
@@ -91,7 +92,7 @@ def test_upright_bottle_at_rest_stays_upright(world):
 def test_tipped_bottle_falls_only_past_its_balance_angle(world, tilt_deg, falls):
     """Balance angle atan(r / com_z) = atan(0.03 / 0.03) = 45 deg."""
     world.reset()
-    r = world.sc.bottle['body_radius_m']
+    r = world.sc.bottle.body_radius_m
     th = math.radians(tilt_deg)
     # Rest on the base edge at +x_B: that edge point sits on the platform top.
     p = world.target_center + np.array([-r * math.cos(th), 0.0, r * math.sin(th)])
@@ -132,7 +133,7 @@ def simple_throw(w):
     dq = q_b - q_a
     tr = JointTrajectoryData(ARM_JOINT_NAMES, t, q_a + np.outer(shape, dq), np.outer(dshape, dq),
                              np.outer(ddshape, dq))
-    return w.execute(tr, [(0.38, "open", 0.06, 80.0, True)], is_throw=True)
+    return w.execute(tr, [GripperEvent(0.38, 'open', 0.06, 80.0, is_release=True)], is_throw=True)
 
 
 def test_same_seed_replays_within_1mm(world):
@@ -152,9 +153,9 @@ def test_camera_deprojects_cap_top_within_2mm(world):
     rgb, depth, X_WC = world.render_camera(noise=False)
     model = world.camera_model
     assert rgb.shape == (model.height, model.width, 3) and depth.shape == (model.height, model.width)
-    cap_top_B = [0.0, 0.0, world.sc.bottle['cap_z_m'] + world.sc.bottle['cap_length_m'] / 2, 1.0]
+    cap_top_B = [0.0, 0.0, world.sc.bottle.cap_top_z_m, 1.0]
     p_W = (world.bottle_pose() @ cap_top_B)[:3]
-    p_C = (_inv(X_WC) @ np.r_[p_W, 1.0])[:3]
+    p_C = (np.linalg.inv(X_WC) @ np.r_[p_W, 1.0])[:3]
     u, v = project(p_C, model)
     ui, vi = int(round(float(u))), int(round(float(v)))
     assert 0 <= ui < model.width and 0 <= vi < model.height
@@ -183,11 +184,13 @@ def test_bad_trajectories_rejected_and_world_keeps_working(world):
     for expect, tr in cases.items():
         res = world.execute(tr, [])
         assert not res.success and expect in res.message, (expect, res.message)
-    bad_events = {
-        "is not 'open'": [(0.1, 'squeeze', 0.0, 10.0, False)],
-        'force_n': [(0.1, 'close', 0.0, 200.0, False)],
-        'time_from_start': [(float('nan'), 'open', 0.05, 10.0, False)],
-        'needs an open': [(0.1, 'close', 0.0, 50.0, True)],
+    bad_events = {     # against this gripper's limits, or not a GripperEvent
+        'force_n 200.0 outside [0, 80.0] N': [GripperEvent(0.1, 'close', 0.0, 200.0)],
+        'width_m 0.5 outside': [GripperEvent(0.1, 'open', 0.5, 10.0)],
+        'gripper event 1: expected a GripperEvent, got tuple': [GripperEvent(0.1, 'open'),
+                                                                (0.2, 'open', 0.05, 10.0, False)],
+        'more than one is_release': [GripperEvent(0.1, 'open', is_release=True),
+                                     GripperEvent(0.2, 'open', is_release=True)],
     }
     for expect, ev in bad_events.items():
         res = world.execute(good, ev)
@@ -220,7 +223,7 @@ def test_bad_resets_rejected_and_world_unchanged(world):
     info = world.reset(target_xyz=[2.0, 0.5, 0.1], randomize=True, seed=3)
     assert np.allclose(world.target_center, [2.0, 0.5, 0.1])
     d = info['X_WB'][:2, 3] - world.start_center[:2]
-    assert np.all(np.abs(d) <= world.sc.bottle['random_xy_offset_m'] + 1e-12)
+    assert np.all(np.abs(d) <= world.sc.bottle.random_xy_offset_m + 1e-12)
     world.step(200)   # bottle rests on the start platform
     assert np.linalg.norm(world.bottle_pose()[:3, 3] - info['X_WB'][:3, 3]) < 1e-3
     assert np.allclose(world.reset(randomize=True, seed=3)['X_WB'], info['X_WB'])
@@ -259,8 +262,8 @@ def test_throw_without_a_grasp_is_dropped_before_release(world):
     q0, _ = world.arm_state()
     q1 = q0.copy()
     q1[1] -= 0.3                          # lift the empty gripper away
-    res = world.execute(rest_to_rest([(0.0, q0), (1.0, q1)]), [(0.5, 'open', 0.08, 80.0, True)],
-                        is_throw=True)
+    res = world.execute(rest_to_rest([(0.0, q0), (1.0, q1)]),
+                        [GripperEvent(0.5, 'open', 0.08, 80.0, is_release=True)], is_throw=True)
     assert res.success
     assert res.outcome.failure_reason == 'dropped_before_release'
     assert math.isnan(res.slip_translation)
@@ -273,11 +276,11 @@ def test_spawned_one_flip_throw_is_judged(world, over_deg, reason):
     (leading edge first) stands (DESIGN.md, 'measured warning')."""
     world.reset()
     T = 0.7
-    p_land_cm = world.target_center + [0.0, 0.0, world.sc.bottle['com_z_m']]
+    p_land_cm = world.target_center + [0.0, 0.0, world.sc.bottle.com_z_m]
     p0_cm = p_land_cm + [-0.75, 0.0, 0.3]
     v = (p_land_cm - p0_cm - 0.5 * G_W * T * T) / T
     w_y = (2 * math.pi + math.radians(over_deg)) / T
-    X = _X(np.eye(3), p0_cm - [0.0, 0.0, world.sc.bottle['com_z_m']])
+    X = _X(np.eye(3), p0_cm - [0.0, 0.0, world.sc.bottle.com_z_m])
     world.spawn_free_bottle(X, [0.0, w_y, 0.0], v)
     out = world.run_until_settled()
     assert out.failure_reason == reason, out.summary()
@@ -285,3 +288,22 @@ def test_spawned_one_flip_throw_is_judged(world, over_deg, reason):
     assert abs(math.degrees(out.flip_angle) - (360 + over_deg)) < 1.0
     assert abs(math.degrees(out.impact_angle) - over_deg) < 1.5   # last flight step before contact
     assert out.success == (reason == '')
+
+
+def test_gripper_event_checks_its_fields_on_construction():
+    """One event type, validated where it is built: each bad field is named."""
+    cases = {"command 'squeeze' is not 'open' or 'close'": dict(command='squeeze'),
+             'time_from_start_s = nan must be finite': dict(time_from_start_s=float('nan')),
+             'time_from_start_s = -0.1 must be finite and >= 0': dict(time_from_start_s=-0.1),
+             'width_m = inf': dict(width_m=float('inf')),
+             'force_n must be a number': dict(force_n='strong'),
+             'is_release needs an open command': dict(command='close', is_release=True),
+             'is_release must be a bool': dict(is_release='yes')}
+    for expect, bad in cases.items():
+        kw = dict(time_from_start_s=0.1, command='open', width_m=0.05, force_n=10.0, is_release=False)
+        kw.update(bad)
+        with pytest.raises(TrajectoryError, match=expect.replace('(', r'\(')):
+            GripperEvent(**kw)
+    e = GripperEvent(1, 'close', force_n=np.float64(20))
+    assert (e.time_from_start_s, e.width_m, e.force_n, e.is_release) == (1.0, 0.0, 20.0, False)
+    assert all(type(v) is float for v in (e.time_from_start_s, e.width_m, e.force_n))

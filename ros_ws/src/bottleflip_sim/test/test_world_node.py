@@ -21,6 +21,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectoryPoint  # noqa: E402
 
+from bottleflip_interfaces.msg import GripperEvent  # noqa: E402
 from bottleflip_interfaces.srv import ExecuteTrajectory, ResetScene  # noqa: E402
 from bottleflip_core.camera_model import CameraModel  # noqa: E402
 from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario  # noqa: E402
@@ -81,6 +82,10 @@ def test_node_services_topics_and_shutdown(ros):
     bad.target_pose.position.x = 0.3
     r = _call(reset, bad)
     assert not r.success and 'target_pose' in r.message
+    bad = ResetScene.Request()
+    bad.bottle_pose.position.x = float('nan')
+    r = _call(reset, bad)
+    assert not r.success and 'bottle_pose: contains NaN' in r.message
     good = ResetScene.Request()
     good.randomize_bottle, good.seed = True, 4
     good.target_pose.position.x, good.target_pose.position.y = 1.7, 0.2
@@ -90,8 +95,14 @@ def test_node_services_topics_and_shutdown(ros):
 
     bad_traj = ExecuteTrajectory.Request()
     bad_traj.trajectory.joint_names = ['nope']
-    r = _call(execute, bad_traj)
+    r = _call(execute, bad_traj)                                     # rejected by the converter
+    assert not r.success and 'no points' in r.message
+    bad_traj.trajectory.points.append(JointTrajectoryPoint(positions=[0.0]))
+    r = _call(execute, bad_traj)                                     # rejected by the world
     assert not r.success and 'joint names' in r.message
+    bad_traj.gripper_events.append(GripperEvent(command=7))
+    r = _call(execute, bad_traj)
+    assert not r.success and 'gripper event 0: command 7' in r.message
 
     q0 = load_scenario().home_q
     req = ExecuteTrajectory.Request()
@@ -126,30 +137,3 @@ def test_node_services_topics_and_shutdown(ros):
     assert proc.returncode == 0, log
     assert 'Traceback' not in log, log
 
-
-def test_message_conversions_round_trip():
-    from geometry_msgs.msg import Pose
-    from bottleflip_interfaces.msg import GripperEvent
-    from trajectory_msgs.msg import JointTrajectory
-    from bottleflip_sim.sim_node import (X_from_pose, event_from_msg, pose_from_X, stamp_from_sim,
-                                         trajectory_from_msg)
-    c, s = np.cos(0.7), np.sin(0.7)
-    X = np.array([[c, -s, 0, 0.5], [s, c, 0, -0.2], [0, 0, 1, 0.1], [0, 0, 0, 1.0]])
-    assert np.abs(X_from_pose(pose_from_X(X)) - X).max() < 1e-12
-    assert X_from_pose(Pose()) is None                      # all-zero position: default
-    st = stamp_from_sim(12.3456789)
-    assert st.sec == 12 and abs(st.nanosec - 345678900) <= 1
-    msg = JointTrajectory()
-    msg.joint_names = ARM_JOINT_NAMES
-    for t in (0.0, 0.25):
-        pt = JointTrajectoryPoint()
-        pt.positions = [t] * 7
-        pt.time_from_start.sec, pt.time_from_start.nanosec = 0, int(t * 1e9)
-        msg.points.append(pt)
-    tr = trajectory_from_msg(msg)
-    assert tr.qd is None and np.allclose(tr.t, [0.0, 0.25]) and tr.q.shape == (2, 7)
-    ev = GripperEvent(command=GripperEvent.OPEN, width_m=0.05, force_n=20.0, is_release=True)
-    ev.time_from_start.nanosec = 500_000_000
-    e = event_from_msg(ev)
-    assert (e.command, e.width_m, e.force_n, e.is_release) == ('open', 0.05, 20.0, True)
-    assert abs(e.time_from_start - 0.5) < 1e-12

@@ -30,7 +30,7 @@ import pinocchio as pin
 
 from bottleflip_core import robot_model as rm
 from bottleflip_core.scenario import ARM_JOINT_NAMES, Scenario
-from bottleflip_core.trajectory import JointTrajectoryData, quintic_hermite
+from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData, quintic_hermite
 
 from bottleflip_planner.kinematics.ik import fk, solve_ik
 
@@ -89,13 +89,12 @@ class GraspOptions:
 @dataclass
 class GraspPlan:
     """A grasp motion. traj: arm joints ARM_JOINT_NAMES (t s, q rad, qd rad/s,
-    qdd rad/s^2); gripper_events: [{'t', 'command', 'width_m', 'force_n',
-    'is_release'}] on traj's time axis; q_post_grasp: (7,) rad at the end of
-    the lift; X_GB: bottle in the TCP frame as grasped (4x4, m); t_close: s,
+    qdd rad/s^2); gripper_events: [GripperEvent] on traj's time axis;
+    q_post_grasp: (7,) rad at the end of the lift; X_GB: bottle in the TCP frame as grasped (4x4, m); t_close: s,
     time of the close command; solve_time: s (wall clock)."""
 
     traj: JointTrajectoryData
-    gripper_events: list      # dicts; 't' == 'time_from_start' (s)
+    gripper_events: list      # [GripperEvent]
     q_post_grasp: np.ndarray
     X_GB: np.ndarray
     t_close: float
@@ -113,13 +112,11 @@ class GraspPlan:
 def bottle_geometry(scenario: Scenario) -> dict:
     """Bottle profile from the scenario (bottle frame B, m)."""
     b = scenario.bottle
-    cap_len = float(b.get('cap_length_m', 0.04))
-    cap_z = float(b.get('cap_z_m', 0.17))
+    cap_len, cap_z = b.cap_length_m, b.cap_z_m
     return {
-        'body_r': float(b['body_radius_m']), 'body_len': float(b['body_length_m']),
-        'neck_r': float(b.get('neck_radius_m', b['body_radius_m'])),
-        'neck_z': float(b.get('neck_z_m', b['body_length_m'])),
-        'cap_r': float(b.get('cap_radius_m', 0.01)), 'cap_z0': cap_z - cap_len / 2,
+        'body_r': b.body_radius_m, 'body_len': b.body_length_m,
+        'neck_r': b.neck_radius_m, 'neck_z': b.neck_z_m,
+        'cap_r': b.cap_radius_m, 'cap_z0': cap_z - cap_len / 2,
         'cap_top': cap_z + cap_len / 2,
     }
 
@@ -340,9 +337,9 @@ def _check_inputs(scenario, p_W_cap, q_start, axis_W, yaw_W, opt, model):
             raise GraspInfeasible(f'options.{name}: must be > 0, got {v}')
     # The bottle must stand on the start platform.
     geo = bottle_geometry(scenario)
-    sp = scenario.raw['start_platform']
-    c = np.asarray(sp['center_xyz'], float)
-    half = np.asarray(sp['size_xyz'], float)[:2] / 2 + opt.platform_margin_m
+    sp = scenario.start_platform
+    c = np.asarray(sp.center_xyz, float)
+    half = np.asarray(sp.size_xyz, float)[:2] / 2 + opt.platform_margin_m
     p_WBo = p - a * geo['cap_top']
     d = p_WBo[:2] - c[:2]
     if np.any(np.abs(d) > half):
@@ -356,7 +353,7 @@ def _check_inputs(scenario, p_W_cap, q_start, axis_W, yaw_W, opt, model):
         z_hi = c[2] + geo['cap_top'] * a[2] + opt.bottle_height_tolerance_m
         raise GraspInfeasible(f'p_W_cap: cap top z = {p[2]:.3f} m is not that of a bottle standing '
                               f'on the start platform (z in [{z_lo:.3f}, {z_hi:.3f}] m)')
-    open_max = float(scenario.gripper['max_width_m'])
+    open_max = scenario.gripper.max_width_m
     if not 2 * geo['cap_r'] + 2 * opt.clearance_margin_m < opt.open_width_m <= open_max:
         raise GraspInfeasible(f'options.open_width_m: {opt.open_width_m} m must exceed the cap '
                               f'diameter {2 * geo["cap_r"]:.3f} m and be at most {open_max} m')
@@ -513,7 +510,7 @@ def _plan_with_grasp_frame(scenario, model, opt, geo, q0, p_WBo, p_WG, axis, R_W
     # only, so each path is checked on a dense grid of its parameter s before
     # it is timed.
     width_open = opt.open_width_m
-    width_max = float(scenario.gripper['max_width_m'])
+    width_max = scenario.gripper.max_width_m
     ctx = (model, data, X_BW, geo, z_top, opt)
     Q_desc, L_desc = _ik_line(model, X_WPre, X_WG, q_pre, lo, hi, opt, 'descent')
     q_grasp = Q_desc[-1]
@@ -551,7 +548,7 @@ def _plan_with_grasp_frame(scenario, model, opt, geo, q0, p_WBo, p_WG, axis, R_W
 
     v_lim, a_lim = scenario.velocity_limits, scenario.acceleration_limits
     g = scenario.gripper
-    speed = float(g['speed_m_s'])
+    speed = g.speed_m_s
     t_open = width_open / speed + 0.1   # worst case: opening from closed
     fa, fn = opt.approach_limit_fraction, opt.near_limit_fraction
     plan_segments = []
@@ -614,15 +611,8 @@ def _plan_with_grasp_frame(scenario, model, opt, geo, q0, p_WBo, p_WG, axis, R_W
         raise GraspInfeasible(f'descent: TCP {dev[i] * 1000:.2f} mm off the bottle axis '
                               f'at t = {t_dense[in_desc[i]]:.3f} s')
 
-    force = float(g['grip_force_n'])
-    # 't' and 'time_from_start' carry the same time (s): the planner's
-    # contract names 't', World/GripperEventData reads 'time_from_start'.
-    events = [
-        {'t': 0.0, 'time_from_start': 0.0, 'command': 'open', 'width_m': width_open,
-         'force_n': force, 'is_release': False},
-        {'t': t_close, 'time_from_start': t_close, 'command': 'close', 'width_m': cap_width,
-         'force_n': force, 'is_release': False},
-    ]
+    force = g.grip_force_n
+    events = [GripperEvent(0.0, 'open', width_open, force), GripperEvent(t_close, 'close', cap_width, force)]
     return GraspPlan(traj=traj, gripper_events=events, q_post_grasp=Q_lift[-1].copy(), X_GB=X_GB,
                      t_close=t_close, solve_time=0.0, X_WG_grasp=X_WG,
                      X_WB=X_WB, segments=segments, min_clearance_m=min(clear_app, clear_desc))

@@ -288,6 +288,6 @@ def bottle_payload(scenario, X_GB: np.ndarray, tcp_frame: str = 'gripper_tcp') -
     grasp X_GB (4x4, bottle frame B in G; COM at z_B = bottle.com_z_m)."""
     b = scenario.bottle
     return Payload(frame_name=tcp_frame, X_FP=np.asarray(X_GB, float),
-                   mass_kg=float(b['mass_kg']),
-                   p_Pcm=np.array([0.0, 0.0, float(b['com_z_m'])]),
-                   I_Pcm=np.diag(np.asarray(b['inertia_com_kg_m2'], float)))
+                   mass_kg=b.mass_kg,
+                   p_Pcm=np.array([0.0, 0.0, b.com_z_m]),
+                   I_Pcm=np.diag(np.asarray(b.inertia_com_kg_m2, float)))

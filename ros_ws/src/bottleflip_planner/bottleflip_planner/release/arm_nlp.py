@@ -24,8 +24,9 @@ import numpy as np
 from bottleflip_planner.release import landing as landing_model
 from bottleflip_planner.release import flight_nlp as REL
 from bottleflip_planner.release.flight import BottleParams
-from bottleflip_planner.release.residual import ReleaseResidual, commanded_release
+from bottleflip_planner.release.residual import commanded_release
 from bottleflip_core.release_state import ReleaseState
+from bottleflip_core.targets import TargetError, check_target
 
 _ARM: dict = {}
 
@@ -34,7 +35,7 @@ def _arm_functions(scenario):
     from bottleflip_core import robot_model as rm
 
     from bottleflip_planner.kinematics.casadi_fk import CasadiKinematics
-    key = (scenario.profile_name, repr(scenario.raw['robot']))
+    key = scenario.robot.key()
     if key not in _ARM:
         model = rm.pinocchio_model(scenario)
         kin = CasadiKinematics(model)
@@ -164,7 +165,7 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     """Release state whose pose and twist the arm produces within its joint
     position and velocity limits. Arguments as release.plan_release (options
     also take ARM_DEFAULTS keys and 'release_residual', a ReleaseResidual:
-    default the scenario's planner.release_residual); q_seed: (7,) rad start configuration for
+    default planner.yaml's release_residual); q_seed: (7,) rad start configuration for
     the release IK (default: a search with reach.py). meta['q_release'],
     meta['qd_release'] (rad, rad/s) and meta['joint_velocity_ratio'] (max
     |qd_i| / limit_i) are filled. Raises release.ReleaseInfeasible."""
@@ -172,7 +173,8 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     options = dict(options or {})
     residual = options.pop('release_residual', None)
     if residual is None:
-        residual = ReleaseResidual.from_scenario(scenario)
+        from bottleflip_planner.planner_config import default_planner_config
+        residual = default_planner_config().release_residual
     r_vec = residual.as_vector()
     opts = REL.release_options(scenario, {**ARM_DEFAULTS, **options})
     params = BottleParams.from_scenario(scenario)
@@ -180,10 +182,10 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     p_t = np.asarray(p_W_target, float).reshape(3)
     psi = math.atan2(p_t[1], p_t[0])
     rho_t = math.hypot(p_t[0], p_t[1])
-    if abs(psi) > opts['max_azimuth_rad'] + 1e-9:
-        raise REL.ReleaseInfeasible(f'behind the robot: target azimuth {math.degrees(psi):.1f} deg')
-    if rho_t < opts['min_target_distance_m']:
-        raise REL.ReleaseInfeasible(f'too close: target {rho_t:.2f} m from the base axis')
+    try:
+        check_target(p_t, opts['target_limits'])
+    except TargetError as e:
+        raise REL.ReleaseInfeasible(str(e)) from None
     settle = landing_model.CALIBRATION['settle_offset_m']
     vmax = np.asarray(scenario.velocity_limits, float)
     best = None
@@ -214,7 +216,7 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     _, xv, ratio, yaw_sign = best
     q = REL.unpack_solution(xv[:8], rho_t)
     rs = REL.to_release_state(q, psi, params, rho_t, p_t[2], flips, REL.flip_sense_sign(opts))
-    half = 0.5 * min(scenario.raw['target_platform']['size_xyz'][:2])
+    half = 0.5 * min(scenario.target_platform.size_xyz[:2])
     ok, margin = REL.landing_ok(0.0, q['z0'], q['th0'], q['w'], q['vs'], q['vz'], p_t[2],
                                  q['dist'], params, opts, q['T'], flips, half)
     if not ok:
@@ -284,7 +286,7 @@ def _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed):
     # the release beside the throw line, on the side away from the target's azimuth first
     sides = [(0.3, 0.45), (-0.45, -0.3)] if psi <= 0 else [(-0.45, -0.3), (0.3, 0.45)]
     for lat in sides:
-        relaxed = {k: opts[k] for k in ('flip_sense', 'pitch_rad')}
+        relaxed = {k: opts[k] for k in ('flip_sense', 'pitch_rad', 'target_limits')}
         relaxed.update({'tcp_z_m': (0.3, 0.65), 'lateral_offset_m': lat,
                         'w_max_rad_s': 7.0, 'v_cm_max_m_s': 4.5, 'v_tcp_max_m_s': 4.5})
         try:

@@ -30,17 +30,15 @@ class BottleParams:
     inertia_com_kg_m2: tuple          # (Ixx, Iyy, Izz) about the COM, bottle axes
     com_z_m: float                    # COM height on the bottle axis, bottle frame
     base_radius_m: float              # radius of the base disc (bottom rim)
-    height_m: float = 0.19            # total height (cap top)
+    height_m: float                   # total height (cap top)
     gravity_m_s2: float = GRAVITY_M_S2
 
     @staticmethod
     def from_scenario(scenario) -> 'BottleParams':
         """Read scenario.bottle (and sim.gravity_m_s2)."""
         b = scenario.bottle
-        top = float(b.get('cap_z_m', 0.17)) + 0.5 * float(b.get('cap_length_m', 0.04))
-        g = float(scenario.sim.get('gravity_m_s2', GRAVITY_M_S2))
-        return BottleParams(float(b['mass_kg']), tuple(float(v) for v in b['inertia_com_kg_m2']),
-                            float(b['com_z_m']), float(b['body_radius_m']), top, g)
+        return BottleParams(b.mass_kg, b.inertia_com_kg_m2, b.com_z_m, b.body_radius_m,
+                            b.cap_top_z_m, scenario.sim.gravity_m_s2)
 
 
 def _rotation_axisymmetric(R0, w0_W, inertia, t):

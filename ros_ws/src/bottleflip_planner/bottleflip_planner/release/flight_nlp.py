@@ -44,6 +44,7 @@ import numpy as np
 from bottleflip_planner.release import landing as landing_model
 from bottleflip_planner.release.flight import BottleParams
 from bottleflip_core.release_state import ReleaseState
+from bottleflip_core.targets import TargetError, check_target
 
 TWO_PI = 2.0 * math.pi
 
@@ -69,11 +70,11 @@ DEFAULT_OPTIONS = {
         'p_GB_z_m': 0.18,                 # TCP on the bottle axis (grasp), bottle frame
         'weights': {'w': 1.0, 'v': 0.5, 'v_tcp': 0.5, 'window': 1.0, 'pitch': 0.1,
                     'lateral': 0.05},
-        'max_azimuth_rad': math.radians(90.0),
+        # where a target may be (bottleflip_core.targets.TargetLimits); None = planner.yaml's
+        'target_limits': None,
         'mu': None,                       # rim-platform friction, default scenario bottle
         'angle_margin_rad': math.radians(1.5),   # model-vs-sim window edge error (checks)
         'position_margin_m': 0.01,        # footprint margin inside the platform edge
-        'min_target_distance_m': 0.9,     # closer targets: 'too close'
     },
     # |w| limits: the swing helper's velocity-limit ceilings with the lateral
     # offset are 8.0 (iiwa7, 2.5 m/s) and 6.45 (iiwa14); 7.5 keeps a margin. With
@@ -105,7 +106,10 @@ def release_options(scenario, options: dict | None = None) -> dict:
             else:
                 out[k] = v
     if out['mu'] is None:
-        out['mu'] = float(scenario.bottle.get('friction', 0.8))
+        out['mu'] = scenario.bottle.friction
+    if out['target_limits'] is None:
+        from bottleflip_planner.planner_config import default_planner_config
+        out['target_limits'] = default_planner_config().targets
     if out['flip_sense'] not in ('back', 'forward'):
         raise ValueError(f"flip_sense: 'back' or 'forward', got {out['flip_sense']!r}")
     return out
@@ -476,17 +480,13 @@ def plan_release(scenario, p_W_target: np.ndarray, flips: int = 1,
         raise ReleaseInfeasible(f'infeasible: flips must be >= 1, got {flips}')
     psi = math.atan2(p_t[1], p_t[0])
     rho_t = math.hypot(p_t[0], p_t[1])
-    if abs(psi) > opts['max_azimuth_rad'] + 1e-9:
-        raise ReleaseInfeasible(f'behind the robot: target azimuth {math.degrees(psi):.1f} deg, '
-                                f'allowed |azimuth| <= {math.degrees(opts["max_azimuth_rad"]):.0f}'
-                                ' deg')
-    if rho_t < opts['min_target_distance_m']:
-        raise ReleaseInfeasible(f'too close: target {rho_t:.2f} m from the base axis, need '
-                                f'>= {opts["min_target_distance_m"]:.2f} m (release region '
-                                f'reaches {opts["tcp_rho_m"][1]:.2f} m)')
+    try:
+        check_target(p_t, opts['target_limits'])
+    except TargetError as e:
+        raise ReleaseInfeasible(str(e)) from None
     entry, params = solver_for(scenario, opts)
     half = float(opts.get('target_half_size_m',
-                          0.5 * min(scenario.raw['target_platform']['size_xyz'][:2])))
+                          0.5 * min(scenario.target_platform.size_xyz[:2])))
     settle = landing_model.CALIBRATION['settle_offset_m']
     wkey = (flips, round(p_t[2], 2))
     guesses = []
@@ -602,7 +602,8 @@ def reachable_range(entry, z_t, flips, opts):
             if ok:
                 return True
         return False
-    grid = np.arange(opts['min_target_distance_m'], 4.01, 0.1)
+    lim = opts['target_limits']
+    grid = np.arange(lim.min_distance_m, lim.max_distance_m + 0.01, 0.1)
     ok = [r for r in grid if feasible(r)]
     if not ok:
         _RANGES[key] = None

@@ -33,7 +33,7 @@ class ReachResult:
 
 
 def _solver(scenario, position_margin_rad):
-    key = (scenario.profile_name, repr(scenario.raw['robot']), position_margin_rad)
+    key = (scenario.robot.key(), position_margin_rad)
     if key in _SOLVERS:
         return _SOLVERS[key]
     model = rm.pinocchio_model(scenario)
@@ -102,7 +102,7 @@ ROOM_ACCEL_FRACTION = 0.9
 
 
 def _conf_solver(scenario, position_margin_rad):
-    key = (scenario.profile_name, repr(scenario.raw['robot']), position_margin_rad)
+    key = (scenario.robot.key(), position_margin_rad)
     if key in _CONF_SOLVERS:
         return _CONF_SOLVERS[key]
     model = rm.pinocchio_model(scenario)
@@ -301,7 +301,7 @@ _THROW_SOLVERS: dict = {}
 
 
 def _throw_solver(scenario, velocity_fraction, landing_window_rad, max_tilt_rad, fixed_distance=False):
-    key = (scenario.profile_name, repr(scenario.raw['robot']), velocity_fraction,
+    key = (scenario.robot.key(), velocity_fraction,
            tuple(landing_window_rad), max_tilt_rad, fixed_distance)
     if key in _THROW_SOLVERS:
         return _THROW_SOLVERS[key]
@@ -318,7 +318,7 @@ def _throw_solver(scenario, velocity_fraction, landing_window_rad, max_tilt_rad,
     X_GB[:3, :3] = np.diag([1.0, -1.0, -1.0])
     X_GB[2, 3] = 0.18
     z_B = R @ ca.DM(X_GB[:3, :3][:, 2])
-    r_cm = R @ ca.DM(X_GB[:3, :3] @ [0, 0, float(scenario.bottle['com_z_m'])] + X_GB[:3, 3])
+    r_cm = R @ ca.DM(X_GB[:3, :3] @ [0, 0, scenario.bottle.com_z_m] + X_GB[:3, 3])
     p_cm = p + r_cm
     v_cm = lin + ca.cross(ang, r_cm)
     w_n = ca.sqrt(ca.sumsqr(ang) + 1e-9)
@@ -368,7 +368,7 @@ def easiest_backflip_release(scenario, p_W_target: np.ndarray, velocity_fraction
     p_t = np.asarray(p_W_target, float)
     az = float(np.arctan2(p_t[1], p_t[0]))
     d = np.array([np.cos(az), np.sin(az), 0.0])
-    par = np.r_[d, p_t[2] + float(scenario.bottle['com_z_m']), np.hypot(p_t[0], p_t[1])]
+    par = np.r_[d, p_t[2] + scenario.bottle.com_z_m, np.hypot(p_t[0], p_t[1])]
     rng = np.random.default_rng(seed)
     seeds = throw_seeds(az) + [rng.uniform(lbx[:7] * 0.9, ubx[:7] * 0.9) for _ in range(n_random)]
     best = (np.inf, None)
@@ -394,7 +394,7 @@ def _release_from(model, X_GB, scenario, q, qd, T):
     X_WG = data.oMf[fid].homogeneous
     V = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
     X_WB = X_WG @ X_GB
-    p_cm = X_WB[:3, :3] @ [0, 0, float(scenario.bottle['com_z_m'])] + X_WB[:3, 3]
+    p_cm = X_WB[:3, :3] @ [0, 0, scenario.bottle.com_z_m] + X_WB[:3, 3]
     v_cm = V.linear + np.cross(V.angular, p_cm - X_WG[:3, 3])
     return ReleaseState(X_WB=X_WB, w_WB=V.angular.copy(), v_WBcm=v_cm, p_WBcm=p_cm, flight_time=T,
                         meta={'source': 'release_reach', 'q': q, 'qd': qd})
@@ -418,7 +418,7 @@ def max_backflip_distance(scenario, z_target_m: float, azimuth_rad: float, veloc
     solver, lbg, ubg, lbx, ubx, model, X_GB = _throw_solver(scenario, velocity_fraction,
                                                            landing_window_rad, max_tilt_rad)
     d = np.array([np.cos(azimuth_rad), np.sin(azimuth_rad), 0.0])
-    par = np.r_[d, z_target_m + float(scenario.bottle['com_z_m'])]
+    par = np.r_[d, z_target_m + scenario.bottle.com_z_m]
     rng = np.random.default_rng(seed)
     seeds = throw_seeds(azimuth_rad) + [rng.uniform(lbx[:7] * 0.9, ubx[:7] * 0.9) for _ in range(n_random)]
     best = (-np.inf, None)
@@ -438,7 +438,7 @@ def max_backflip_distance(scenario, z_target_m: float, azimuth_rad: float, veloc
     X_WG = data.oMf[fid].homogeneous
     V = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
     X_WB = X_WG @ X_GB
-    p_cm = X_WB[:3, :3] @ [0, 0, float(scenario.bottle['com_z_m'])] + X_WB[:3, 3]
+    p_cm = X_WB[:3, :3] @ [0, 0, scenario.bottle.com_z_m] + X_WB[:3, 3]
     v_cm = V.linear + np.cross(V.angular, p_cm - X_WG[:3, 3])
     rel = ReleaseState(X_WB=X_WB, w_WB=V.angular.copy(), v_WBcm=v_cm, p_WBcm=p_cm, flight_time=T,
                        meta={'source': 'release_reach.max_backflip_distance', 'q': q, 'qd': qd})

@@ -7,6 +7,9 @@ velocity and pitch rate than the TCP twist implies. Across throws the
 difference is systematic (bench/results/release_residual.json). The planner
 plans the bottle's free-flight state, and commands the arm
 `commanded = free flight - residual`, so that what flies is what was planned.
+The calibrated value is planner.yaml's `release_residual` (planner_config.py);
+the arm-aware release NLP (arm_nlp.py) plans with it, and
+throw_planner.plan_swing_for_release commands the swing with it.
 
 Components, in the throw frame of the planned release (d: unit horizontal
 COM velocity, a = z x d the flip axis, z up):
@@ -42,16 +45,6 @@ class ReleaseResidual:
                 raise ValueError(f'release residual {k}: must be a finite number, got {v!r}')
             if abs(v) > 1.0:
                 raise ValueError(f'release residual {k}: {v} is implausibly large (|.| > 1)')
-
-    @classmethod
-    def from_scenario(cls, scenario) -> 'ReleaseResidual':
-        """scenario `planner.release_residual` (missing: all zero)."""
-        raw = (scenario.raw.get('planner') or {}).get('release_residual') or {}
-        unknown = set(raw) - set(FIELDS)
-        if unknown:
-            raise ValueError(f'planner.release_residual: unknown field(s) {sorted(unknown)}; '
-                             f'known: {list(FIELDS)}')
-        return cls(**{k: float(raw.get(k, 0.0)) for k in FIELDS})
 
     def as_vector(self) -> list:
         return [self.dv_along_m_s, self.dv_up_m_s, self.dw_flip_rad_s]

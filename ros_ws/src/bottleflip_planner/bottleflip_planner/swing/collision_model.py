@@ -133,14 +133,13 @@ def _box_spheres(frame, center, size, n_long, group):
 def bottle_spheres(scenario) -> list:
     """Spheres covering the bottle's body cylinder and neck, in frame B (m)."""
     b = scenario.bottle
-    r = float(b['body_radius_m'])
-    L = float(b['body_length_m'])
+    r = b.body_radius_m
+    L = b.body_length_m
     n = 3
     seg = L / n
     rad = float(np.hypot(r, seg / 2))
     out = [Sphere('bottle', np.array([0.0, 0.0, seg * (k + 0.5)]), rad, 'bottle') for k in range(n)]
-    out.append(Sphere('bottle', np.array([0.0, 0.0, float(b.get('neck_z_m', L))]),
-                      float(b.get('neck_radius_m', r)), 'bottle'))
+    out.append(Sphere('bottle', np.array([0.0, 0.0, b.neck_z_m]), b.neck_radius_m, 'bottle'))
     return out
 
 
@@ -157,11 +156,12 @@ def build_collision_model(scenario, include_bottle: bool = True) -> CollisionMod
     if include_bottle:
         spheres += bottle_spheres(scenario)
     boxes = []
-    for key in ('start_platform', 'target_platform'):
-        c = np.asarray(scenario.raw[key]['center_xyz'], float)
-        s = np.asarray(scenario.raw[key]['size_xyz'], float)
+    for key, platform in (('start_platform', scenario.start_platform),
+                          ('target_platform', scenario.target_platform)):
+        c = np.asarray(platform.center_xyz, float)
+        s = np.asarray(platform.size_xyz, float)
         boxes.append(Box(key, c - np.array([0, 0, s[2] / 2]), s / 2))
-    floor_z = float(scenario.raw['floor']['z_m'])
+    floor_z = scenario.floor.z_m
     ped_h = -floor_z
     boxes.append(Box('pedestal', np.array([0.0, 0.0, -ped_h / 2]),
                      np.array([PEDESTAL_HALF_XY_M, PEDESTAL_HALF_XY_M, ped_h / 2])))

@@ -51,14 +51,14 @@ class GraspCapacity:
         """Capacity for the scenario's gripper (grip_force_n, pad_friction)
         and bottle cap, with the grasp X_GB (4x4, B in G)."""
         g, b = scenario.gripper, scenario.bottle
-        N = float(g['grip_force_n'])
-        mu = float(g['pad_friction'])
-        r_cap = float(b.get('cap_radius_m', 0.01))
-        cap_top_B = float(b.get('cap_z_m', 0.17)) + float(b.get('cap_length_m', 0.04)) / 2
+        N = g.grip_force_n
+        mu = g.pad_friction
+        r_cap = b.cap_radius_m
+        cap_top_B = b.cap_z_m + b.cap_length_m / 2
         # Grasp depth: the TCP sits at z_B = X_GB's origin offset; fingers end TCP_FROM_TIP beyond.
         z_tcp_B = float(np.asarray(X_GB)[2, 3])
         finger_tip_B = z_tcp_B - rm.TCP_FROM_TIP
-        cap_bottom_B = float(b.get('cap_z_m', 0.17)) - float(b.get('cap_length_m', 0.04)) / 2
+        cap_bottom_B = b.cap_z_m - b.cap_length_m / 2
         L = min(cap_top_B, z_tcp_B + rm.FINGER_LEN) - max(cap_bottom_B, finger_tip_B)
         L = max(L, 1e-3)
         return cls(tangential_n=2 * mu * N, normal_x_n=2 * N, twist_x_nm=mu * N * L / 2,

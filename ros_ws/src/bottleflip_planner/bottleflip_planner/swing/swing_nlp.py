@@ -170,9 +170,9 @@ class _SwingProblem:
         # resists it far less than the line-contact model (measured slip), so it is derated.
         self.cap = replace(cap, twist_x_nm=cap.twist_x_nm * opts.twist_capacity_factor)
         b = scenario.bottle
-        self.m_b = float(b['mass_kg'])
-        self.p_Bcm = np.array([0.0, 0.0, float(b['com_z_m'])])
-        self.I_Bcm = np.diag(np.asarray(b['inertia_com_kg_m2'], float))
+        self.m_b = b.mass_kg
+        self.p_Bcm = np.array([0.0, 0.0, b.com_z_m])
+        self.I_Bcm = np.diag(np.asarray(b.inertia_com_kg_m2, float))
         self.vmax = scenario.velocity_limits
         self.tmax = scenario.torque_limits
         self.amax = scenario.acceleration_limits
@@ -381,10 +381,9 @@ def _problem(scenario, X_GB, opts) -> _SwingProblem:
     ang_pi = np.arccos(np.clip((np.trace(_rot_z(np.pi)[:3, :3] @ dR) - 1) / 2, -1, 1))
     if np.linalg.norm(np.asarray(X_GB)[:3, 3] - X_nom[:3, 3]) < 0.005 and min(ang, ang_pi) < np.radians(3):
         X_GB = X_nom if ang <= ang_pi else X_nom @ _rot_z(np.pi)
-    r = scenario.raw
-    key = (r['robot']['profile'], repr(r['robot']), repr(r['gripper']), repr(r['bottle']),
-           repr(r['start_platform']), repr(r['target_platform']), repr(r['floor']),
-           np.asarray(X_GB).round(9).tobytes(), opts)
+    sc = scenario
+    key = (sc.robot.key(), sc.gripper.key(), sc.bottle.key(), sc.start_platform.key(),
+           sc.target_platform.key(), sc.floor.key(), np.asarray(X_GB).round(9).tobytes(), opts)
     if key not in _PROBLEMS:
         _PROBLEMS[key] = _SwingProblem(scenario, X_GB, opts)
     return _PROBLEMS[key]

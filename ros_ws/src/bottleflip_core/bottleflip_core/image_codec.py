@@ -1,8 +1,10 @@
-"""Raw image buffers (the fields of a sensor_msgs/Image) to numpy, no ROS import.
+"""Raw image buffers (the fields of a sensor_msgs/Image) <-> numpy, no ROS import.
 
 Depth: 32FC1 (m) or 16UC1 (mm, 0 = invalid) -> float32 HxW metres, NaN
 invalid. Colour: rgb8 / bgr8 / rgba8 / bgra8 -> uint8 HxWx3 RGB.
 Errors raise ImageFormatError with a message naming the bad field.
+`msg_conversions` wraps these for sensor_msgs/Image; they are separate so the
+buffer layout can be tested without ROS.
 """
 from __future__ import annotations
 
@@ -62,3 +64,11 @@ def depth_to_bytes(depth: np.ndarray) -> tuple[str, int, int, int, bytes]:
     32FC1 little-endian (for publishers and tests)."""
     d = np.ascontiguousarray(depth, dtype='<f4')
     return '32FC1', d.shape[0], d.shape[1], 4 * d.shape[1], d.tobytes()
+
+
+def color_to_bytes(rgb: np.ndarray) -> tuple[str, int, int, int, bytes]:
+    """(encoding, height, width, step, data) of a uint8 HxWx3 RGB image as rgb8."""
+    c = np.ascontiguousarray(rgb, dtype=np.uint8)
+    if c.ndim != 3 or c.shape[2] != 3:
+        raise ImageFormatError(f'colour image: shape {c.shape} is not HxWx3')
+    return 'rgb8', c.shape[0], c.shape[1], 3 * c.shape[1], c.tobytes()

@@ -1,0 +1,206 @@
+"""The throw state machine's ROS backend: each step through the other nodes.
+
+Service clients for /sim/reset, /sim/execute_trajectory, /plan_grasp and
+/plan_throw (created by the executive node), and the latest /joint_states
+and /perception/detection (`RosInputs`, fed by the node's subscriptions).
+The logic of the steps is shared with the in-process backend
+(throw_sequence, throw_steps); this module only turns it into requests and
+answers. It imports no ROS package: requests are built from the clients'
+service types, messages converted by bottleflip_core.msg_conversions.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from bottleflip_core import msg_conversions as mc
+
+from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
+from bottleflip_executive.throw_steps import cap_frame_W, observation_move
+
+
+class RosInputs:
+    """The latest /joint_states and /perception/detection, and waits on them
+    (callbacks from the subscriptions, reads from the throw's thread)."""
+
+    def __init__(self):
+        self.joint_state = None
+        self._js_event = threading.Event()
+        self._det_cond = threading.Condition()
+        self.detection = None
+        self.observe_since = None    # sim time (s) the arm came to rest at the observation pose
+
+    def on_joint_state(self, msg):
+        self.joint_state = msg
+        self._js_event.set()
+
+    def on_detection(self, msg):
+        with self._det_cond:
+            self.detection = msg
+            self._det_cond.notify_all()
+
+    def sim_now(self) -> float:
+        """Sim time of the latest joint state, s (0 before the first)."""
+        js = self.joint_state
+        return 0.0 if js is None else mc.stamp_to_sec(js.header.stamp)
+
+    def wait_for_fresh_joint_state(self, timeout_s: float = 5.0):
+        self._js_event.clear()
+        self._js_event.wait(timeout_s)
+
+    def wait_for_detection(self, timeout_s: float):
+        """A detection whose image was taken after observe_since (the arm at
+        rest), or None after timeout_s (wall clock)."""
+        since = self.observe_since or 0.0
+        end = time.monotonic() + timeout_s
+        with self._det_cond:
+            while True:
+                d = self.detection
+                if d is not None and mc.stamp_to_sec(d.header.stamp) > since:
+                    self.observe_since = mc.stamp_to_sec(d.header.stamp)
+                    return d
+                left = end - time.monotonic()
+                if left <= 0:
+                    return None
+                self._det_cond.wait(min(left, 0.2))
+
+
+@dataclass
+class RosGrasp:
+    """/plan_grasp's answer and the grasp it plans: X_GB (bottle in the TCP frame, 4x4, m)."""
+    resp: object
+    X_GB: np.ndarray
+
+
+class RosPlan:
+    """/plan_throw's answer as the sequencer sees it."""
+
+    def __init__(self, resp):
+        self.resp = resp
+        self.release = resp.release
+        self.t_release = mc.duration_to_sec(resp.release_time)
+        self.info = {'solve_time': resp.solve_time, 'release_solve_time': resp.release_solve_time,
+                     'swing_solve_time': resp.swing_solve_time}
+
+
+@dataclass
+class RosExecution:
+    resp: object
+    outcome: object
+
+
+class RosBackend:
+    """Carries out the sequencer's steps through the other nodes' services.
+    clients: {'reset', 'execute', 'plan_grasp', 'plan_throw'} -> rclpy clients of
+    ResetScene, ExecuteTrajectory, PlanGrasp, PlanThrow;
+    timeouts_s: {'reset', 'perceive', 'plan', 'grasp', 'swing'} -> wall s;
+    current_phase: () -> the phase running (for failures outside a phase's own step)."""
+
+    def __init__(self, scenario, clients: dict, inputs: RosInputs, timeouts_s: dict,
+                 current_phase: Callable[[], str] = lambda: 'observe'):
+        self.sc = scenario
+        self.cli = clients
+        self.inputs = inputs
+        self.timeout = timeouts_s
+        self.current_phase = current_phase
+
+    def _call(self, name, req, timeout, phase, what):
+        client = self.cli[name]
+        # Discovery of a service advertised late can take seconds on the SHM transport.
+        if not client.wait_for_service(timeout_sec=min(timeout, 30.0)):
+            raise PhaseFailed(phase, f'{what}: service {client.srv_name} not available')
+        done = threading.Event()
+        fut = client.call_async(req)
+        fut.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout):
+            client.remove_pending_request(fut)
+            raise PhaseFailed(phase, f'{what}: no answer from {client.srv_name} within {timeout:.0f} s')
+        if fut.exception() is not None:
+            raise PhaseFailed(phase, f'{what}: {fut.exception()!r}')
+        return fut.result()
+
+    def _request(self, name, **fields):
+        return self.cli[name].srv_type.Request(**fields)
+
+    def _execute(self, traj_msg, event_msgs, is_throw, phase, timeout):
+        req = self._request('execute', trajectory=traj_msg, gripper_events=list(event_msgs), is_throw=bool(is_throw))
+        return self._call('execute', req, timeout, phase, 'trajectory execution')
+
+    # -- steps -------------------------------------------------------------
+    def reset(self, request: ThrowRequest) -> dict:
+        req = self._request('reset', randomize_bottle=bool(request.randomize_bottle), seed=int(request.seed))
+        # Always explicit: an all-zero pose would leave the sim's target where the last throw put it.
+        p = self.sc.p_W_target if request.p_W_target is None else request.p_W_target
+        req.target_pose = mc.position_to_pose_stamped(p).pose
+        resp = self._call('reset', req, self.timeout['reset'], 'reset', 'scene reset')
+        if not resp.success:
+            raise PhaseFailed('reset', f'scene reset refused: {resp.message}')
+        self.inputs.wait_for_fresh_joint_state()
+        return {'message': resp.message}
+
+    def current_q(self) -> np.ndarray:
+        js = self.inputs.joint_state
+        if js is None:
+            raise PhaseFailed(self.current_phase(), 'no /joint_states received from the simulator')
+        try:
+            q = mc.joint_state_to_q(js, '/joint_states')
+        except mc.JointStateError as e:
+            raise PhaseFailed(self.current_phase(), str(e)) from None
+        if q is None:
+            raise PhaseFailed(self.current_phase(), '/joint_states: empty message from the simulator')
+        return q
+
+    def move_to_observe(self) -> None:
+        tr = observation_move(self.sc, self.current_q())
+        if tr is not None:
+            self._execute(mc.traj_to_msg(tr), [], False, 'observe', self.timeout['grasp'])
+        self.inputs.observe_since = self.inputs.sim_now()
+
+    def perceive(self) -> CapEstimate:
+        det = self.inputs.wait_for_detection(self.timeout['perceive'])
+        if det is None:
+            return CapEstimate(False, f'no /perception/detection newer than the arm\'s stop within '
+                                      f'{self.timeout["perceive"]:.0f} s (is the perception node running?)')
+        if det.status != det.OK:
+            return CapEstimate(False, f'perception: {det.message}')
+        cov = np.array(det.cap.covariance, float).reshape(6, 6)[:3, :3]
+        return CapEstimate(True, det.message, mc.np3(det.cap.pose.position), mc.np3(det.axis), cov)
+
+    def plan_grasp(self, cap: CapEstimate, q_start) -> RosGrasp:
+        req = self._request('plan_grasp', start=mc.q_to_joint_state(q_start))
+        req.cap_pose.header.frame_id = 'world'
+        req.cap_pose.pose = mc.X_to_pose(cap_frame_W(cap.p_W_cap, cap.axis_W))
+        resp = self._call('plan_grasp', req, self.timeout['plan'], 'plan_grasp', 'grasp planning')
+        if not resp.success:
+            raise PhaseFailed('plan_grasp', resp.message)
+        try:
+            X_GB = mc.pose_to_X(resp.bottle_in_gripper, 'bottle_in_gripper')
+        except mc.PoseError as e:
+            raise PhaseFailed('plan_grasp', f'/plan_grasp answer: {e}') from None
+        return RosGrasp(resp, X_GB)
+
+    def execute_grasp(self, grasp: RosGrasp) -> None:
+        r = self._execute(grasp.resp.trajectory, grasp.resp.gripper_events, False, 'grasp', self.timeout['grasp'])
+        if not r.success:
+            raise PhaseFailed('grasp', f'grasp execution failed: {r.message}')
+
+    def plan_throw(self, p_W_target, flips, q_start, X_GB) -> RosPlan:
+        p = self.sc.p_W_target if p_W_target is None else p_W_target
+        req = self._request('plan_throw', target=mc.position_to_pose_stamped(p), flips=int(flips),
+                            start=mc.q_to_joint_state(q_start))
+        if X_GB is not None:
+            req.bottle_in_gripper, req.use_bottle_in_gripper = mc.X_to_pose(X_GB), True
+        resp = self._call('plan_throw', req, self.timeout['plan'], 'plan_throw', 'throw planning')
+        if not resp.success:
+            raise PhaseFailed('plan_throw', resp.message)
+        return RosPlan(resp)
+
+    def execute_throw(self, plan: RosPlan, gripper_events: list) -> RosExecution:
+        r = self._execute(plan.resp.trajectory, mc.gripper_events_to_msgs(gripper_events), True, 'swing',
+                          self.timeout['swing'])
+        if not r.success and not r.outcome.failure_reason:
+            raise PhaseFailed('swing', f'swing execution failed: {r.message}')
+        return RosExecution(r, r.outcome)

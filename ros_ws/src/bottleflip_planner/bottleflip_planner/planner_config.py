@@ -1,0 +1,217 @@
+"""The planner settings (config/planner.yaml) as typed, validated data.
+
+One file holds each planner limit once: the target limits, the release
+residual, and the release attempts of /plan_throw with their options. The
+packaged file is loaded once (`default_planner_config()`); a user's file
+(`load_planner_config(path)`, the planner node's `planner_config` parameter)
+is merged over it, so it only needs the keys it changes. An unknown key, a
+missing one or a wrong type is an error (PlannerConfigError) that names it.
+No ROS import.
+"""
+from __future__ import annotations
+
+import copy
+import functools
+import math
+import os
+from dataclasses import dataclass, replace
+
+import yaml
+
+from bottleflip_core.targets import TargetLimits
+from bottleflip_planner.release.residual import FIELDS as RESIDUAL_FIELDS
+from bottleflip_planner.release.residual import ReleaseResidual
+
+CONFIG_NAME = 'planner.yaml'
+
+
+class PlannerConfigError(ValueError):
+    """A planner settings file is malformed; the message names the key."""
+
+
+@dataclass(frozen=True)
+class ThrowAttempt:
+    """One release setting /plan_throw tries: the arm-aware release NLP's
+    options (velocity fraction of the joint limits at release; flip margin and
+    impact bias in rad, None = the NLP's defaults) and the swing's velocity
+    fraction."""
+
+    name: str
+    release_velocity_fraction: float
+    swing_velocity_fraction: float
+    flip_margin_rad: float | None = None
+    impact_bias_rad: float | None = None
+
+    def release_options(self) -> dict:
+        """Options for release.arm_nlp.plan_release_arm (only those set)."""
+        out = {'velocity_fraction': self.release_velocity_fraction}
+        if self.flip_margin_rad is not None:
+            out['flip_margin_rad'] = self.flip_margin_rad
+        if self.impact_bias_rad is not None:
+            out['impact_bias_rad'] = self.impact_bias_rad
+        return out
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    targets: TargetLimits
+    release_residual: ReleaseResidual
+    attempts: tuple            # of ThrowAttempt, in the order tried
+    max_plan_time_s: float     # wall-time budget of one /plan_throw, s
+    # CPU-time budget of one IPOPT solve of the swing, s (None = SwingOptions' default)
+    swing_max_cpu_time_s: float | None = None
+    source: str = ''           # the file(s) it came from
+
+    def with_overrides(self, min_target_distance_m: float | None = None,
+                       max_target_distance_m: float | None = None,
+                       max_plan_time_s: float | None = None) -> 'PlannerConfig':
+        """A copy with the planner node's parameter overrides (None = keep);
+        raises PlannerConfigError on a bad value."""
+        t = self.targets
+        try:
+            t = replace(t, min_distance_m=t.min_distance_m if min_target_distance_m is None
+                        else float(min_target_distance_m),
+                        max_distance_m=t.max_distance_m if max_target_distance_m is None
+                        else float(max_target_distance_m))
+        except ValueError as e:
+            raise PlannerConfigError(str(e)) from None
+        budget = self.max_plan_time_s if max_plan_time_s is None else float(max_plan_time_s)
+        if not (math.isfinite(budget) and budget > 0):
+            raise PlannerConfigError(f'max_plan_time_s: must be > 0, got {budget}')
+        return replace(self, targets=t, max_plan_time_s=budget)
+
+
+# The schema: key -> (type, required). Angles are degrees in the file.
+_TARGET_KEYS = {'min_distance_m': (float, True), 'max_distance_m': (float, True),
+                'max_azimuth_deg': (float, True), 'min_height_m': (float, True), 'max_height_m': (float, True)}
+_RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
+_THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False)}
+_ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
+                 'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
+                 'impact_bias_deg': (float, False)}
+_SECTIONS = {'targets': _TARGET_KEYS, 'release_residual': _RESIDUAL_KEYS, 'throw': _THROW_KEYS}
+
+
+def packaged_config_path() -> str:
+    """Path of the packaged planner.yaml (source tree or install space)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates = [os.path.join(here, '..', 'config', CONFIG_NAME)]
+    try:  # installed: share/bottleflip_planner/config
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(os.path.join(get_package_share_directory('bottleflip_planner'), 'config', CONFIG_NAME))
+    except Exception:  # noqa: BLE001 - ament index absent outside a ROS env
+        pass
+    for c in candidates:
+        if os.path.isfile(c):
+            return os.path.realpath(c)
+    raise FileNotFoundError(f'{CONFIG_NAME} not found next to bottleflip_planner')
+
+
+@functools.lru_cache(maxsize=1)
+def default_planner_config() -> PlannerConfig:
+    """The packaged settings, loaded once per process."""
+    return load_planner_config()
+
+
+def load_planner_config(path: str | None = None) -> PlannerConfig:
+    """The packaged planner.yaml, with the file `path` (if given) merged over
+    it (mappings merged key by key, the attempts list replaced whole).
+    Raises PlannerConfigError naming the bad key."""
+    base = packaged_config_path()
+    raw = _read(base)
+    source = base
+    if path:
+        if not os.path.isfile(path):
+            raise PlannerConfigError(f'planner config file not found: {path}')
+        raw = _merge(raw, _read(path))
+        source = f'{base} + {path}'
+    return parse_planner_config(raw, source)
+
+
+def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
+    """Typed PlannerConfig from the YAML's dictionary; raises PlannerConfigError."""
+    _check_mapping(raw, {k: (dict, True) for k in _SECTIONS}, '', source)
+    for section, keys in _SECTIONS.items():
+        _check_mapping(raw[section], keys, f'{section}.', source)
+    t = raw['targets']
+    try:
+        limits = TargetLimits(min_distance_m=float(t['min_distance_m']), max_distance_m=float(t['max_distance_m']),
+                              max_azimuth_rad=math.radians(float(t['max_azimuth_deg'])),
+                              min_height_m=float(t['min_height_m']), max_height_m=float(t['max_height_m']))
+        residual = ReleaseResidual(**{k: float(raw['release_residual'][k]) for k in RESIDUAL_FIELDS})
+    except ValueError as e:
+        raise PlannerConfigError(f'{source}: {e}') from None
+    throw = raw['throw']
+    if not throw['attempts']:
+        raise PlannerConfigError(f'{source}: throw.attempts: needs at least one attempt')
+    attempts = []
+    for i, a in enumerate(throw['attempts']):
+        where = f'throw.attempts[{i}].'
+        _check_mapping(a, _ATTEMPT_KEYS, where, source)
+        for k in ('release_velocity_fraction', 'swing_velocity_fraction'):
+            if not 0.0 < a[k] <= 1.0:
+                raise PlannerConfigError(f'{source}: {where}{k}: {a[k]} not in (0, 1]')
+        deg = {k: (None if a.get(k) is None else math.radians(float(a[k])))
+               for k in ('flip_margin_deg', 'impact_bias_deg')}
+        attempts.append(ThrowAttempt(name=a['name'], release_velocity_fraction=float(a['release_velocity_fraction']),
+                                     swing_velocity_fraction=float(a['swing_velocity_fraction']),
+                                     flip_margin_rad=deg['flip_margin_deg'], impact_bias_rad=deg['impact_bias_deg']))
+    names = [a.name for a in attempts]
+    if len(set(names)) != len(names):
+        raise PlannerConfigError(f'{source}: throw.attempts: names must be unique, got {names}')
+    budget = float(throw['max_plan_time_s'])
+    cpu = throw.get('swing_max_cpu_time_s')
+    for k, v in (('max_plan_time_s', budget), ('swing_max_cpu_time_s', cpu)):
+        if v is not None and not v > 0:
+            raise PlannerConfigError(f'{source}: throw.{k}: must be > 0, got {v}')
+    return PlannerConfig(targets=limits, release_residual=residual, attempts=tuple(attempts),
+                         max_plan_time_s=budget, swing_max_cpu_time_s=None if cpu is None else float(cpu),
+                         source=source)
+
+
+def _check_mapping(d, keys: dict, prefix: str, source: str) -> None:
+    """Unknown, missing and wrongly typed keys of one mapping, named with their path."""
+    what = prefix[:-1] or 'top level'
+    if not isinstance(d, dict):
+        raise PlannerConfigError(f'{source}: {what}: must be a mapping, got {type(d).__name__}')
+    unknown = sorted(set(d) - set(keys))
+    if unknown:
+        raise PlannerConfigError(f'{source}: unknown key {prefix}{unknown[0]} (known: {sorted(keys)})')
+    for k, (typ, required) in keys.items():
+        if k not in d or d[k] is None:
+            if required:
+                raise PlannerConfigError(f'{source}: missing key {prefix}{k}')
+            continue
+        v = d[k]
+        ok = (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)) if typ is float \
+            else isinstance(v, typ)
+        if not ok:
+            raise PlannerConfigError(f'{source}: {prefix}{k}: must be a {"finite number" if typ is float else typ.__name__}, '
+                                     f'got {v!r}')
+
+
+def _read(path: str) -> dict:
+    try:
+        with open(path) as f:
+            raw = yaml.safe_load(f)
+    except yaml.YAMLError as e:
+        raise PlannerConfigError(f'{path}: not valid YAML: {e}') from None
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise PlannerConfigError(f'{path}: top level must be a mapping')
+    return raw
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+__all__ = ['PlannerConfig', 'PlannerConfigError', 'ThrowAttempt', 'default_planner_config',
+           'load_planner_config', 'parse_planner_config', 'packaged_config_path']

@@ -1,0 +1,121 @@
+"""What the planner node's four services compute, without ROS.
+
+`PlannerServices` holds the scenario, the planner settings (planner.yaml,
+with the node's parameter overrides) and the default start: the post-grasp
+configuration and grasp for the bottle at its default placement, used when a
+request gives no start state or no grasp. Each method takes plain data
+(world frame W, m, rad) and returns the plan or raises one of `REFUSALS`
+with the reason. The planner node only converts messages around it.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from bottleflip_core.targets import TargetError
+from bottleflip_planner.grasp.grasp_plan import GraspInfeasible, GraspPlan, plan_grasp
+from bottleflip_planner.planner_config import PlannerConfig
+from bottleflip_planner.release.arm_nlp import plan_release_arm
+from bottleflip_planner.release.flight_nlp import ReleaseInfeasible
+from bottleflip_planner.swing.swing_nlp import SwingInfeasible, default_X_GB
+from bottleflip_planner.throw_planner import ThrowInfeasible, ThrowPlan, plan_swing_for_release, plan_throw
+
+MAX_FLIPS = 3
+
+
+class RequestError(ValueError):
+    """A request field that cannot be used; the message names it."""
+
+
+# A request refused with a reason (answered success=false, the node keeps serving).
+REFUSALS = (RequestError, TargetError, ReleaseInfeasible, SwingInfeasible, GraspInfeasible, ThrowInfeasible)
+
+
+def check_flips(n) -> int:
+    """Number of flips of a request, 1..MAX_FLIPS; raises RequestError."""
+    if not 1 <= n <= MAX_FLIPS:
+        raise RequestError(f'flips: {n} not in [1, {MAX_FLIPS}]')
+    return int(n)
+
+
+@dataclass
+class DefaultStart:
+    """Post-grasp arm configuration q (7, rad) and grasp X_GB (bottle in the
+    TCP frame, 4x4, m) for the bottle at its default placement; `error` says
+    why the home configuration and the nominal grasp stand in (None: planned)."""
+
+    q: np.ndarray
+    X_GB: np.ndarray
+    error: str | None = None
+
+
+def default_start(scenario) -> DefaultStart:
+    """Plan the grasp of the upright bottle at the start platform's centre
+    from home_q; on GraspInfeasible fall back to home_q and the nominal grasp."""
+    p_W_cap = scenario.p_W_start + np.array([0.0, 0.0, scenario.bottle.cap_top_z_m])
+    try:
+        g = plan_grasp(scenario, p_W_cap, scenario.home_q)
+    except GraspInfeasible as e:
+        return DefaultStart(scenario.home_q.copy(), default_X_GB(), str(e))
+    return DefaultStart(g.q_post_grasp, g.X_GB)
+
+
+def describe_throw(plan: ThrowPlan) -> str:
+    """One line on a planned throw for the service answer."""
+    rs, sw = plan.release, plan.swing
+    return (f'throw planned ({plan.info["attempt"]}): release at {sw.t_release:.3f} s, flight '
+            f'{rs.flight_time:.3f} s, impact angle {math.degrees(rs.impact_angle):.1f} deg, '
+            f'tolerates +-{rs.release_time_tolerance * 1e3:.1f} ms / +-{rs.velocity_tolerance:.3f} m/s')
+
+
+class PlannerServices:
+    """The planner's services on plain data (see the module docstring)."""
+
+    def __init__(self, scenario, config: PlannerConfig):
+        self.scenario = scenario
+        self.config = config
+        self.start = default_start(scenario)
+
+    def warm_up(self) -> float:
+        """Plan one throw to the scenario's target from the default start (builds
+        the NLPs); returns its wall time, s. Raises like plan_throw."""
+        t0 = time.perf_counter()
+        self.plan_throw(self.scenario.p_W_target, 1)
+        return time.perf_counter() - t0
+
+    def plan_throw(self, p_W_target, flips: int, q_start=None, X_GB=None) -> ThrowPlan:
+        """Release + swing to p_W_target (world, m) from q_start (7, rad; None =
+        default start) holding the bottle with X_GB (4x4; None = the default grasp)."""
+        flips = check_flips(flips)
+        return plan_throw(self.scenario, p_W_target, flips, self._q(q_start), self._X_GB(X_GB), self.config)
+
+    def plan_release(self, p_W_target, flips: int):
+        """Stage 1 of plan_throw alone: the arm-aware release state (ReleaseState, W)."""
+        return plan_release_arm(self.scenario, p_W_target, check_flips(flips),
+                                options={'release_residual': self.config.release_residual,
+                                         'target_limits': self.config.targets})
+
+    def plan_swing(self, release, q_start=None, X_GB=None):
+        """Stage 2 of plan_throw alone: the swing (SwingPlan) that makes the
+        bottle fly as `release` (ReleaseState, W)."""
+        return plan_swing_for_release(self.scenario, self._q(q_start), release, self._X_GB(X_GB),
+                                      self.config.release_residual)
+
+    def plan_grasp(self, X_W_cap: np.ndarray, q_start=None) -> GraspPlan:
+        """Approach, grasp and lift for the cap pose X_W_cap (4x4, W; position =
+        cap top centre, z axis = bottle axis) from q_start (None = home_q)."""
+        return plan_grasp(self.scenario, X_W_cap[:3, 3], self.scenario.home_q if q_start is None else q_start,
+                          axis_W=X_W_cap[:3, 2])
+
+    def _q(self, q_start):
+        return self.start.q if q_start is None else q_start
+
+    def _X_GB(self, X_GB):
+        return self.start.X_GB if X_GB is None else X_GB
+
+
+__all__ = ['PlannerServices', 'DefaultStart', 'default_start', 'check_flips', 'describe_throw',
+           'RequestError', 'REFUSALS']

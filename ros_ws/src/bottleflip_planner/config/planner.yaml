@@ -1,0 +1,49 @@
+# Planner settings: the one definition of each (loaded and checked once by
+# bottleflip_planner/planner_config.py; an unknown key is an error naming it).
+# The planner node reads this file, or the one its `planner_config` parameter
+# names (merged over this one, so a user's file only needs what it changes).
+
+# Where a throw target (target platform top centre, world frame) may be.
+# /plan_throw, /plan_release, the in-process backend and the release NLPs all
+# check a target against these (bottleflip_core/targets.py).
+targets:
+  min_distance_m: 1.0        # from the base z-axis; DESIGN.md: the platform is 1.0 m or more away
+  max_distance_m: 4.0        # beyond any arm's reach here; the release planner finds the real edge
+  max_azimuth_deg: 90.0      # |azimuth| about the base z-axis (0 = +x)
+  min_height_m: -0.6         # platform top height
+  max_height_m: 0.6
+
+# Release residual (bottleflip_planner/release/residual.py): the bottle's free
+# flight minus the state the arm holds it in at the release instant, in the
+# throw frame (along the horizontal throw direction, up, about the flip axis
+# z x d). The planner commands the arm "planned - residual". Calibrated by
+# bench/calibrate_release.py (bench/results/release_residual.json).
+release_residual:
+  dv_along_m_s: 0.058
+  dv_up_m_s: -0.109
+  dw_flip_rad_s: 0.035
+
+# /plan_throw: the release settings tried in order; the first that also yields
+# a swing wins. With the release residual compensated one flip needs 95-97 % of
+# the joint velocity limits at release; the swing may run at 97.5 % (the
+# simulated controller only brakes above 100 %). The first attempt plans a
+# 306 deg flip (flip margin 54 deg, 2 deg less than the arm-aware NLP's
+# default): over 200 throws it removed the flips ending just under the 300 deg
+# bound (6 of 200 with 304 deg first) at the same success rate. The last aims
+# at the stable window's centre. Unset release options keep the arm-aware
+# release NLP's defaults (release/arm_nlp.py ARM_DEFAULTS).
+throw:
+  max_plan_time_s: 20.0      # wall-time budget of one /plan_throw over its attempts
+  # swing_max_cpu_time_s: 2.0  # CPU-time budget of one swing IPOPT solve, s (unset: swing_nlp.SwingOptions')
+  attempts:
+    - name: arm vf 0.97 flip 306
+      release_velocity_fraction: 0.97   # of the joint velocity limits at release
+      flip_margin_deg: 54.0             # | |w| T - 360 deg flips | bound
+      swing_velocity_fraction: 0.975    # of the joint velocity limits during the swing
+    - name: arm vf 0.97
+      release_velocity_fraction: 0.97
+      swing_velocity_fraction: 0.975
+    - name: arm vf 0.97 centred
+      release_velocity_fraction: 0.97
+      impact_bias_deg: 0.0              # aim at the stable window's centre
+      swing_velocity_fraction: 0.975

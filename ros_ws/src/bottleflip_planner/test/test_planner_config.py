@@ -1,0 +1,113 @@
+"""planner.yaml and its loader: the packaged settings are the ones /plan_throw
+used before they moved there, every bad key is an error that names it, a
+user's file is merged over the packaged one, and the planner's services use
+the target limits they are given (no ROS)."""
+import copy
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from bottleflip_core.scenario import load_scenario
+from bottleflip_core.targets import TargetError, TargetLimits
+from bottleflip_planner.planner_config import (PlannerConfigError, default_planner_config, load_planner_config,
+                                               packaged_config_path, parse_planner_config)
+from bottleflip_planner.planner_services import PlannerServices, RequestError, check_flips
+from bottleflip_planner.release.flight_nlp import ReleaseInfeasible, plan_release
+from bottleflip_planner.release.residual import ReleaseResidual
+from bottleflip_planner.throw_planner import plan_throw
+
+
+def _raw():
+    with open(packaged_config_path()) as f:
+        return yaml.safe_load(f)
+
+
+def test_packaged_settings_are_the_ones_plan_throw_used():
+    cfg = default_planner_config()
+    assert cfg is default_planner_config()          # loaded once
+    assert cfg.targets == TargetLimits(1.0, 4.0, math.radians(90.0), -0.6, 0.6)
+    assert cfg.release_residual == ReleaseResidual(0.058, -0.109, 0.035)
+    assert cfg.max_plan_time_s == 20.0
+    assert cfg.swing_max_cpu_time_s is None         # the swing's own default
+    # the three release attempts, with exactly the options they had as code
+    assert [(a.name, a.release_options(), a.swing_velocity_fraction) for a in cfg.attempts] == [
+        ('arm vf 0.97 flip 306', {'velocity_fraction': 0.97, 'flip_margin_rad': math.radians(54.0)}, 0.975),
+        ('arm vf 0.97', {'velocity_fraction': 0.97}, 0.975),
+        ('arm vf 0.97 centred', {'velocity_fraction': 0.97, 'impact_bias_rad': 0.0}, 0.975)]
+
+
+@pytest.mark.parametrize('edit, match', [
+    (lambda r: r['targets'].update(min_dist_m=1.0), 'unknown key targets.min_dist_m'),
+    (lambda r: r.update(swing={}), 'unknown key swing'),
+    (lambda r: r['throw']['attempts'][1].update(flip_margin=50), r'unknown key throw.attempts\[1\].flip_margin'),
+    (lambda r: r['targets'].pop('max_height_m'), 'missing key targets.max_height_m'),
+    (lambda r: r['targets'].update(min_distance_m='far'), 'targets.min_distance_m: must be a finite number'),
+    (lambda r: r['throw'].update(attempts=[]), 'at least one attempt'),
+    (lambda r: r['throw']['attempts'][0].update(swing_velocity_fraction=1.2), r'not in \(0, 1\]'),
+    (lambda r: r['targets'].update(min_distance_m=5.0), 'min_distance_m < max_distance_m'),
+    (lambda r: r['release_residual'].update(dv_up_m_s=3.0), 'implausibly large'),
+    (lambda r: r['throw']['attempts'][1].update(name='arm vf 0.97 flip 306'), 'unique'),
+    (lambda r: r['throw'].update(swing_max_cpu_time_s=-1.0), 'throw.swing_max_cpu_time_s: must be > 0'),
+])
+def test_bad_settings_are_refused_naming_the_key(edit, match):
+    raw = copy.deepcopy(_raw())
+    edit(raw)
+    with pytest.raises(PlannerConfigError, match=match):
+        parse_planner_config(raw)
+
+
+def test_user_file_is_merged_over_the_packaged_one(tmp_path):
+    p = tmp_path / 'mine.yaml'
+    p.write_text('targets:\n  min_distance_m: 1.5\nthrow:\n  swing_max_cpu_time_s: 60\n  attempts:\n'
+                 '    - {name: only, release_velocity_fraction: 0.9, swing_velocity_fraction: 0.95}\n')
+    cfg = load_planner_config(str(p))
+    assert cfg.targets.min_distance_m == 1.5 and cfg.targets.max_distance_m == 4.0
+    assert [a.name for a in cfg.attempts] == ['only'] and cfg.swing_max_cpu_time_s == 60.0
+    assert cfg.release_residual == default_planner_config().release_residual
+    assert str(p) in cfg.source
+    with pytest.raises(PlannerConfigError, match='not found'):
+        load_planner_config(str(tmp_path / 'missing.yaml'))
+    p.write_text('targets:\n  min_distnce_m: 1.5\n')
+    with pytest.raises(PlannerConfigError, match='targets.min_distnce_m'):
+        load_planner_config(str(p))
+
+
+def test_node_overrides_are_checked():
+    cfg = default_planner_config().with_overrides(1.2, 3.0, 5.0)
+    assert (cfg.targets.min_distance_m, cfg.targets.max_distance_m, cfg.max_plan_time_s) == (1.2, 3.0, 5.0)
+    assert default_planner_config().with_overrides() == default_planner_config()
+    with pytest.raises(PlannerConfigError, match='min_distance_m < max_distance_m'):
+        default_planner_config().with_overrides(3.0, 2.0)
+    with pytest.raises(PlannerConfigError, match='max_plan_time_s'):
+        default_planner_config().with_overrides(max_plan_time_s=0.0)
+
+
+def test_one_target_limit_for_throw_and_release_planners():
+    """The same limits refuse the same target in plan_throw and in the release
+    NLP (once they had 1.0 and 0.9 m), and a config's limits reach both."""
+    sc = load_scenario()
+    near = np.array([0.95, 0.0, 0.0])
+    with pytest.raises(TargetError, match='too close: 0.950 m'):
+        plan_throw(sc, near, 1, sc.home_q)
+    with pytest.raises(ReleaseInfeasible, match='too close: 0.950 m'):
+        plan_release(sc, near)
+    far_limits = default_planner_config().with_overrides(max_target_distance_m=2.5).targets
+    with pytest.raises(ReleaseInfeasible, match=r'too far: 2.600 m from the base, allowed <= 2.50 m'):
+        plan_release(sc, np.array([2.6, 0.0, 0.0]), options={'target_limits': far_limits})
+    with pytest.raises(TargetError, match='height'):
+        plan_throw(sc, np.array([2.0, 0.0, 0.8]), 1, sc.home_q)
+
+
+def test_service_core_refuses_flips_and_uses_its_limits():
+    assert check_flips(2) == 2
+    with pytest.raises(RequestError, match=r'flips: 0 not in \[1, 3\]'):
+        check_flips(0)
+    core = PlannerServices.__new__(PlannerServices)      # no default-start grasp needed here
+    core.scenario = load_scenario()
+    core.config = default_planner_config().with_overrides(min_target_distance_m=2.5)
+    with pytest.raises(TargetError, match='allowed >= 2.50 m'):
+        core.plan_throw(np.array([2.0, 0.0, 0.0]), 1, q_start=core.scenario.home_q, X_GB=np.eye(4))
+    with pytest.raises(ReleaseInfeasible, match='allowed >= 2.50 m'):
+        core.plan_release(np.array([2.0, 0.0, 0.0]), 1)

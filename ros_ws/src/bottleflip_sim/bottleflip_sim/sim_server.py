@@ -1,0 +1,206 @@
+"""The simulator as a server, without ROS: the core of the sim node.
+
+PyBullet is not thread-safe, so one `PhysicsThread` owns the `World`. It
+steps continuously (arm holding, at the configured real-time factor; when
+idle with rate 0 it paces at real time to spare the CPU) and runs queued
+jobs (execute, reset) between steps; callers on other threads (the node's
+service callbacks) queue a job and wait for its result, so a long execute
+never stops the streams. After every physics step `StreamSchedule` says
+which periodic streams (clock, joint states, bottle pose, camera) are due,
+on sim time. `SimServer` puts these together for the node: the node
+converts messages and publishes, nothing else.
+
+Times are sim seconds unless "wall" is said; rates are per sim second.
+"""
+from __future__ import annotations
+
+import queue
+import threading
+import traceback
+from collections.abc import Callable
+from concurrent.futures import Future
+
+import numpy as np
+
+from bottleflip_core.scenario import Scenario
+from bottleflip_sim.world import ExecutionResult, World, WorldError
+
+# How long a caller waits for the physics thread before giving up (wall s).
+JOB_TIMEOUT_S = 600.0
+# The streams, in the order they are published within one step.
+STREAMS = ('clock', 'joint_states', 'bottle_pose', 'camera')
+
+
+def period_s(rate_hz: float) -> float:
+    """Period (s) of a rate (Hz); 0 (off) for a rate <= 0."""
+    return 1.0 / rate_hz if rate_hz > 0 else 0.0
+
+
+def stream_periods(sim, clock_rate_hz: float, joint_state_rate_hz: float = -1.0,
+                   camera_rate_hz: float = -1.0) -> dict:
+    """{stream: period s (0 = off)} of STREAMS. sim: the scenario's SimSpec,
+    whose rates a rate < 0 stands for (joint states, camera); the bottle pose
+    always has the scenario's rate."""
+    js = sim.joint_state_rate_hz if joint_state_rate_hz < 0 else joint_state_rate_hz
+    cam = sim.camera_rate_hz if camera_rate_hz < 0 else camera_rate_hz
+    return {'clock': period_s(float(clock_rate_hz)), 'joint_states': period_s(float(js)),
+            'bottle_pose': period_s(float(sim.bottle_pose_rate_hz)), 'camera': period_s(float(cam))}
+
+
+class StreamSchedule:
+    """Which periodic streams are due at sim time t. A stream is due at its
+    first check and then once its period has passed since it was last due
+    (no catching up after a pause); a period of 0 is off."""
+
+    def __init__(self, periods: dict):
+        self.periods = {k: float(v) for k, v in periods.items()}
+        self.next_t = {k: 0.0 for k in self.periods}
+
+    def due(self, t: float) -> list:
+        """The streams due at t (s), in the order of `periods`; marks them sent."""
+        out = []
+        for name, period in self.periods.items():
+            if period and t + 1e-9 >= self.next_t[name]:
+                self.next_t[name] = t + period
+                out.append(name)
+        return out
+
+
+class PhysicsThread:
+    """The one thread that owns `world`: steps it while idle, runs queued jobs.
+
+    rate: real-time factor while a job runs (0 = as fast as possible); idle
+    steps run at `rate`, or at real time when rate is 0. A job that raises one
+    of `expected` (bad input) passes the exception to its caller; any other
+    exception is also reported to on_job_error(traceback text). An idle step
+    that raises (e.g. a publisher whose context is gone at Ctrl-C) stops the
+    thread and, unless stop() was called, is reported to on_step_error(exc)."""
+
+    def __init__(self, world: World, rate: float, expected: tuple = (WorldError,),
+                 on_job_error: Callable[[str], None] | None = None,
+                 on_step_error: Callable[[Exception], None] | None = None):
+        self.world = world
+        self.rate = float(rate)
+        self.expected = expected
+        self.on_job_error = on_job_error
+        self.on_step_error = on_step_error
+        self._jobs: queue.Queue = queue.Queue()
+        self._running = False
+        self._thread = threading.Thread(target=self._loop, name='physics', daemon=True)
+
+    @property
+    def running(self) -> bool:
+        """True from start() until stop() or a failed idle step."""
+        return self._running
+
+    def start(self) -> None:
+        """Start stepping (call once)."""
+        self._running = True
+        self._thread.start()
+
+    def run(self, fn: Callable[[], object], timeout_s: float = JOB_TIMEOUT_S):
+        """Run fn() on the physics thread and return its result (or raise its
+        exception); raises TimeoutError after timeout_s wall seconds and
+        RuntimeError when the thread has stopped."""
+        if not self._running:
+            raise RuntimeError('physics thread is not running')
+        fut: Future = Future()
+        self._jobs.put((fn, fut))
+        return fut.result(timeout=timeout_s)
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Stop after the current step or job; wait at most timeout_s (wall)."""
+        self._running = False
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=timeout_s)
+        while True:   # jobs nobody will run
+            try:
+                _, fut = self._jobs.get_nowait()
+            except queue.Empty:
+                break
+            if fut.set_running_or_notify_cancel():
+                fut.set_exception(RuntimeError('physics thread stopped'))
+
+    def _loop(self) -> None:
+        idle_rate = self.rate if self.rate > 0 else 1.0
+        self.world.set_rate(idle_rate)
+        while self._running:
+            try:
+                fn, fut = self._jobs.get_nowait()
+            except queue.Empty:
+                try:
+                    self.world.step()
+                except Exception as exc:  # noqa: BLE001 - context gone (Ctrl-C) or world broken
+                    if self._running and self.on_step_error is not None:
+                        self.on_step_error(exc)
+                    self._running = False
+                continue
+            if not fut.set_running_or_notify_cancel():
+                continue
+            self.world.set_rate(self.rate)
+            try:
+                fut.set_result(fn())
+            except self.expected as exc:  # bad request: the caller answers with the reason
+                fut.set_exception(exc)
+            except Exception as exc:  # noqa: BLE001 - unexpected: report it, keep serving
+                if self.on_job_error is not None:
+                    self.on_job_error(traceback.format_exc())
+                fut.set_exception(exc)
+            finally:
+                self.world.set_rate(idle_rate)
+
+
+class SimServer:
+    """A World served to concurrent callers, streaming its state.
+
+    scenario, gui, rate (real-time factor), seed: as for World. periods:
+    {stream: period s} (stream_periods). publish(stream, world) is called on
+    the physics thread after each step for each due stream of STREAMS.
+    on_job_error / on_step_error: see PhysicsThread."""
+
+    def __init__(self, scenario: Scenario, periods: dict, publish: Callable[[str, World], None],
+                 gui: bool = False, rate: float = 0.0, seed: int = 0,
+                 on_job_error: Callable[[str], None] | None = None,
+                 on_step_error: Callable[[Exception], None] | None = None):
+        self.sc = scenario
+        self.rate = float(rate)
+        self.world = World(scenario, gui=gui, rate=self.rate, seed=seed)
+        self.schedule = StreamSchedule(periods)
+        self.publish = publish
+        self.physics = PhysicsThread(self.world, self.rate, on_job_error=on_job_error,
+                                     on_step_error=on_step_error)
+        self.world.step_hooks.append(self._on_step)
+        self.physics.start()
+
+    def _on_step(self, world: World) -> None:
+        if not self.physics.running:
+            return
+        for stream in self.schedule.due(world.t):
+            self.publish(stream, world)
+
+    def execute(self, traj, events, is_throw: bool, flips: int = 1) -> ExecutionResult:
+        """World.execute on the physics thread (see there)."""
+        return self.physics.run(lambda: self.world.execute(traj, events, bool(is_throw), flips))
+
+    def reset(self, X_WB=None, randomize: bool = False, p_W_target=None, seed: int = 0) -> dict:
+        """World.reset on the physics thread. p_W_target None means the
+        scenario's target (World.reset would keep the last one). Raises
+        WorldError naming the bad field; returns dict(X_WB, target_xyz, seed)."""
+        target = self.sc.p_W_target if p_W_target is None else np.asarray(p_W_target, float)
+        return self.physics.run(lambda: self.world.reset(bottle_pose=X_WB, randomize=bool(randomize),
+                                                         target_xyz=target, seed=int(seed)))
+
+    @property
+    def t(self) -> float:
+        """Sim time now, s."""
+        return self.world.t
+
+    @property
+    def seed(self) -> int:
+        """Seed of the last reset."""
+        return self.world.seed
+
+    def shutdown(self) -> None:
+        """Stop the physics thread and close the world."""
+        self.physics.stop()
+        self.world.close()

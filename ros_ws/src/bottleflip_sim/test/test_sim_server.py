@@ -1,0 +1,135 @@
+"""The sim node's core without ROS (sim_server.py): stream scheduling on sim
+time, the physics thread's job queue (results, errors, idle stepping, rates,
+shutdown) and the server around a real World."""
+import time
+
+import numpy as np
+import pytest
+
+from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
+from bottleflip_core.trajectory import JointTrajectoryData
+from bottleflip_sim.sim_server import (STREAMS, PhysicsThread, SimServer, StreamSchedule, period_s,
+                                       stream_periods)
+from bottleflip_sim.world import WorldError
+
+
+def test_stream_periods_use_the_scenario_for_negative_rates():
+    sim = load_scenario().sim
+    p = stream_periods(sim, 250.0, -1.0, -1.0)
+    assert list(p) == list(STREAMS)
+    assert p['clock'] == pytest.approx(1 / 250.0)
+    assert p['joint_states'] == pytest.approx(1 / sim.joint_state_rate_hz)
+    assert p['camera'] == pytest.approx(1 / sim.camera_rate_hz)
+    assert p['bottle_pose'] == pytest.approx(1 / sim.bottle_pose_rate_hz)
+    p = stream_periods(sim, 0.0, 20.0, 0.0)
+    assert p['clock'] == 0.0 and p['camera'] == 0.0 and p['joint_states'] == pytest.approx(0.05)
+    assert period_s(-3.0) == 0.0
+
+
+def test_schedule_fires_each_stream_at_its_rate_on_sim_time():
+    sched = StreamSchedule({'clock': 0.004, 'camera': 0.2, 'off': 0.0})
+    dt, fired = 0.001, {'clock': 0, 'camera': 0, 'off': 0}
+    order = []
+    for k in range(1, 1001):            # 1 s of 1 kHz steps
+        due = sched.due(k * dt)
+        order += [due] if len(due) > 1 else []
+        for name in due:
+            fired[name] += 1
+    assert fired['clock'] == 250 and fired['camera'] == 5 and fired['off'] == 0
+    assert all(d == ['clock', 'camera'] for d in order)   # the order of the periods
+    # A pause (e.g. a reset) is not caught up: one message, then the rate again.
+    assert sched.due(5.0) == ['clock', 'camera'] and sched.due(5.001) == []
+
+
+class FakeWorld:
+    """Counts steps and records the rate it is set to (no PyBullet)."""
+
+    def __init__(self, fail_step_after=None):
+        self.steps, self.rates, self.fail_after = 0, [], fail_step_after
+
+    def step(self):
+        self.steps += 1
+        if self.fail_after is not None and self.steps > self.fail_after:
+            raise RuntimeError('publisher context gone')
+        time.sleep(0.0005)
+
+    def set_rate(self, r):
+        self.rates.append(r)
+
+
+def test_physics_thread_runs_jobs_in_order_and_steps_while_idle():
+    w = FakeWorld()
+    job_errors = []
+    th = PhysicsThread(w, 0.0, on_job_error=job_errors.append)
+    with pytest.raises(RuntimeError, match='not running'):
+        th.run(lambda: 1)
+    th.start()
+    try:
+        time.sleep(0.05)
+        assert w.steps > 5                                       # idle: keeps stepping
+        seen = []
+        results = [th.run(lambda i=i: seen.append(i) or i * i) for i in range(5)]
+        assert results == [0, 1, 4, 9, 16] and seen == [0, 1, 2, 3, 4]
+        # Rates: idle at real time (rate 0 -> 1), jobs at the configured rate.
+        assert w.rates[0] == 1.0 and 0.0 in w.rates[1:]
+        with pytest.raises(WorldError, match='target_pose'):     # expected: passed on, not reported
+            th.run(lambda: (_ for _ in ()).throw(WorldError('target_pose: too near')))
+        assert job_errors == []
+        with pytest.raises(ZeroDivisionError):                   # unexpected: passed on and reported
+            th.run(lambda: 1 / 0)
+        assert len(job_errors) == 1 and 'ZeroDivisionError' in job_errors[0]
+        assert th.run(lambda: 'still serving') == 'still serving'
+    finally:
+        th.stop()
+    assert not th.running and not th._thread.is_alive()
+    n = w.steps
+    time.sleep(0.02)
+    assert w.steps == n                                          # stopped: no more steps
+    with pytest.raises(RuntimeError):
+        th.run(lambda: 1)
+
+
+def test_physics_thread_stops_on_a_failing_idle_step():
+    step_errors = []
+    th = PhysicsThread(FakeWorld(fail_step_after=3), 2.0, on_step_error=step_errors.append)
+    th.start()
+    th._thread.join(timeout=2.0)
+    assert not th.running and len(step_errors) == 1 and 'context gone' in str(step_errors[0])
+    # After stop() a failing step (Ctrl-C tearing down publishers) is not reported.
+    quiet = []
+    w = FakeWorld()
+    th = PhysicsThread(w, 2.0, on_step_error=quiet.append)
+    th.start()
+    time.sleep(0.01)
+    w.fail_after = 0
+    th.stop()
+    assert quiet == []
+
+
+def test_server_streams_executes_and_resets_a_world():
+    sc = load_scenario()
+    got = []
+    periods = stream_periods(sc.sim, 250.0, 100.0, 0.0)
+    srv = SimServer(sc, periods, lambda stream, world: got.append((stream, world.t)), rate=0.0, seed=0)
+    try:
+        q0, _ = srv.world.arm_state()
+        tr = JointTrajectoryData(ARM_JOINT_NAMES, [0.0, 0.5], np.vstack([q0, q0 + 0.05]), np.zeros((2, 7)),
+                                 np.zeros((2, 7)))
+        t0 = srv.t
+        res = srv.execute(tr, [], False)
+        assert res.success and abs(res.duration - 0.5) < 0.1
+        during = [(s, t) for s, t in got if t0 < t <= t0 + 0.5]
+        clock = [t for s, t in during if s == 'clock']
+        js = [t for s, t in during if s == 'joint_states']
+        assert abs(len(clock) - 125) <= 2 and abs(len(js) - 50) <= 2   # 250 Hz, 100 Hz of sim time
+        assert not any(s == 'camera' for s, _ in got)                   # rate 0: off
+        # Reset: no target means the scenario's, not the last one.
+        info = srv.reset(None, True, [1.7, 0.2, 0.0], seed=4)
+        assert np.allclose(info['target_xyz'], [1.7, 0.2, 0.0]) and srv.seed == 4
+        info = srv.reset(None, False, None, seed=5)
+        assert np.allclose(info['target_xyz'], sc.p_W_target)
+        with pytest.raises(WorldError, match='target_pose'):
+            srv.reset(None, False, [0.3, 0.0, 0.0])
+    finally:
+        srv.shutdown()
+    assert not srv.physics.running and srv.world.client is None
