@@ -26,6 +26,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 import _paths  # noqa: E402,F401  (workspace packages on sys.path)
+from bottleflip_core.rotations import rotation_about  # noqa: E402
 
 import paper_baselines as PB  # noqa: E402
 from bottleflip_planner.release import flight_nlp as REL  # noqa: E402
@@ -62,10 +63,7 @@ def _perturbed(rs: ReleaseState, dt=0.0, dv=0.0, Lg=0.15, com_z=0.03):
     v = rs.v_WBcm.copy()
     if dt:
         p_WG, v_WG = rs.meta['p_WG'], rs.meta['v_WG']
-        axis = w / max(np.linalg.norm(w), 1e-12)
-        ang = np.linalg.norm(w) * dt
-        K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-        Rd = np.eye(3) + math.sin(ang) * K + (1 - math.cos(ang)) * K @ K
+        Rd = rotation_about(w, float(np.linalg.norm(w)) * dt)
         R = Rd @ X[:3, :3]
         p_G = p_WG + v_WG * dt
         p_cm = p_G - Lg * R[:, 2]

@@ -49,6 +49,18 @@ def test_readme_plan_throw_command(planner):
     assert resp['solve_time'] < 10.0
 
 
+def test_readme_plan_throw_with_bottle_in_gripper_command(planner):
+    """README's /plan_throw with the grasp given explicitly (the nominal X_GB,
+    as /plan_grasp returns it): planned, and landing on the target."""
+    r = planner.ros2('service', 'call', '/plan_throw', PLAN_THROW,
+                     '{target: {header: {frame_id: world}, pose: {position: {x: 2.0}}}, use_bottle_in_gripper: true, '
+                     'bottle_in_gripper: {position: {z: 0.18}, orientation: {x: 1.0, w: 0.0}}}', timeout=120)
+    assert r.returncode == 0, r.stderr
+    resp = yaml.safe_load(r.stdout.split('response:', 1)[1])
+    assert resp['success'] is True, resp['message']
+    assert abs(resp['release']['landing_point']['x'] - 2.0) < 0.05
+
+
 @pytest.mark.parametrize('kwargs,reason', [
     (dict(x=float('nan')), 'NaN'),
     (dict(x=2.0, qw=0.5), 'quaternion norm'),

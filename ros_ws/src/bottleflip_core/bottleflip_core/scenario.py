@@ -35,24 +35,18 @@ from typing import Any
 import numpy as np
 import yaml
 
+from bottleflip_core.config_files import merge_mappings, packaged_config_path
+
 ARM_JOINT_NAMES = [f'lbr_iiwa_joint_{i}' for i in range(1, 8)]
 FINGER_JOINT_NAMES = ['wsg_finger_left_joint', 'wsg_finger_right_joint']
 
 
 def default_scenario_path() -> str:
     """Path of the packaged default scenario (source tree or install space)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, '..', 'config', 'default_scenario.yaml')]
-    try:  # installed: share/bottleflip_core/config
-        from ament_index_python.packages import get_package_share_directory
-        candidates.append(os.path.join(get_package_share_directory('bottleflip_core'),
-                                       'config', 'default_scenario.yaml'))
-    except Exception:  # noqa: BLE001 - ament index absent outside a ROS env
-        pass
-    for c in candidates:
-        if os.path.isfile(c):
-            return os.path.abspath(c)
-    raise FileNotFoundError('default_scenario.yaml not found next to bottleflip_core')
+    path = packaged_config_path('bottleflip_core', __file__, 'default_scenario.yaml')
+    if path is None:
+        raise FileNotFoundError('default_scenario.yaml not found next to bottleflip_core')
+    return path
 
 
 class ScenarioError(ValueError):
@@ -477,21 +471,11 @@ class Scenario(_Section):
 
     def with_overrides(self, overrides: Mapping) -> 'Scenario':
         """A copy with a nested mapping merged over it (same layout as the YAML)."""
-        return _build(_merge(self.to_dict(), overrides))
+        return _build(merge_mappings(self.to_dict(), overrides))
 
     def copy(self) -> 'Scenario':
         """An equal, independent copy."""
         return _build(self.to_dict())
-
-
-def _merge(base: Mapping, over: Mapping) -> dict:
-    out = copy.deepcopy(dict(base))
-    for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
 
 
 def _build(data: Any) -> Scenario:
@@ -513,7 +497,7 @@ def load_scenario(path: str | None = None, overrides: Mapping | None = None) -> 
             user = yaml.safe_load(f) or {}
         if not isinstance(user, Mapping):
             raise ScenarioError(f'{path}: top level must be a mapping')
-        raw = _merge(raw, user)
+        raw = merge_mappings(raw, user)
     if overrides:
-        raw = _merge(raw, overrides)
+        raw = merge_mappings(raw, overrides)
     return _build(raw)

@@ -14,7 +14,7 @@ import traceback
 
 import numpy as np
 
-from bottleflip_planner.release.residual import FIELDS as RESIDUAL_FIELDS
+from bottleflip_planner.release import RESIDUAL_FIELDS
 
 RECORD_VERSION = 1
 

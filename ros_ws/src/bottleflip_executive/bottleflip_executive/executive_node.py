@@ -56,18 +56,20 @@ class ExecutiveNode(Node):
         self.phase = 'idle'
         self.inputs = RosInputs()
         cb = ReentrantCallbackGroup()
-        self.pub_phase = self.create_publisher(String, '/executive/phase', LATCHED)
-        self.pub_outcome = self.create_publisher(ThrowOutcome, '/executive/throw_outcome', 10)
-        self.create_subscription(JointState, '/joint_states', self.inputs.on_joint_state, qos_profile_sensor_data,
+        self.pub_phase = self.create_publisher(String, 'executive/phase', LATCHED)
+        self.pub_outcome = self.create_publisher(ThrowOutcome, 'executive/throw_outcome', 10)
+        self.create_subscription(JointState, 'joint_states', self.inputs.on_joint_state, qos_profile_sensor_data,
                                  callback_group=cb)
-        self.create_subscription(CapDetection, '/perception/detection', self.inputs.on_detection, 10,
+        self.create_subscription(CapDetection, 'perception/detection', self.inputs.on_detection, 10,
                                  callback_group=cb)
-        self.clients_by_step = {
-            'reset': self.create_client(ResetScene, '/sim/reset', callback_group=cb),
-            'execute': self.create_client(ExecuteTrajectory, '/sim/execute_trajectory', callback_group=cb),
-            'plan_grasp': self.create_client(PlanGrasp, '/plan_grasp', callback_group=cb),
-            'plan_throw': self.create_client(PlanThrow, '/plan_throw', callback_group=cb)}
-        self.create_service(Throw, '/throw', self.on_throw, callback_group=MutuallyExclusiveCallbackGroup())
+        # Relative names (namespaceable); resolved so that messages name the full service.
+        def client(srv, name):
+            return self.create_client(srv, self.resolve_service_name(name), callback_group=cb)
+        self.clients_by_step = {'reset': client(ResetScene, 'sim/reset'),
+                                'execute': client(ExecuteTrajectory, 'sim/execute_trajectory'),
+                                'plan_grasp': client(PlanGrasp, 'plan_grasp'),
+                                'plan_throw': client(PlanThrow, 'plan_throw')}
+        self.create_service(Throw, 'throw', self.on_throw, callback_group=MutuallyExclusiveCallbackGroup())
         self._publish_phase('idle')
         self.get_logger().info('executive ready: call /throw (bottleflip_interfaces/srv/Throw)')
 

@@ -16,7 +16,7 @@ from bottleflip_core.scenario import FINGER_JOINT_NAMES, Scenario
 from bottleflip_sim.world import World
 
 from bottleflip_core.targets import TargetError
-from bottleflip_planner.grasp.grasp_plan import GraspInfeasible, plan_grasp
+from bottleflip_planner.grasp import GraspInfeasible, plan_grasp
 from bottleflip_planner.planner_config import PlannerConfig
 from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest

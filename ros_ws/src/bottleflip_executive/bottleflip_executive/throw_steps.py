@@ -9,7 +9,7 @@ import numpy as np
 from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import JointTrajectoryData
 
-from bottleflip_planner.kinematics.joint_move import joint_move
+from bottleflip_planner.kinematics import joint_move
 
 # The arm is at the observation pose (home_q) when no joint is farther than this, rad.
 AT_OBSERVE_TOLERANCE_RAD = 0.01

@@ -16,12 +16,13 @@ No ROS import. Frames: W world (z up), C camera optical, B bottle. Units: m, rad
 """
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 import yaml
+
+from bottleflip_core.config_files import packaged_config_path
 
 from bottleflip_core.camera_model import CameraModel, project
 
@@ -71,18 +72,7 @@ class DetectorParams:
 def default_params_path() -> str | None:
     """The packaged config/perception.yaml (source tree or install space), or
     None (then the DetectorParams defaults, which are the same values)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    cands = [os.path.join(here, '..', 'config', 'perception.yaml')]
-    try:  # installed: share/bottleflip_perception/config
-        from ament_index_python.packages import get_package_share_directory
-        cands.append(os.path.join(get_package_share_directory('bottleflip_perception'),
-                                  'config', 'perception.yaml'))
-    except Exception:  # noqa: BLE001 - no ament index outside a ROS environment
-        pass
-    for c in cands:
-        if os.path.isfile(c):
-            return os.path.abspath(c)
-    return None
+    return packaged_config_path('bottleflip_perception', __file__, 'perception.yaml')
 
 
 def load_detector_params(path: str | None = None, overrides: dict | None = None) -> DetectorParams:

@@ -67,12 +67,12 @@ class PerceptionNode(Node):
                                         float(p['joint_wait_s']))
         self.throttle = float(p['log_throttle_s'])
 
-        self.pub_det = self.create_publisher(CapDetectionMsg, '/perception/detection', 10)
-        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, '/perception/cap_pose', 10)
-        self.create_subscription(Image, '/camera/depth/image_raw', self.on_depth, qos_profile_sensor_data)
-        self.create_subscription(Image, '/camera/color/image_raw', self.on_color, qos_profile_sensor_data)
-        self.create_subscription(CameraInfo, '/camera/camera_info', self.on_info, qos_profile_sensor_data)
-        self.create_subscription(JointState, '/joint_states', self.on_joints, qos_profile_sensor_data)
+        self.pub_det = self.create_publisher(CapDetectionMsg, 'perception/detection', 10)
+        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'perception/cap_pose', 10)
+        self.create_subscription(Image, 'camera/depth/image_raw', self.on_depth, qos_profile_sensor_data)
+        self.create_subscription(Image, 'camera/color/image_raw', self.on_color, qos_profile_sensor_data)
+        self.create_subscription(CameraInfo, 'camera/camera_info', self.on_info, qos_profile_sensor_data)
+        self.create_subscription(JointState, 'joint_states', self.on_joints, qos_profile_sensor_data)
         # Steady clock: waiting for an in-flight joint state is about wall time,
         # also when the sim clock is paused.
         self.create_timer(0.02, self.on_wait_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))

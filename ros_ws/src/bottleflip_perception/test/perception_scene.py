@@ -13,25 +13,14 @@ from bottleflip_sim import bodies
 from bottleflip_core import robot_model
 from bottleflip_core.camera_model import CameraModel
 from bottleflip_sim.camera import render
+from bottleflip_core.rotations import X_from, rotation_about  # noqa: F401 (X_from re-exported to the tests)
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, load_scenario
 
 from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.camera_pose import CameraPoseFromJoints
 
 
-def X_from(R=None, p=(0.0, 0.0, 0.0)) -> np.ndarray:
-    X = np.eye(4)
-    if R is not None:
-        X[:3, :3] = R
-    X[:3, 3] = p
-    return X
-
-
-def R_axis_angle(axis, angle) -> np.ndarray:
-    a = np.asarray(axis, float)
-    a = a / np.linalg.norm(a)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+R_axis_angle = rotation_about   # (axis, angle rad) -> 3x3, the one Rodrigues of bottleflip_core
 
 
 class PerceptionScene:

@@ -10,13 +10,15 @@ No ROS import.
 """
 from __future__ import annotations
 
-import copy
 import functools
 import math
 import os
 from dataclasses import dataclass, replace
 
 import yaml
+
+from bottleflip_core import config_files as _config_files
+from bottleflip_core.config_files import merge_mappings
 
 from bottleflip_core.targets import TargetLimits
 from bottleflip_planner.release.residual import FIELDS as RESIDUAL_FIELDS
@@ -94,17 +96,10 @@ _SECTIONS = {'targets': _TARGET_KEYS, 'release_residual': _RESIDUAL_KEYS, 'throw
 
 def packaged_config_path() -> str:
     """Path of the packaged planner.yaml (source tree or install space)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, '..', 'config', CONFIG_NAME)]
-    try:  # installed: share/bottleflip_planner/config
-        from ament_index_python.packages import get_package_share_directory
-        candidates.append(os.path.join(get_package_share_directory('bottleflip_planner'), 'config', CONFIG_NAME))
-    except Exception:  # noqa: BLE001 - ament index absent outside a ROS env
-        pass
-    for c in candidates:
-        if os.path.isfile(c):
-            return os.path.realpath(c)
-    raise FileNotFoundError(f'{CONFIG_NAME} not found next to bottleflip_planner')
+    path = _config_files.packaged_config_path('bottleflip_planner', __file__, CONFIG_NAME)
+    if path is None:
+        raise FileNotFoundError(f'{CONFIG_NAME} not found next to bottleflip_planner')
+    return path
 
 
 @functools.lru_cache(maxsize=1)
@@ -123,7 +118,7 @@ def load_planner_config(path: str | None = None) -> PlannerConfig:
     if path:
         if not os.path.isfile(path):
             raise PlannerConfigError(f'planner config file not found: {path}')
-        raw = _merge(raw, _read(path))
+        raw = merge_mappings(raw, _read(path))
         source = f'{base} + {path}'
     return parse_planner_config(raw, source)
 
@@ -201,16 +196,6 @@ def _read(path: str) -> dict:
     if not isinstance(raw, dict):
         raise PlannerConfigError(f'{path}: top level must be a mapping')
     return raw
-
-
-def _merge(base: dict, over: dict) -> dict:
-    out = copy.deepcopy(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
 
 
 __all__ = ['PlannerConfig', 'PlannerConfigError', 'ThrowAttempt', 'default_planner_config',

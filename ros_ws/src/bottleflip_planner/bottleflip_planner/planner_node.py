@@ -63,10 +63,10 @@ class PlannerNode(Node):
             except Exception as e:  # noqa: BLE001 - a failed warm-up must not stop the node
                 self.get_logger().warn(f'warm-up plan failed: {e}')
         # Advertised only now, so that a visible service is a ready one.
-        self.create_service(PlanThrow, '/plan_throw', self.on_plan_throw)
-        self.create_service(PlanRelease, '/plan_release', self.on_plan_release)
-        self.create_service(PlanSwing, '/plan_swing', self.on_plan_swing)
-        self.create_service(PlanGrasp, '/plan_grasp', self.on_plan_grasp)
+        self.create_service(PlanThrow, 'plan_throw', self.on_plan_throw)
+        self.create_service(PlanRelease, 'plan_release', self.on_plan_release)
+        self.create_service(PlanSwing, 'plan_swing', self.on_plan_swing)
+        self.create_service(PlanGrasp, 'plan_grasp', self.on_plan_grasp)
         self.get_logger().info(f'planner ready (profile {scenario.profile_name}, settings {config.source}): '
                                '/plan_throw /plan_release /plan_swing /plan_grasp')
 

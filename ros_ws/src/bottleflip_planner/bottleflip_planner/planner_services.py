@@ -16,11 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from bottleflip_core.targets import TargetError
-from bottleflip_planner.grasp.grasp_plan import GraspInfeasible, GraspPlan, plan_grasp
+from bottleflip_planner.grasp import GraspInfeasible, GraspPlan, plan_grasp
 from bottleflip_planner.planner_config import PlannerConfig
-from bottleflip_planner.release.arm_nlp import plan_release_arm
-from bottleflip_planner.release.flight_nlp import ReleaseInfeasible
-from bottleflip_planner.swing.swing_nlp import SwingInfeasible, default_X_GB
+from bottleflip_planner.release import ReleaseInfeasible, plan_release_arm
+from bottleflip_planner.swing import SwingInfeasible, default_X_GB
 from bottleflip_planner.throw_planner import ThrowInfeasible, ThrowPlan, plan_swing_for_release, plan_throw
 
 MAX_FLIPS = 3

@@ -19,10 +19,8 @@ import numpy as np
 
 from bottleflip_core.targets import TargetError, check_target
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
-from bottleflip_planner.release.arm_nlp import plan_release_arm
-from bottleflip_planner.release.flight_nlp import ReleaseInfeasible
-from bottleflip_planner.release.residual import ReleaseResidual, commanded_release
-from bottleflip_planner.swing.swing_nlp import SwingInfeasible, SwingOptions, plan_swing
+from bottleflip_planner.release import ReleaseInfeasible, ReleaseResidual, commanded_release, plan_release_arm
+from bottleflip_planner.swing import SwingInfeasible, SwingOptions, plan_swing
 
 
 class ThrowInfeasible(ValueError):

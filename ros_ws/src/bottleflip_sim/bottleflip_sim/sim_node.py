@@ -63,18 +63,18 @@ class SimNode(Node):
 
         reliable = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_clock = self.create_publisher(Clock, '/clock', reliable)
-        self.pub_js = self.create_publisher(JointState, '/joint_states', qos_profile_sensor_data)
-        self.pub_rgb = self.create_publisher(Image, '/camera/color/image_raw', qos_profile_sensor_data)
-        self.pub_depth = self.create_publisher(Image, '/camera/depth/image_raw', qos_profile_sensor_data)
-        self.pub_info = self.create_publisher(CameraInfo, '/camera/camera_info', qos_profile_sensor_data)
-        self.pub_pose = self.create_publisher(PoseStamped, '/sim/bottle_pose', qos_profile_sensor_data)
-        self.pub_outcome = self.create_publisher(ThrowOutcome, '/sim/throw_outcome', 10)
+        self.pub_js = self.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
+        self.pub_rgb = self.create_publisher(Image, 'camera/color/image_raw', qos_profile_sensor_data)
+        self.pub_depth = self.create_publisher(Image, 'camera/depth/image_raw', qos_profile_sensor_data)
+        self.pub_info = self.create_publisher(CameraInfo, 'camera/camera_info', qos_profile_sensor_data)
+        self.pub_pose = self.create_publisher(PoseStamped, 'sim/bottle_pose', qos_profile_sensor_data)
+        self.pub_outcome = self.create_publisher(ThrowOutcome, 'sim/throw_outcome', 10)
         self.server = SimServer(self.sc, periods, self._publish, gui=bool(gp('gui').value), rate=rate,
                                 seed=int(gp('seed').value), on_job_error=self.get_logger().error,
                                 on_step_error=self._on_step_error)
         group = ReentrantCallbackGroup()
-        self.create_service(ExecuteTrajectory, '/sim/execute_trajectory', self._on_execute, callback_group=group)
-        self.create_service(ResetScene, '/sim/reset', self._on_reset, callback_group=group)
+        self.create_service(ExecuteTrajectory, 'sim/execute_trajectory', self._on_execute, callback_group=group)
+        self.create_service(ResetScene, 'sim/reset', self._on_reset, callback_group=group)
         cam = periods['camera']
         self.get_logger().info(f'bottleflip_sim up: profile {self.sc.profile_name}, rate {rate or "max"}, '
                                f'camera {1 / cam if cam else 0:.1f} Hz, seed {int(gp("seed").value)}')

@@ -32,7 +32,7 @@ from bottleflip_core import robot_model as rm
 from bottleflip_core.scenario import ARM_JOINT_NAMES, Scenario
 from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData, quintic_hermite
 
-from bottleflip_planner.kinematics.ik import fk, solve_ik
+from bottleflip_planner.kinematics import fk, solve_ik
 
 # Rest-to-rest quintic s(t) = 10 tau^3 - 15 tau^4 + 6 tau^5: peak ds/dtau and
 # |d2s/dtau2|.

@@ -34,7 +34,7 @@ _ARM: dict = {}
 def _arm_functions(scenario):
     from bottleflip_core import robot_model as rm
 
-    from bottleflip_planner.kinematics.casadi_fk import CasadiKinematics
+    from bottleflip_planner.kinematics import CasadiKinematics
     key = scenario.robot.key()
     if key not in _ARM:
         model = rm.pinocchio_model(scenario)

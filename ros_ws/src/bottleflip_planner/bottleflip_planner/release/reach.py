@@ -16,7 +16,7 @@ import numpy as np
 
 from bottleflip_core import robot_model as rm
 
-from bottleflip_planner.kinematics.casadi_fk import CasadiKinematics
+from bottleflip_planner.kinematics import CasadiKinematics
 
 _SOLVERS: dict = {}
 
@@ -192,7 +192,7 @@ def release_configuration_search(scenario, X_WG: np.ndarray, v_WG: np.ndarray, w
     [(ratio, q, qd)] sorted, best first (ratio as in release_configuration)."""
     import pinocchio as pin
 
-    from bottleflip_planner.kinematics.ik import solve_ik
+    from bottleflip_planner.kinematics import solve_ik
     key = ('model', scenario.profile_name)
     if key not in _CONF_SOLVERS:
         _CONF_SOLVERS[key] = rm.pinocchio_model(scenario)

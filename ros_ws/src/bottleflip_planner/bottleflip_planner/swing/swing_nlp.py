@@ -50,7 +50,7 @@ from bottleflip_core.trajectory import JointTrajectoryData
 
 from bottleflip_planner.swing.collision_model import ClearanceFunctions, build_collision_model
 from bottleflip_planner.swing.grasp_wrench import GraspCapacity, grasp_utilisation_squared, grasp_wrench_G
-from bottleflip_planner.kinematics.casadi_fk import CasadiKinematics, bottle_payload
+from bottleflip_planner.kinematics import CasadiKinematics, bottle_payload
 from bottleflip_core.release_state import ReleaseState
 from bottleflip_core.rotations import rotation_about
 
@@ -560,7 +560,7 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     """Release configurations (q, qd) for the release TCP pose and twist (both
     bottle yaws if allowed) with the least joint-velocity ratio, ranked by
     that ratio (plus a small preference for configurations near q_start)."""
-    from bottleflip_planner.release.reach import release_configuration_search
+    from bottleflip_planner.release import release_configuration_search
     yaws = [0.0, np.pi] if opts.allow_bottle_yaw_flip else [0.0]
     cands = []
     for yaw in yaws:
