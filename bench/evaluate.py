@@ -2,20 +2,23 @@
 """Evaluation campaigns of whole throws, headless.
 
     python bench/evaluate.py --n 50 --workers 2                  # in-process, parallel workers
+    python bench/evaluate.py --n 50 --engine dask --workers 2    # on a local Dask cluster (127.0.0.1)
+    python bench/evaluate.py --n 500 --engine dask --scheduler tcp://HOST:8786   # an existing cluster
     python bench/evaluate.py --n 10 --mode ros                   # through the ROS stack (/throw)
     python bench/evaluate.py --n 200 --out results/campaign200 --report
 
 Every throw's record (scenario, plan, actual release, outcome, timings) is
 written as JSON lines and CSV under --out, with summary.json; --report builds
 the PNG plots and report.md (bench/report.py). Bottle placement and target are
-random (seeded per throw: same seed, same throw).
+random (seeded per throw: same seed, same throw). Every engine runs the same
+task function on warm per-worker backends and writes the same records
+(bottleflip_executive/campaign_engines.py).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
-import multiprocessing as mp
 import os
 import signal
 import subprocess
@@ -28,37 +31,7 @@ import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 import numpy as np  # noqa: E402
 
 from bottleflip_executive import campaign  # noqa: E402
-
-_worker = {}
-
-
-def _init_worker(profile, scenario_path, video_dir):
-    os.nice(5)
-    from bottleflip_executive.inprocess_backend import InProcessBackend
-    from bottleflip_core.scenario import load_scenario
-    sc = load_scenario(scenario_path or None)
-    if profile:
-        sc = sc.with_profile(profile)
-    _worker['backend'] = InProcessBackend(sc)
-    _worker['video_dir'] = video_dir
-
-
-def _run_task(task):
-    index, seed, target, video = task
-    backend = _worker['backend']
-    recorder = None
-    if video:
-        from bottleflip_sim.spectator import SpectatorRecorder
-        recorder = SpectatorRecorder(backend.world)
-        recorder.attach()
-    rec = campaign.run_one(backend, index, seed, None if target is None else np.asarray(target),
-                           randomize=True)
-    if recorder is not None:
-        recorder.detach()
-        path = os.path.join(_worker['video_dir'], f'throw_{index:04d}.gif')
-        recorder.save(path)
-        rec['video'] = path
-    return rec
+from bottleflip_executive import campaign_engines as engines  # noqa: E402
 
 
 def progress(done, total, ok, t0, width=30):
@@ -73,39 +46,30 @@ def progress(done, total, ok, t0, width=30):
 
 
 def make_tasks(n, seed0, region, videos):
+    """The campaign's throws: seeded per throw (same seed, same throw), the
+    targets drawn from one generator seeded by seed0."""
     rng = np.random.default_rng(seed0)
-    tasks = []
-    for i in range(n):
-        target = campaign.sample_target(rng, region)
-        tasks.append((i, seed0 * 100003 + i, target.tolist(), i in videos))
-    return tasks
+    return [engines.ThrowTask(i, seed0 * 100003 + i, tuple(campaign.sample_target(rng, region).tolist()),
+                              i in videos) for i in range(n)]
 
 
 def run_inprocess(args, tasks):
+    """The throws on the chosen engine (--engine pool|dask), streamed into the progress bar."""
+    setup = engines.make_setup(args.profile, args.scenario, args.video_dir,
+                               nice=0 if args.scheduler else 5,   # never renice a user's cluster
+                               planner_config_path=args.planner_config)
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
-    if args.workers <= 1:
-        _init_worker(args.profile, args.scenario, args.video_dir)
-        for t in tasks:
-            records.append(_run_task(t))
-            progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
-    else:
-        ctx = mp.get_context('spawn')
-        pool = ctx.Pool(args.workers, initializer=_init_worker,
-                        initargs=(args.profile, args.scenario, args.video_dir))
-        try:
-            for rec in pool.imap_unordered(_run_task, tasks):
-                records.append(rec)
-                progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
-            pool.close()
-        except KeyboardInterrupt:
-            # Ctrl-C (or SIGINT to this process alone): stop the workers, keep what is done
-            sys.stderr.write(f'\ninterrupted: keeping the {len(records)} finished throws\n')
-            pool.terminate()
-        finally:
-            pool.join()
-    return sorted(records, key=lambda r: r['index'])
+
+    def on_record(rec):
+        records.append(rec)
+        progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
+
+    if args.engine == 'dask':
+        return engines.run_dask(tasks, setup, on_record, scheduler=args.scheduler, workers=args.workers,
+                                max_retries=args.retries)
+    return engines.run_pool(tasks, setup, args.workers, on_record)
 
 
 def run_ros(args, tasks):
@@ -134,7 +98,8 @@ def run_ros(args, tasks):
         if not cli.wait_for_service(timeout_sec=30):
             raise RuntimeError('/throw not available')
         t0 = time.time()
-        for index, seed, target, _video in tasks:
+        for task in tasks:
+            index, seed, target = task.index, task.seed, list(task.target)
             req = Throw.Request()
             req.target.header.frame_id = 'world'
             req.target.pose.position.x, req.target.pose.position.y, req.target.pose.position.z = target
@@ -179,9 +144,20 @@ def main(argv=None):
     ap.add_argument('--n', type=int, default=50)
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--mode', choices=['inprocess', 'ros'], default='inprocess')
+    ap.add_argument('--engine', choices=engines.ENGINES, default='pool',
+                    help='where in-process throws run: a process pool here (default) or Dask distributed')
+    ap.add_argument('--scheduler', default='',
+                    help='tcp://HOST:PORT of an existing Dask scheduler (--engine dask); '
+                         'default: a local cluster of --workers processes on 127.0.0.1')
+    ap.add_argument('--retries', type=int, default=1,
+                    help='--engine dask: resubmit a throw whose worker died this many times, '
+                         'then record it as "worker died"')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--profile', default='', help='robot profile override (iiwa7 | iiwa14)')
     ap.add_argument('--scenario', default='', help='scenario YAML (merged over the default)')
+    ap.add_argument('--planner-config', default='',
+                    help='planner settings YAML merged over bottleflip_planner/config/planner.yaml '
+                         '(in-process throws; the planner node takes it as its planner_config parameter)')
     ap.add_argument('--distance', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['distance_m'])
     ap.add_argument('--azimuth', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['azimuth_deg'])
     ap.add_argument('--height', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['height_m'])
@@ -192,6 +168,14 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.n < 1:
         ap.error('--n must be >= 1')
+    if args.scheduler and args.engine != 'dask':
+        ap.error('--scheduler needs --engine dask')
+    if args.engine == 'dask' and args.mode != 'inprocess':
+        ap.error('--engine dask runs in-process throws (--mode inprocess)')
+    if args.planner_config and args.mode != 'inprocess':
+        ap.error('--planner-config applies to in-process throws (start the planner node with planner_config)')
+    if args.retries < 0:
+        ap.error('--retries must be >= 0')
     os.makedirs(args.out, exist_ok=True)
     args.video_dir = os.path.join(args.out, 'videos')
     if args.video:
@@ -202,7 +186,8 @@ def main(argv=None):
     records = run_inprocess(args, tasks) if args.mode == 'inprocess' else run_ros(args, tasks)
     paths = campaign.write_records(records, args.out)
     summary = campaign.summarize(records)
-    summary.update(mode=args.mode, workers=args.workers, seed=args.seed, region=region,
+    summary.update(mode=args.mode, engine=args.engine, scheduler=args.scheduler or None,
+                   planner_config=args.planner_config or None, workers=args.workers, seed=args.seed, region=region,
                    wall_time_total_s=time.time() - t0, command=' '.join(['python', 'bench/evaluate.py'] + (argv or sys.argv[1:])))
     with open(os.path.join(args.out, 'summary.json'), 'w') as f:
         json.dump(summary, f, indent=2)

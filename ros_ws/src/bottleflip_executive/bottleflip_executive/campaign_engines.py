@@ -1,0 +1,358 @@
+"""Where a campaign's throws run: in this process, on a local process pool, or
+on Dask distributed (no ROS).
+
+Every engine runs the same task function, `run_throw_task(task, setup)`, so
+every engine writes the same records (campaign.run_one's record plus the
+bottle's initial placement, a digest of the commanded swing, the worker's CPU
+time and which worker ran it). A worker keeps one InProcessBackend (a PyBullet
+World, the perception and the planner) per thread and scenario/profile/planner
+settings, created lazily on its first throw and reused for every later throw
+(`worker_backend`): the simulator and planner stay warm.
+
+- `run_serial`: this process, one throw after another.
+- `run_pool`: a multiprocessing 'spawn' pool on this machine (the default of
+  bench/evaluate.py).
+- `run_dask`: Dask distributed, on an existing cluster (`--scheduler
+  tcp://HOST:PORT`) or on `local_cluster()`, which binds the scheduler, the
+  nannies and the workers to 127.0.0.1 with no dashboard. Results stream in
+  as they complete (`distributed.wait(..., return_when='FIRST_COMPLETED')`,
+  Dask's as_completed plus a look for new worker threads every second): the
+  progress bar moves per throw.
+
+A worker that dies (killed, out of memory, a crash of the physics library)
+costs only the throw it was running: the campaign keeps no more throws in
+flight than the cluster has worker threads, so a worker holds only the throw
+it runs; the scheduler marks that throw KilledWorker (the local cluster sets
+`distributed.scheduler.allowed-failures` to 0), the campaign resubmits it
+once (`max_retries`, default 1) and records `worker_deaths` = the deaths it
+saw; a throw whose retries died too is recorded as failed with phase
+'worker_died' and failure reason 'worker died'. The nanny restarts the dead
+worker and the campaign goes on. On an existing cluster the scheduler's own
+allowed-failures (Dask's default 3) applies before the campaign's retry.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import threading
+import time
+import traceback
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+import numpy as np
+
+from bottleflip_executive import campaign
+
+ENGINES = ('pool', 'dask')
+WORKER_DIED = 'worker died'
+
+REFILL_S = 1.0      # how often (s) a waiting campaign looks for new worker threads
+# Scheduler settings of the local Dask cluster (see the module docstring).
+LOCAL_DASK_CONFIG = {'distributed.scheduler.allowed-failures': 0}
+
+
+@dataclass(frozen=True)
+class ThrowTask:
+    """One throw of a campaign: its index, seed, target (world, m; None = the
+    scenario's target) and whether to record a GIF of it."""
+    index: int
+    seed: int
+    target: tuple | None = None
+    video: bool = False
+
+
+@dataclass(frozen=True)
+class WorkerSetup:
+    """What a worker needs to build its backend. The scenario travels as data
+    (the user's YAML mapping, merged over the default scenario on the worker),
+    so workers on other machines need no copy of the file."""
+    profile: str = ''
+    scenario_overrides: dict = field(default_factory=dict)
+    video_dir: str = ''
+    nice: int = 0            # niceness increment of a worker process (once per process)
+    planner_overrides: dict = field(default_factory=dict)   # merged over bottleflip_planner's planner.yaml
+
+    def key(self) -> str:
+        return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides], sort_keys=True)
+
+
+def _read_mapping(path: str, error) -> dict:
+    import yaml
+    with open(path) as f:
+        data = yaml.safe_load(f) or {}
+    if not isinstance(data, dict):
+        raise error(f'{path}: top level must be a mapping')
+    return data
+
+
+def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', nice: int = 0,
+               planner_config_path: str = '') -> WorkerSetup:
+    """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
+    machine (read and checked here: an error names the bad key before any
+    worker starts)."""
+    from bottleflip_core.scenario import ScenarioError, load_scenario
+    from bottleflip_planner.planner_config import PlannerConfigError, load_planner_config
+    overrides, planner = {}, {}
+    if scenario_path:
+        load_scenario(scenario_path)
+        overrides = _read_mapping(scenario_path, ScenarioError)
+    if planner_config_path:
+        load_planner_config(planner_config_path)
+        planner = _read_mapping(planner_config_path, PlannerConfigError)
+    setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
+                        planner_overrides=planner)
+    load_setup_scenario(setup)
+    return setup
+
+
+def load_setup_scenario(setup: WorkerSetup):
+    from bottleflip_core.scenario import load_scenario
+    sc = load_scenario(None, overrides=setup.scenario_overrides or None)
+    return sc.with_profile(setup.profile) if setup.profile else sc
+
+
+def load_setup_planner_config(setup: WorkerSetup):
+    """The PlannerConfig of `setup`; None (the packaged planner.yaml) without overrides."""
+    if not setup.planner_overrides:
+        return None
+    import yaml
+    from bottleflip_core.config_files import merge_mappings
+    from bottleflip_planner.planner_config import packaged_config_path, parse_planner_config
+    with open(packaged_config_path()) as f:
+        raw = yaml.safe_load(f)
+    return parse_planner_config(merge_mappings(raw, setup.planner_overrides), 'planner.yaml + campaign overrides')
+
+
+# -- the worker side ------------------------------------------------------------
+_backends: dict = {}          # (thread id, setup key) -> InProcessBackend, per process
+_niced = [False]
+
+
+def worker_backend(setup: WorkerSetup):
+    """This worker thread's InProcessBackend for `setup`, built on first use."""
+    if setup.nice and not _niced[0]:
+        os.nice(setup.nice)
+        _niced[0] = True
+    key = (threading.get_ident(), setup.key())
+    backend = _backends.get(key)
+    if backend is None:
+        from bottleflip_executive.inprocess_backend import InProcessBackend
+        backend = _backends[key] = InProcessBackend(load_setup_scenario(setup),
+                                                    planner_config=load_setup_planner_config(setup))
+    return backend
+
+
+def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
+    """Run one throw on this worker's warm backend; returns its record."""
+    backend = worker_backend(setup)
+    recorder = None
+    if task.video:
+        from bottleflip_sim.spectator import SpectatorRecorder
+        recorder = SpectatorRecorder(backend.world)
+        recorder.attach()
+    target = None if task.target is None else np.asarray(task.target, float)
+    cpu0 = time.process_time()
+    try:
+        rec = campaign.run_one(backend, task.index, task.seed, target, randomize=True)
+        rec['cpu_time_s'] = time.process_time() - cpu0    # this worker process's CPU time for the throw
+    finally:
+        if recorder is not None:
+            recorder.detach()
+    if recorder is not None:
+        os.makedirs(setup.video_dir, exist_ok=True)
+        path = os.path.join(setup.video_dir, f'throw_{task.index:04d}.gif')
+        recorder.save(path)
+        rec['video'] = path
+    X_WB0 = backend.last.get('X_WB_initial')
+    if X_WB0 is not None:
+        rec['placement'] = {'p_WB': [float(x) for x in X_WB0[:3, 3]],
+                            'z_B': [float(x) for x in X_WB0[:3, 2]]}
+    plan = backend.last.get('throw_plan')
+    if plan is not None:
+        rec['plan_digest'] = plan_digest(plan)
+    rec['worker'] = {'host': socket.gethostname(), 'pid': os.getpid()}
+    return rec
+
+
+def plan_digest(plan) -> str:
+    """A short hash of a throw plan's swing (knot times and joint values) and
+    release instant: equal digests, the same commanded throw. (The swing NLP
+    stops at a CPU-time cap, so a loaded machine can plan the same throw
+    differently.)"""
+    import hashlib
+    h = hashlib.sha1()
+    for a in (plan.swing.traj.t, plan.swing.traj.q, [plan.swing.t_release]):
+        h.update(np.ascontiguousarray(np.asarray(a, float)).tobytes())
+    return h.hexdigest()[:16]
+
+
+def lost_throw_record(task: ThrowTask, profile: str, phase: str, reason: str, message: str,
+                      wall_time_s: float = 0.0, **extra) -> dict:
+    """The record of a throw whose worker never returned one (it died, or the
+    task could not run there)."""
+    rec = {'version': campaign.RECORD_VERSION, 'index': task.index, 'seed': task.seed, 'flips': 1,
+           'profile': profile, 'target': None if task.target is None else [float(x) for x in task.target],
+           'wall_time_s': wall_time_s, 'sim_time_s': None, 'success': False, 'phase': phase,
+           'failure_reason': reason, 'message': message}
+    if task.target is not None:
+        rec['target_distance_m'] = float(math.hypot(task.target[0], task.target[1]))
+        rec['target_azimuth_deg'] = math.degrees(math.atan2(task.target[1], task.target[0]))
+    rec.update(extra)
+    return rec
+
+
+# -- the engines ----------------------------------------------------------------
+OnRecord = Callable[[dict], None]
+
+
+def run_serial(tasks: Iterable[ThrowTask], setup: WorkerSetup, on_record: OnRecord | None = None) -> list:
+    records = []
+    for t in tasks:
+        records.append(run_throw_task(t, setup))
+        if on_record:
+            on_record(records[-1])
+    return sorted(records, key=lambda r: r['index'])
+
+
+def _pool_task(args):
+    return run_throw_task(*args)
+
+
+def run_pool(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: int,
+             on_record: OnRecord | None = None) -> list:
+    """A 'spawn' process pool of `workers` on this machine; Ctrl-C keeps the
+    finished throws. (A pool worker that dies hangs multiprocessing's pool:
+    that is what the Dask engine is for.)"""
+    import multiprocessing as mp
+    tasks = list(tasks)
+    if workers <= 1:
+        return run_serial(tasks, setup, on_record)
+    records = []
+    pool = mp.get_context('spawn').Pool(workers)
+    try:
+        for rec in pool.imap_unordered(_pool_task, [(t, setup) for t in tasks]):
+            records.append(rec)
+            if on_record:
+                on_record(rec)
+        pool.close()
+    except KeyboardInterrupt:
+        import sys
+        sys.stderr.write(f'\ninterrupted: keeping the {len(records)} finished throws\n')
+        pool.terminate()
+    finally:
+        pool.join()
+    return sorted(records, key=lambda r: r['index'])
+
+
+def local_cluster(workers: int, **kwargs):
+    """A LocalCluster of `workers` one-thread worker processes, everything on
+    127.0.0.1 and no dashboard (the workplace allows no other listener), with
+    the scheduler settings of LOCAL_DASK_CONFIG. The scheduler still serves
+    Dask's small HTTP endpoints (/health, /metrics; every Dask server does):
+    on a free port of 127.0.0.1 (not the fixed 8787, which a second cluster
+    on the machine would find taken)."""
+    import dask
+    import distributed
+    opts = dict(n_workers=workers, threads_per_worker=1, processes=True, host='127.0.0.1',
+                dashboard_address=None, worker_dashboard_address=None,
+                scheduler_kwargs={'dashboard': False, 'dashboard_address': '127.0.0.1:0'})
+    opts.update(kwargs)
+    with dask.config.set(LOCAL_DASK_CONFIG):
+        return distributed.LocalCluster(**opts)
+
+
+def throw_key(task: ThrowTask, attempt: int) -> str:
+    return f'throw-{task.index}-{task.seed}-try{attempt}'
+
+
+def run_dask(tasks: Iterable[ThrowTask], setup: WorkerSetup, on_record: OnRecord | None = None,
+             scheduler: str = '', workers: int = 2, client=None, max_retries: int = 1) -> list:
+    """Run the throws on Dask: on `client` if given, else on the cluster at
+    `scheduler` (tcp://HOST:PORT), else on a local_cluster(workers) that is
+    closed at the end. Results stream in as they finish (on_record per throw).
+
+    At most as many throws are in flight as the cluster has worker threads
+    (read again after every result and every REFILL_S, so workers that
+    come up or join get throws within a second): a
+    worker holds only the throw it runs, so a worker that dies takes only
+    that throw with it. (Dask's scheduler would hand a small campaign's
+    tasks out all at once, several per worker.) A throw whose worker died is
+    resubmitted `max_retries` times, first in line, then recorded as
+    'worker died'. Ctrl-C cancels what is in flight and keeps the finished
+    throws."""
+    import distributed
+    pending = deque((t, 0) for t in tasks)
+    own_cluster = own_client = None
+    if client is None:
+        if scheduler:
+            client = own_client = distributed.Client(scheduler)
+        else:
+            own_cluster = local_cluster(workers)
+            client = own_client = distributed.Client(own_cluster)
+    profile = load_setup_scenario(setup).profile_name
+    records, deaths, started, futures = [], {}, {}, {}
+
+    def fill():
+        slots = max(1, sum(client.nthreads().values()))
+        while pending and len(futures) < slots:
+            task, attempt = pending.popleft()
+            started[task.index] = time.perf_counter()
+            fut = client.submit(run_throw_task, task, setup, key=throw_key(task, attempt), pure=False)
+            futures[fut] = task
+
+    def handle(fut):
+        """The record of a finished future, or None when it is resubmitted."""
+        task = futures.pop(fut)
+        if fut.status == 'finished':
+            exc = None
+        elif fut.status == 'error':
+            exc = fut.exception()
+        else:   # cancelled: the scheduler forgot it (e.g. it restarted)
+            exc = RuntimeError(f'the Dask future of this throw was {fut.status}')
+        rec = None
+        if exc is None:
+            rec = fut.result()
+            if deaths.get(task.index):
+                rec['worker_deaths'] = deaths[task.index]
+        elif isinstance(exc, distributed.scheduler.KilledWorker):
+            n = deaths[task.index] = deaths.get(task.index, 0) + 1
+            if n <= max_retries:
+                pending.appendleft((task, n))
+            else:
+                rec = lost_throw_record(task, profile, 'worker_died', WORKER_DIED,
+                                        f'the worker running this throw died {n} time(s): {exc}',
+                                        time.perf_counter() - started[task.index], worker_deaths=n)
+        else:
+            rec = lost_throw_record(task, profile, 'crash', 'crash', f'{type(exc).__name__}: {exc}',
+                                    time.perf_counter() - started[task.index],
+                                    traceback=''.join(traceback.format_exception(exc)))
+        fut.release()
+        return rec
+
+    try:
+        while pending or futures:
+            fill()
+            try:
+                done = distributed.wait(list(futures), timeout=REFILL_S, return_when='FIRST_COMPLETED').done
+            except TimeoutError:
+                continue      # nothing finished: look again for workers that came up
+            for fut in done:
+                rec = handle(fut)
+                if rec is not None:
+                    records.append(rec)
+                    if on_record:
+                        on_record(rec)
+    except KeyboardInterrupt:
+        import sys
+        sys.stderr.write(f'\ninterrupted: keeping the {len(records)} finished throws\n')
+        client.cancel(list(futures))
+    finally:
+        if own_client is not None:
+            own_client.close()
+        if own_cluster is not None:
+            own_cluster.close()
+    return sorted(records, key=lambda r: r['index'])

@@ -1,0 +1,51 @@
+"""The engine-independent parts of campaign_engines: worker set-up from a
+scenario file, the per-thread warm backend cache, and the record of a throw
+whose worker died (the Dask engine itself: tests/test_campaign_dask.py)."""
+import threading
+
+import pytest
+
+from bottleflip_core.scenario import ScenarioError, load_scenario
+from bottleflip_executive import campaign
+from bottleflip_executive import campaign_engines as engines
+
+
+def test_setup_carries_the_scenario_as_data(tmp_path):
+    path = tmp_path / 'sc.yaml'
+    path.write_text('gripper:\n  grip_force_n: 61.5\n')
+    setup = engines.make_setup('iiwa14', str(path))
+    assert setup.scenario_overrides == {'gripper': {'grip_force_n': 61.5}}
+    path.unlink()                                   # a remote worker has no copy of the file
+    sc = engines.load_setup_scenario(setup)
+    assert sc.gripper.grip_force_n == 61.5 and sc.profile_name == 'iiwa14'
+    assert sc.gripper.max_force_n == load_scenario().gripper.max_force_n
+    assert setup.key() == engines.WorkerSetup('iiwa14', {'gripper': {'grip_force_n': 61.5}}, '/elsewhere').key()
+    assert setup.key() != engines.WorkerSetup('iiwa14').key()
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('gripper:\n  grip_forse_n: 1.0\n')
+    with pytest.raises(ScenarioError, match='grip_forse_n'):   # on the client, before any worker
+        engines.make_setup('', str(bad))
+
+
+def test_backend_is_built_once_per_thread_and_setup():
+    setup = engines.WorkerSetup()
+    b1 = engines.worker_backend(setup)
+    assert engines.worker_backend(setup) is b1          # warm: the same World and planner
+    other = []
+    t = threading.Thread(target=lambda: other.append(engines.worker_backend(setup)))
+    t.start()
+    t.join()
+    assert other[0] is not b1 and other[0].world.client != b1.world.client
+
+
+def test_lost_throw_record_is_a_campaign_record():
+    task = engines.ThrowTask(3, 42, (2.0, 0.5, 0.0))
+    rec = engines.lost_throw_record(task, 'iiwa7', 'worker_died', engines.WORKER_DIED, 'killed', 4.0,
+                                    worker_deaths=2)
+    assert rec['index'] == 3 and rec['seed'] == 42 and rec['success'] is False
+    assert rec['target'] == [2.0, 0.5, 0.0] and abs(rec['target_distance_m'] - 2.0616) < 1e-4
+    assert rec['worker_deaths'] == 2 and rec['failure_reason'] == 'worker died'
+    ok = {'index': 0, 'success': True, 'phase': 'done', 'failure_reason': '', 'wall_time_s': 5.0}
+    s = campaign.summarize([ok, rec])
+    assert s['throws'] == 2 and s['successes'] == 1 and s['failure_reasons'] == {'worker died': 1}
+    assert engines.throw_key(task, 1) != engines.throw_key(task, 0)
