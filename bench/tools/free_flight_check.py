@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
-from bottleflip_planner.release.flight import BottleParams, rotation_about, tilt_about_flip_axis
+from bottleflip_core.rotations import rotation_about
+from bottleflip_planner.release.flight import BottleParams, tilt_about_flip_axis
 from bottleflip_sim import bodies
 
 

@@ -23,14 +23,11 @@ The same XML feeds PyBullet (`p.loadURDF` of a written file) and Pinocchio
 """
 from __future__ import annotations
 
-import math
 import os
 import re
 import tempfile
 
 import numpy as np
-
-from bottleflip_core.rotations import R_from_rpy  # noqa: F401 (used by URDF writers and callers)
 
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario
 

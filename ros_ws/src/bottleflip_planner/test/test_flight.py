@@ -7,6 +7,7 @@ import pybullet as p
 from bottleflip_planner.release import flight as F
 from bottleflip_sim import bodies
 from bottleflip_core.scenario import load_scenario
+from bottleflip_core.rotations import rotation_about
 
 SC = load_scenario()
 P = F.BottleParams.from_scenario(SC)
@@ -38,7 +39,7 @@ def _angle(Ra, Rb):
 
 def test_flight_matches_pybullet_planar_and_tumbling():
     X0 = np.eye(4)
-    X0[:3, :3] = F.rotation_about(np.array([0.0, 1.0, 0.0]), 0.4)
+    X0[:3, :3] = rotation_about(np.array([0.0, 1.0, 0.0]), 0.4)
     X0[:3, 3] = [0.6, 0.1, 0.6]
     cases = [(np.array([0.0, 8.0, 0.0]), np.array([1.5, 0.2, 2.2])),
              (np.array([1.5, 7.0, 3.0]), np.array([1.0, -0.5, 2.5]))]   # precessing
@@ -53,7 +54,7 @@ def test_flight_matches_pybullet_planar_and_tumbling():
 
 
 def test_axisymmetric_closed_form_matches_rk4():
-    R0 = F.rotation_about(np.array([1.0, 2.0, 3.0]), 0.7)
+    R0 = rotation_about(np.array([1.0, 2.0, 3.0]), 0.7)
     w0 = np.array([1.0, 7.0, 3.0])
     Ra, wa = F._rotation_axisymmetric(R0, w0, P.inertia_com_kg_m2, 0.8)
     Rb, wb = F._rotation_rk4(R0, w0, P.inertia_com_kg_m2, 0.8)

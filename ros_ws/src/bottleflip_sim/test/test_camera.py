@@ -6,7 +6,7 @@ import pytest
 
 from bottleflip_core.camera_model import CameraModel, deproject, deproject_image, project
 from bottleflip_sim.camera import render
-from bottleflip_core.robot_model import R_from_rpy
+from bottleflip_core.rotations import R_from_rpy
 from bottleflip_core.scenario import load_scenario
 
 

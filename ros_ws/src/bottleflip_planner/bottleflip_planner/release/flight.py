@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bottleflip_core.rotations import R_from_quat, hat, quat_from_R, rotation_about  # noqa: F401 (hat, rotation_about re-exported)
+from bottleflip_core.rotations import R_from_quat, quat_from_R, rotation_about
 
 GRAVITY_M_S2 = 9.81
 
