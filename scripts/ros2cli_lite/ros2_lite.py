@@ -235,13 +235,18 @@ def _own(name):
 def _qos_for(session, topic):
     """QoS compatible with the topic's publishers (like ros2's adaptive echo)."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    # The topic's type may be known from its subscribers before any publisher
+    # is discovered: wait briefly for one, and without one subscribe best
+    # effort, which receives from reliable and best-effort publishers alike.
     infos = session.node.get_publishers_info_by_topic(topic)
-    rel = ReliabilityPolicy.RELIABLE
+    end = time.monotonic() + 3.0
+    while not infos and time.monotonic() < end:
+        session.spin_for(0.1)
+        infos = session.node.get_publishers_info_by_topic(topic)
+    rel = ReliabilityPolicy.BEST_EFFORT
     dur = DurabilityPolicy.VOLATILE
     if infos and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos):
         rel = ReliabilityPolicy.RELIABLE
-    elif infos:
-        rel = ReliabilityPolicy.BEST_EFFORT
     if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
         dur = DurabilityPolicy.TRANSIENT_LOCAL
     return QoSProfile(depth=10, reliability=rel, durability=dur)
