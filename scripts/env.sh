@@ -26,6 +26,11 @@ export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # All DDS traffic on shared memory: nothing leaves this machine and no UDP socket
 # is opened. To spread nodes over several machines, set this to UDPv4 here (the one place).
 export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-SHM}"
+# Faster discovery and a 5 s lease for every participant (scripts/fastdds_profile.xml
+# says why; measured in bench/results/discovery.json). Fast DDS 2.x reads the first
+# name, 3.x the second; the profile leaves the transport to the line above.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_bf_root/scripts/fastdds_profile.xml}"
+export FASTDDS_DEFAULT_PROFILES_FILE="${FASTDDS_DEFAULT_PROFILES_FILE:-$FASTRTPS_DEFAULT_PROFILES_FILE}"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export PYTHONUNBUFFERED=1
 export PYTHONDONTWRITEBYTECODE=1

@@ -155,9 +155,10 @@ class RosTestEnv:
                 raise RuntimeError(f'{p.name} exited (rc {p.popen.poll()}) while waiting for {what}:\n{p.log()}')
 
     def wait_for_service(self, name: str, timeout: float = 30.0):
+        """Wait for a *server* of `name` (a listed service may be only a client's)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            if any(n == name for n, _ in self.node.get_service_names_and_types()):
+            if self.node.count_services(name) > 0:
                 return True
             self._check_alive(f'service {name}')
             self.spin_for(0.1)

@@ -109,3 +109,41 @@ def test_plan_grasp_bad_and_good(planner):
     req.cap_pose.pose.position.x = float('nan')
     resp = planner.call(PlanGrasp, '/plan_grasp', req, timeout=60)
     assert resp.success is False and 'NaN' in resp.message
+
+
+PLAN_RELEASE = 'bottleflip_interfaces/srv/PlanRelease'
+
+
+@pytest.mark.parametrize('target', ['{x: 2.0}', '{x: 2.1, y: 0.3}'])   # the README's, the default scenario's
+def test_readme_plan_release_command(planner, target):
+    """/plan_release alone plans with /plan_throw's first release options."""
+    r = planner.ros2('service', 'call', '/plan_release', PLAN_RELEASE,
+                     f'{{target: {{header: {{frame_id: world}}, pose: {{position: {target}}}}}}}', timeout=120)
+    assert r.returncode == 0, r.stderr
+    resp = yaml.safe_load(r.stdout.split('response:', 1)[1])
+    assert resp['success'] is True, resp['message']
+    want = yaml.safe_load(target)
+    rel = resp['release']
+    assert abs(rel['landing_point']['x'] - want['x']) < 0.05 and abs(rel['landing_point']['y'] - want.get('y', 0)) < 0.05
+    assert 0.3 < rel['flight_time'] < 1.5 and rel['flips'] == 1
+    assert resp['solve_time'] < 10.0
+
+
+def test_plan_swing_accepts_the_release_plan_throw_and_plan_release_returned(planner):
+    from bottleflip_interfaces.srv import PlanRelease, PlanSwing, PlanThrow
+    thrown = planner.call(PlanThrow, '/plan_throw', _throw_request(2.1, 0.3), timeout=120)
+    assert thrown.success, thrown.message
+    req = PlanRelease.Request()
+    req.target = _throw_request(2.1, 0.3).target
+    alone = planner.call(PlanRelease, '/plan_release', req, timeout=120)
+    assert alone.success, alone.message
+    # the same first attempt: the same release
+    assert abs(alone.release.flight_time - thrown.release.flight_time) < 0.02
+    for release in (thrown.release, alone.release):
+        resp = planner.call(PlanSwing, '/plan_swing', PlanSwing.Request(release=release), timeout=120)
+        assert resp.success is True, resp.message
+        t_rel = resp.release_time.sec + resp.release_time.nanosec * 1e-9
+        t_end = resp.trajectory.points[-1].time_from_start
+        assert 0.1 < t_rel < t_end.sec + t_end.nanosec * 1e-9
+    t_thrown = thrown.release_time.sec + thrown.release_time.nanosec * 1e-9
+    assert abs(t_rel - t_thrown) < 0.05     # the swing /plan_throw planned for it

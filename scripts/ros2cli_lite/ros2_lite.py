@@ -153,6 +153,11 @@ def _coerce(ftype, val, where):
     if base.startswith(('int', 'uint')) or base in ('octet', 'char', 'byte'):
         if isinstance(val, bool) or not isinstance(val, int):
             raise CliError(f"Failed to populate field '{where}' ({ftype}): {val!r} is not an integer")
+        bits = {'octet': 8, 'char': 8, 'byte': 8}.get(base) or int(base.lstrip('uint') or 32)
+        lo, hi = (0, 2 ** bits - 1) if base.startswith('uint') or base in ('octet', 'byte') \
+            else (-2 ** (bits - 1), 2 ** (bits - 1) - 1)
+        if not lo <= val <= hi:   # the message would wrap it silently
+            raise CliError(f"Failed to populate field '{where}' ({ftype}): {val} outside [{lo}, {hi}]")
         return val
     if base == 'boolean':
         if not isinstance(val, bool):
@@ -475,10 +480,7 @@ def cmd_service_call(a):
     try:
         name = _resolve(a.service)
         cli = s.node.create_client(cls, name)
-        if not cli.wait_for_service(timeout_sec=a.wait):
-            raise CliError(f"Service '{name}' not available after {a.wait} s "
-                           f'(is the node running? try: ros2 service list)')
-        print('waiting for service to become available...')
+        wait_for_service(cli, name, a.wait)
         print(f'requester: making request: {type_name_of(cls)}_Request\n' + _indent(to_yaml(msg_to_data(req))))
         fut = cli.call_async(req)
         end = time.monotonic() + a.timeout
@@ -495,6 +497,29 @@ def cmd_service_call(a):
     finally:
         s.close()
     return 0
+
+
+def wait_for_service(cli, name, limit_s, hint_after_s=10.0):
+    """Wait for the service as the real `ros2 service call` does: say
+    'waiting for service to become available...' when it is not there yet,
+    then wait (limit_s <= 0: without a limit, like the real command). After
+    hint_after_s a note on stderr says what is waited for; after limit_s a
+    CliError says the service is not there."""
+    if cli.service_is_ready():
+        return
+    print('waiting for service to become available...', flush=True)
+    start = time.monotonic()
+    hinted = False
+    while not cli.wait_for_service(timeout_sec=0.25):
+        waited = time.monotonic() - start
+        if limit_s > 0 and waited >= limit_s:
+            raise CliError(f"Service '{name}' not available after {limit_s:g} s: no node offers it "
+                           f'(is the node running, or still starting up? see: ros2 service list)')
+        if not hinted and waited >= hint_after_s:
+            hinted = True
+            more = f'up to {limit_s:g} s' if limit_s > 0 else 'until it appears (Ctrl-C stops)'
+            print(f"ros2: still waiting for service '{name}' after {waited:.0f} s, {more}", file=sys.stderr,
+                  flush=True)
 
 
 def _indent(text, pre='  '):
@@ -647,7 +672,9 @@ def build_parser():
     t.add_argument('service')
     t.add_argument('type')
     t.add_argument('values', nargs='?', default='{}')
-    t.add_argument('--wait', type=float, default=10.0, help='seconds to wait for the service')
+    t.add_argument('--wait', type=float, default=0.0,
+                   help='give up after this many seconds without the service (default 0: wait until it '
+                        'appears, like the real ros2 service call)')
     t.add_argument('--timeout', type=float, default=600.0, help='seconds to wait for the response')
     t.set_defaults(func=cmd_service_call)
 

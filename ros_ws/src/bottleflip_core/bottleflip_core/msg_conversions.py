@@ -5,6 +5,10 @@ Shared by the sim, planner, perception and executive nodes: the one place a
 message becomes a core type and back, one function per conversion. Message ->
 core conversions check their input and raise a ValueError subclass whose
 message names the bad field (PoseError, TrajectoryError, JointStateError, ...).
+Strict: no field is silently ignored or repaired (a non-unit quaternion, a
+velocity array of the wrong length, nanosec >= 1e9 are errors), and requests
+over bottleflip_core.request_limits are refused before any work. Numbers in
+messages have 4 significant digits (request_limits.fmt).
 """
 from __future__ import annotations
 
@@ -15,6 +19,8 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from bottleflip_core import request_limits as lim
+from bottleflip_core.request_limits import fmt
 from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData, TrajectoryError
 from bottleflip_core.rotations import R_from_quat, quat_from_R
 
@@ -31,7 +37,7 @@ def _sec_nanosec(t: float, field: str) -> tuple[int, int]:
     except (TypeError, ValueError):
         raise TimeError(f'{field}: {t!r} is not a number') from None
     if not math.isfinite(t):
-        raise TimeError(f'{field}: {t} s is not finite')
+        raise TimeError(f'{field}: {fmt(t)} s is not finite')
     sec = math.floor(t)
     nsec = int(round((t - sec) * 1e9))
     if nsec >= 1_000_000_000:
@@ -41,7 +47,7 @@ def _sec_nanosec(t: float, field: str) -> tuple[int, int]:
 
 def _checked_sec(m, field: str) -> float:
     if not 0 <= m.nanosec < 1_000_000_000:
-        raise TimeError(f'{field}.nanosec: {m.nanosec} outside [0, 1e9)')
+        raise TimeError(f'{field}.nanosec: {fmt(m.nanosec)} outside [0, 1e9)')
     return float(m.sec) + float(m.nanosec) * 1e-9
 
 
@@ -64,8 +70,13 @@ def sec_to_stamp(t: float, field: str = 'stamp'):
     from builtin_interfaces.msg import Time
     sec, nsec = _sec_nanosec(t, field)
     if sec < 0:
-        raise TimeError(f'{field}: {t} s is before the clock\'s start (0 s)')
+        raise TimeError(f'{field}: {fmt(t)} s is before the clock\'s start (0 s)')
     return Time(sec=sec, nanosec=nsec)
+
+
+# ---- joint states ----------------------------------------------------------------
+class JointStateError(ValueError):
+    """A joint state message that cannot be used; the message names the field."""
 
 
 # ---- poses --------------------------------------------------------------------
@@ -76,36 +87,41 @@ class PoseError(ValueError):
 def pose_to_X(pose: Pose, field: str = 'pose', require_unit_quaternion: bool = True) -> np.ndarray:
     """geometry_msgs/Pose -> 4x4. Rejects NaN and (optionally) non-unit quaternions."""
     p, o = pose.position, pose.orientation
-    vals = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
-    if not all(math.isfinite(v) for v in vals):
-        raise PoseError(f'{field}: contains NaN or infinity')
-    n = math.sqrt(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2)
-    if require_unit_quaternion and abs(n - 1.0) > 1e-3:
-        raise PoseError(f'{field}.orientation: quaternion norm {n:.4f} is not 1 (allowed 1 +- 0.001)')
+    for part, vals in (('position', (p.x, p.y, p.z)), ('orientation', (o.x, o.y, o.z, o.w))):
+        if not all(math.isfinite(v) for v in vals):
+            raise PoseError(f'{field}.{part}: contains NaN or infinity ({fmt(list(vals))})')
+    n = math.hypot(o.x, o.y, o.z, o.w)   # no overflow for 1e308
     if n < 1e-9:
-        raise PoseError(f'{field}.orientation: zero quaternion')
+        raise PoseError(f'{field}.orientation: zero quaternion (the identity is w = 1)')
+    if require_unit_quaternion and abs(n - 1.0) > 1e-3:
+        raise PoseError(f'{field}.orientation: quaternion norm {fmt(n)} is not 1 (allowed 1 +- 0.001)')
     X = np.eye(4)
     X[:3, :3] = R_from_quat([o.x, o.y, o.z, o.w])
     X[:3, 3] = [p.x, p.y, p.z]
     return X
 
 
-def optional_pose_to_X(pose: Pose, field: str = 'pose') -> np.ndarray | None:
-    """geometry_msgs/Pose of a ResetScene request -> 4x4, or None for an
-    all-zero position ("use the default": no bottle or target can be at the
-    robot base, and a default Pose has the identity quaternion). The
-    quaternion is normalised; a zero-length one means identity (a position
-    only). Raises PoseError naming `field` for NaN or infinity."""
+def is_default_pose(pose: Pose) -> bool:
+    """True for a geometry_msgs/Pose left at its default: position (0, 0, 0)
+    and the identity orientation (0, 0, 0, 1) or an all-zero one."""
     p, o = pose.position, pose.orientation
-    if not all(math.isfinite(v) for v in (p.x, p.y, p.z, o.x, o.y, o.z, o.w)):
-        raise PoseError(f'{field}: contains NaN or infinity')
-    if p.x == 0 and p.y == 0 and p.z == 0:
+    return (p.x, p.y, p.z) == (0, 0, 0) and (o.x, o.y, o.z) == (0, 0, 0) and o.w in (0.0, 1.0)
+
+
+def optional_pose_to_X(pose: Pose, field: str = 'pose') -> np.ndarray | None:
+    """geometry_msgs/Pose of a ResetScene request -> 4x4, or None for a pose
+    left at its default (is_default_pose: "use the scenario's default"; no
+    bottle or target can be at the robot base). Any other pose must be a
+    valid one: finite, with a unit quaternion (nothing is normalised; a zero
+    position with another orientation is an error too). Raises PoseError
+    naming `field`."""
+    if is_default_pose(pose):
         return None
-    q = [o.x, o.y, o.z, o.w] if math.sqrt(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2) >= 1e-9 else [0, 0, 0, 1]
-    X = np.eye(4)
-    X[:3, :3] = R_from_quat(q)
-    X[:3, 3] = [p.x, p.y, p.z]
-    return X
+    p = pose.position
+    if (p.x, p.y, p.z) == (0, 0, 0):
+        raise PoseError(f'{field}: position (0, 0, 0) means "the default" and needs the identity '
+                        f'orientation (w = 1); a bottle or target cannot be at the robot base')
+    return pose_to_X(pose, field)
 
 
 def X_to_pose(X, field: str = 'pose') -> Pose:
@@ -155,7 +171,7 @@ def np3(m, field: str | None = None) -> np.ndarray:
     infinity raise a ValueError naming it."""
     a = np.array([m.x, m.y, m.z], float)
     if field is not None and not np.all(np.isfinite(a)):
-        raise ValueError(f'{field}: contains NaN or infinity')
+        raise ValueError(f'{field}: contains NaN or infinity ({fmt(a)})')
     return a
 
 
@@ -178,30 +194,56 @@ def traj_to_msg(traj: JointTrajectoryData, frame_id: str = 'world') -> JointTraj
     return msg
 
 
-def msg_to_traj(msg: JointTrajectory) -> JointTrajectoryData:
-    """JointTrajectory -> JointTrajectoryData (velocities used when every
-    point has them, accelerations when every point has both). Raises
-    TrajectoryError naming the bad point: no joint names, no points, a
-    position / velocity / acceleration count that is not one per joint, or a
-    time_from_start with nanosec >= 1e9. Values are checked by
+def msg_to_traj(msg: JointTrajectory, field: str = 'trajectory') -> JointTrajectoryData:
+    """JointTrajectory -> JointTrajectoryData. Strict: velocities on every
+    point or on none, accelerations likewise and only with velocities, no
+    efforts, one value per joint name, header.stamp 0 (the simulator starts a
+    trajectory at once), header.frame_id '' or 'world'; at most
+    request_limits.MAX_TRAJECTORY_POINTS points and
+    MAX_TRAJECTORY_DURATION_S long (checked before anything is converted).
+    Raises TrajectoryError naming the field (prefix `field`) or the point.
+    Values (finite, increasing times, limits) are checked by
     JointTrajectoryData.validate (the simulator does)."""
     n = len(msg.joint_names)
     if n == 0:
-        raise TrajectoryError('joint_names is empty')
-    if not msg.points:
-        raise TrajectoryError('trajectory has no points')
+        raise TrajectoryError(f'{field}: joint_names is empty')
+    npts = len(msg.points)
+    if npts == 0:
+        raise TrajectoryError(f'{field}.points: empty (the trajectory has no points)')
+    if npts > lim.MAX_TRAJECTORY_POINTS:
+        raise TrajectoryError(lim.over_limit(f'{field}.points', npts, lim.MAX_TRAJECTORY_POINTS, '', 'points'))
+    if msg.header.frame_id not in ('', 'world'):
+        raise TrajectoryError(f"{field}.header.frame_id: '{fmt(msg.header.frame_id)}', expected '' or 'world'")
+    st = msg.header.stamp
+    if st.sec != 0 or st.nanosec != 0:
+        raise TrajectoryError(f'{field}.header.stamp: {st.sec} s {st.nanosec} ns; a start time is not '
+                              f'supported (the trajectory starts at once), leave it 0')
+    try:
+        t_end = duration_to_sec(msg.points[-1].time_from_start, f'point {npts - 1}: time_from_start')
+    except TimeError as exc:
+        raise TrajectoryError(str(exc)) from None
+    if t_end > lim.MAX_TRAJECTORY_DURATION_S:
+        raise TrajectoryError(lim.over_limit(field, t_end, lim.MAX_TRAJECTORY_DURATION_S, 's', 'long'))
+    have_v = len(msg.points[0].velocities) > 0
+    have_a = len(msg.points[0].accelerations) > 0
+    if have_a and not have_v:
+        raise TrajectoryError('point 0: accelerations without velocities')
     t, q, qd, qdd = [], [], [], []
-    have_v = all(len(p.velocities) == n for p in msg.points)
-    have_a = all(len(p.accelerations) == n for p in msg.points)
     for i, p in enumerate(msg.points):
+        where = f'point {i}'
         if len(p.positions) != n:
-            raise TrajectoryError(f'point {i}: {len(p.positions)} positions for {n} joint names')
-        if p.velocities and len(p.velocities) != n:
-            raise TrajectoryError(f'point {i}: {len(p.velocities)} velocities for {n} joint names')
-        if p.accelerations and len(p.accelerations) != n:
-            raise TrajectoryError(f'point {i}: {len(p.accelerations)} accelerations for {n} joint names')
+            raise TrajectoryError(f'{where}: {len(p.positions)} positions for {n} joint names')
+        for part, have in (('velocities', have_v), ('accelerations', have_a)):
+            k = len(getattr(p, part))
+            if have and k != n:
+                raise TrajectoryError(f'{where}: {k} {part} for {n} joint names')
+            if not have and k:
+                raise TrajectoryError(f'{where}: {k} {part}, but point 0 has none '
+                                      f'(give them on every point or on none)')
+        if len(p.effort):
+            raise TrajectoryError(f'{where}: {len(p.effort)} effort values; efforts are not used, leave them empty')
         try:
-            t.append(duration_to_sec(p.time_from_start, f'point {i}: time_from_start'))
+            t.append(duration_to_sec(p.time_from_start, f'{where}: time_from_start'))
         except TimeError as exc:
             raise TrajectoryError(str(exc)) from None
         q.append(list(p.positions))
@@ -210,7 +252,7 @@ def msg_to_traj(msg: JointTrajectory) -> JointTrajectoryData:
         if have_a:
             qdd.append(list(p.accelerations))
     return JointTrajectoryData(list(msg.joint_names), np.array(t), np.array(q),
-                               np.array(qd) if have_v else None, np.array(qdd) if have_a and have_v else None)
+                               np.array(qd) if have_v else None, np.array(qdd) if have_a else None)
 
 
 def gripper_events_to_msgs(events) -> list:
@@ -230,23 +272,29 @@ def gripper_events_to_msgs(events) -> list:
     return out
 
 
-def msgs_to_gripper_events(msgs) -> list:
+def msgs_to_gripper_events(msgs, field: str = 'gripper_events') -> list:
     """bottleflip_interfaces/GripperEvent messages -> GripperEvents. Raises
-    TrajectoryError naming the event's index and field: a command neither
-    OPEN nor CLOSE, NaN, infinity or a negative value, nanosec >= 1e9, or
-    is_release on a CLOSE."""
+    TrajectoryError naming the event ('gripper event i') and field: more than
+    request_limits.MAX_GRIPPER_EVENTS events, a command neither OPEN nor
+    CLOSE, NaN, infinity or a negative value, nanosec >= 1e9, or is_release
+    on a CLOSE. (Times against the trajectory: bottleflip_sim.execution.)"""
     from bottleflip_interfaces.msg import GripperEvent as GripperEventMsg
+    if len(msgs) > lim.MAX_GRIPPER_EVENTS:
+        raise TrajectoryError(lim.over_limit(field, len(msgs), lim.MAX_GRIPPER_EVENTS, '', 'events'))
     commands = {GripperEventMsg.OPEN: 'open', GripperEventMsg.CLOSE: 'close'}
     out = []
     for i, m in enumerate(msgs):
+        where = f'gripper event {i}'
         if m.command not in commands:
-            raise TrajectoryError(f'gripper event {i}: command {m.command} is neither OPEN (0) nor CLOSE (1)')
+            raise TrajectoryError(f'{where}: command {m.command} is neither OPEN (0) nor CLOSE (1)')
         try:
-            t = duration_to_sec(m.time_from_start, 'time_from_start')
+            t = duration_to_sec(m.time_from_start, f'{where}: time_from_start')
             out.append(GripperEvent(t, commands[m.command], float(m.width_m), float(m.force_n),
                                     bool(m.is_release)))
-        except (TimeError, TrajectoryError) as exc:
-            raise TrajectoryError(f'gripper event {i}: {str(exc).removeprefix("gripper event: ")}') from None
+        except TimeError as exc:
+            raise TrajectoryError(str(exc)) from None
+        except TrajectoryError as exc:
+            raise TrajectoryError(f'{where}: {str(exc).removeprefix("gripper event: ")}') from None
     return out
 
 
@@ -271,22 +319,35 @@ def release_to_msg(rs, frame_id: str = 'world'):
     return m
 
 
-def msg_to_release(m):
-    """bottleflip_interfaces/ReleaseState -> a planned ReleaseState. Raises
-    PoseError for a bad pose, NaN velocities or a NaN flight time."""
+def msg_to_release(m, field: str = 'release'):
+    """bottleflip_interfaces/ReleaseState (a planned one, e.g. /plan_release's
+    answer) -> a planned ReleaseState. Checks every field it carries: the
+    pose (frame 'world', unit quaternion, within the arm's workspace:
+    workspace_pose_stamped_to_X), velocities, COM, landing point,
+    impact velocity, flight time and tolerances finite, flight_time > 0,
+    flips in request_limits [MIN_FLIPS, MAX_FLIPS]. Raises PoseError naming
+    the field."""
     from bottleflip_core.release_state import ReleaseState
-    X = pose_to_X(m.pose.pose, 'release.pose.pose')
-    vals = [m.velocity.angular.x, m.velocity.angular.y, m.velocity.angular.z,
-            m.velocity.linear.x, m.velocity.linear.y, m.velocity.linear.z, m.flight_time]
-    if not all(math.isfinite(v) for v in vals):
-        raise PoseError('release.velocity / flight_time: NaN or infinity')
-    return ReleaseState(X_WB=X, w_WB=np3(m.velocity.angular), v_WBcm=np3(m.velocity.linear),
-                        p_WBcm=np3(m.com_position), flight_time=float(m.flight_time), flips=int(m.flips),
-                        impact_angle=float(m.impact_angle), landing_point=np3(m.landing_point),
-                        impact_velocity=np3(m.impact_velocity),
+    X = workspace_pose_stamped_to_X(m.pose, f'{field}.pose')
+    try:
+        vecs = {k: np3(v, f'{field}.{k}') for k, v in (
+            ('velocity.angular', m.velocity.angular), ('velocity.linear', m.velocity.linear),
+            ('com_position', m.com_position), ('landing_point', m.landing_point),
+            ('impact_velocity', m.impact_velocity))}
+        lim.check_flips(m.flips, f'{field}.flips')
+    except ValueError as e:
+        raise PoseError(str(e)) from None
+    for k in ('flight_time', 'impact_angle', 'release_time_tolerance', 'velocity_tolerance'):
+        if not math.isfinite(getattr(m, k)):
+            raise PoseError(f'{field}.{k}: {fmt(getattr(m, k))} is not finite')
+    if not m.flight_time > 0:
+        raise PoseError(f'{field}.flight_time: {fmt(m.flight_time)} s, must be > 0')
+    return ReleaseState(X_WB=X, w_WB=vecs['velocity.angular'], v_WBcm=vecs['velocity.linear'],
+                        p_WBcm=vecs['com_position'], flight_time=float(m.flight_time), flips=int(m.flips),
+                        impact_angle=float(m.impact_angle), landing_point=vecs['landing_point'],
+                        impact_velocity=vecs['impact_velocity'],
                         release_time_tolerance=float(m.release_time_tolerance),
                         velocity_tolerance=float(m.velocity_tolerance))
-
 
 
 # ---- measured bottle states and throw outcomes (the simulator's) ------------------
@@ -411,18 +472,33 @@ def msg_to_joint_state(m, field: str = 'joint_state') -> tuple:
     return tuple(out)
 
 
-# ---- throw targets and joint states ---------------------------------------------
-class JointStateError(ValueError):
-    """A joint state message that cannot be used; the message names the field."""
-
-
+# ---- throw targets and arm joint positions -----------------------------------------
 def pose_stamped_to_X(msg, field: str = 'pose', frame_id: str = 'world') -> np.ndarray:
     """geometry_msgs/PoseStamped -> 4x4 in `frame_id`; raises PoseError naming
     the field on another frame, NaN or a non-unit quaternion."""
     fid = msg.header.frame_id
     if fid != frame_id:
-        raise PoseError(f"{field}.header.frame_id: unknown frame '{fid}', expected '{frame_id}'")
+        if not fid:
+            raise PoseError(f"{field}.header.frame_id: empty, expected '{frame_id}'")
+        raise PoseError(f"{field}.header.frame_id: unknown frame '{fmt(fid)}', expected '{frame_id}'")
+    try:
+        stamp_to_sec(msg.header.stamp, f'{field}.header.stamp')
+    except TimeError as e:
+        raise PoseError(str(e)) from None
     return pose_to_X(msg.pose, f'{field}.pose')
+
+
+def workspace_pose_stamped_to_X(msg, field: str = 'pose') -> np.ndarray:
+    """pose_stamped_to_X in 'world' for a pose the arm is asked to reach (a
+    cap, a release): also refused when farther than
+    request_limits.MAX_WORKSPACE_DISTANCE_M from the robot base. Raises
+    PoseError naming the field."""
+    X = pose_stamped_to_X(msg, field)
+    d = math.hypot(*X[:3, 3])   # no overflow for 1e308
+    if d > lim.MAX_WORKSPACE_DISTANCE_M:
+        raise PoseError(lim.over_limit(f'{field}.pose.position', d, lim.MAX_WORKSPACE_DISTANCE_M, 'm',
+                                       'from the robot base') + " (the arm's workspace)")
+    return X
 
 
 def target_from_msg(msg, field: str = 'target', frame_id: str = 'world') -> np.ndarray:
@@ -431,6 +507,41 @@ def target_from_msg(msg, field: str = 'target', frame_id: str = 'world') -> np.n
     quaternion); where a target may be is bottleflip_core.targets.check_target's
     job. Raises PoseError naming the field."""
     return pose_stamped_to_X(msg, field, frame_id)[:3, 3].copy()
+
+
+def throw_target_from_msg(msg, field: str = 'target') -> np.ndarray | None:
+    """The target of a /throw request (geometry_msgs/PoseStamped) -> p_W (3,)
+    m, or None for "the scenario's target". The rule: a target left entirely
+    at its default (empty frame_id, zero stamp, zero position, identity or
+    all-zero orientation) means the scenario's target; an empty frame_id with
+    anything else set is an error (nothing is guessed), and any other target
+    must be a valid one (target_from_msg). Raises PoseError naming the field."""
+    st = msg.header.stamp
+    if not msg.header.frame_id:
+        if is_default_pose(msg.pose) and st.sec == 0 and st.nanosec == 0:
+            return None
+        raise PoseError(f"{field}.header.frame_id: empty but a target is set; use 'world' (or leave "
+                        f"the whole target at its default for the scenario's target)")
+    return target_from_msg(msg, field)
+
+
+def reset_request_to_args(req) -> dict:
+    """A ResetScene request -> dict(X_WB: 4x4 | None, randomize: bool,
+    p_W_target: (3,) | None, seed: int) for the simulator (None = the
+    scenario's default). A bottle_pose given together with randomize_bottle
+    is an error (it would be ignored), so is a rotated target_pose (the
+    platform is placed axis-aligned). Raises PoseError naming the field."""
+    randomize = bool(req.randomize_bottle)
+    if randomize and not is_default_pose(req.bottle_pose):
+        raise PoseError('bottle_pose: set together with randomize_bottle (it would be ignored); '
+                        'leave one of them at its default')
+    X_WB = None if randomize else optional_pose_to_X(req.bottle_pose, 'bottle_pose')
+    X_WT = optional_pose_to_X(req.target_pose, 'target_pose')
+    if X_WT is not None and not np.allclose(X_WT[:3, :3], np.eye(3), atol=2e-3):
+        raise PoseError('target_pose.orientation: the platform is placed axis-aligned; '
+                        'give the identity (w = 1)')
+    return {'X_WB': X_WB, 'randomize': randomize, 'p_W_target': None if X_WT is None else X_WT[:3, 3].copy(),
+            'seed': int(req.seed)}
 
 
 def position_to_pose_stamped(p, frame_id: str = 'world'):

@@ -44,6 +44,11 @@ class TargetLimits:
                              f'{self.min_height_m} and {self.max_height_m}')
 
 
+def _m(v: float) -> str:
+    """A length for a message: mm resolution, 4 significant digits when huge (no 309-digit floats)."""
+    return f'{v:.3f}' if abs(v) < 1e6 else f'{v:.4g}'
+
+
 def check_target(p_W_target, limits: TargetLimits) -> dict:
     """Validate the target platform's top centre p_W_target (world, m) against
     `limits`.
@@ -52,7 +57,8 @@ def check_target(p_W_target, limits: TargetLimits) -> dict:
     'not finite', 'behind the robot', 'too close', 'too far', 'height'."""
     p = np.asarray(p_W_target, float)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise TargetError(f'target position is not finite: {p.tolist()}')
+        shown = ', '.join(format(float(v), '.4g') for v in p.reshape(-1)[:8])
+        raise TargetError(f'target position is not finite: [{shown}]')
     d = float(math.hypot(p[0], p[1]))
     az = math.atan2(p[1], p[0])
     if abs(az) > limits.max_azimuth_rad:
@@ -60,10 +66,10 @@ def check_target(p_W_target, limits: TargetLimits) -> dict:
                           f'[-{math.degrees(limits.max_azimuth_rad):.0f}, '
                           f'{math.degrees(limits.max_azimuth_rad):.0f}] deg')
     if d < limits.min_distance_m:
-        raise TargetError(f'target too close: {d:.3f} m from the base, allowed >= {limits.min_distance_m:.2f} m')
+        raise TargetError(f'target too close: {_m(d)} m from the base, allowed >= {limits.min_distance_m:.2f} m')
     if d > limits.max_distance_m:
-        raise TargetError(f'target too far: {d:.3f} m from the base, allowed <= {limits.max_distance_m:.2f} m')
+        raise TargetError(f'target too far: {_m(d)} m from the base, allowed <= {limits.max_distance_m:.2f} m')
     if not limits.min_height_m <= p[2] <= limits.max_height_m:
-        raise TargetError(f'target height {p[2]:.3f} m outside [{limits.min_height_m:.2f}, '
+        raise TargetError(f'target height {_m(p[2])} m outside [{limits.min_height_m:.2f}, '
                           f'{limits.max_height_m:.2f}] m')
     return {'distance': d, 'azimuth': az}

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bottleflip_core.request_limits import fmt
+
 # The gripper commands of a GripperEvent (GripperEvent.msg: OPEN=0, CLOSE=1).
 GRIPPER_COMMANDS = ('open', 'close')
 
@@ -49,14 +51,14 @@ class GripperEvent:
             try:
                 v = float(v)
             except (TypeError, ValueError):
-                raise TrajectoryError(f'gripper event: {name} must be a number, got {v!r}') from None
+                raise TrajectoryError(f'gripper event: {name} must be a number, got {fmt(v)}') from None
             if not math.isfinite(v) or v < 0:
-                raise TrajectoryError(f'gripper event: {name} = {v} must be finite and >= 0')
+                raise TrajectoryError(f'gripper event: {name} = {fmt(v)} must be finite and >= 0')
             object.__setattr__(self, name, v)
         if self.command not in GRIPPER_COMMANDS:
-            raise TrajectoryError(f"gripper event: command {self.command!r} is not 'open' or 'close'")
+            raise TrajectoryError(f"gripper event: command '{fmt(self.command)}' is not 'open' or 'close'")
         if not isinstance(self.is_release, (bool, np.bool_)):
-            raise TrajectoryError(f'gripper event: is_release must be a bool, got {self.is_release!r}')
+            raise TrajectoryError(f'gripper event: is_release must be a bool, got {fmt(self.is_release)}')
         object.__setattr__(self, 'is_release', bool(self.is_release))
         if self.is_release and self.command != 'open':
             raise TrajectoryError('gripper event: is_release needs an open command')
@@ -93,7 +95,7 @@ class JointTrajectoryData:
             missing = [j for j in expected_names if j not in self.joint_names]
             extra = [j for j in self.joint_names if j not in expected_names]
             if missing or extra:
-                raise TrajectoryError(f'joint names: missing {missing}, unknown {extra}')
+                raise TrajectoryError(f'joint_names: missing {fmt(missing)}, unknown {fmt(extra)}')
         if len(self.t) == 0:
             raise TrajectoryError('trajectory has no points')
         if self.q.shape != (len(self.t), n):
@@ -103,10 +105,10 @@ class JointTrajectoryData:
                 raise TrajectoryError(f'{name}: expected {self.q.shape}, got {a.shape}')
         for i in range(len(self.t)):
             if not np.isfinite(self.t[i]) or self.t[i] < 0:
-                raise TrajectoryError(f'point {i}: time_from_start {self.t[i]} is not a finite value >= 0')
+                raise TrajectoryError(f'point {i}: time_from_start {fmt(self.t[i])} is not a finite value >= 0')
             if i and self.t[i] <= self.t[i - 1]:
-                raise TrajectoryError(f'point {i}: time_from_start {self.t[i]:.6f} s is not after '
-                                      f'point {i - 1} ({self.t[i - 1]:.6f} s)')
+                raise TrajectoryError(f'point {i}: time_from_start {self.t[i]:.6g} s is not after '
+                                      f'point {i - 1} ({self.t[i - 1]:.6g} s)')
             for name, a in (('position', self.q), ('velocity', self.qd), ('acceleration', self.qdd)):
                 if a is not None and not np.all(np.isfinite(a[i])):
                     j = int(np.flatnonzero(~np.isfinite(a[i]))[0])
@@ -116,14 +118,14 @@ class JointTrajectoryData:
                 if bad.size:
                     j = int(bad[0])
                     raise TrajectoryError(
-                        f'point {i}: position of {self.joint_names[j]} = {self.q[i, j]:.4f} rad outside '
+                        f'point {i}: position of {self.joint_names[j]} = {fmt(self.q[i, j])} rad outside '
                         f'[{q_lower[j]:.4f}, {q_upper[j]:.4f}]')
             if qd_max is not None and self.qd is not None:
                 bad = np.flatnonzero(np.abs(self.qd[i]) > qd_max * (1 + 1e-3))
                 if bad.size:
                     j = int(bad[0])
                     raise TrajectoryError(
-                        f'point {i}: velocity of {self.joint_names[j]} = {self.qd[i, j]:.4f} rad/s exceeds '
+                        f'point {i}: velocity of {self.joint_names[j]} = {fmt(self.qd[i, j])} rad/s exceeds '
                         f'the limit {qd_max[j]:.4f} rad/s')
 
     def reordered(self, names: list) -> 'JointTrajectoryData':

@@ -78,14 +78,13 @@ def test_pose_round_trip():
 def test_bad_poses_are_rejected_naming_the_field():
     nan = mc.X_to_pose(_X())
     nan.position.y = math.nan
-    with pytest.raises(mc.PoseError, match='^cap_pose: contains NaN'):
+    with pytest.raises(mc.PoseError, match='^cap_pose.position: contains NaN'):
         mc.pose_to_X(nan, 'cap_pose')
     zero = Pose()
     zero.orientation.w = 0.0
-    with pytest.raises(mc.PoseError, match=r'^cap_pose.orientation: quaternion norm 0.0000 is not 1'):
-        mc.pose_to_X(zero, 'cap_pose')
-    with pytest.raises(mc.PoseError, match=r'^cap_pose.orientation: zero quaternion'):
-        mc.pose_to_X(zero, 'cap_pose', require_unit_quaternion=False)
+    for unit in (True, False):
+        with pytest.raises(mc.PoseError, match=r'^cap_pose.orientation: zero quaternion'):
+            mc.pose_to_X(zero, 'cap_pose', require_unit_quaternion=unit)
     long = mc.X_to_pose(_X())
     o = long.orientation
     o.x, o.y, o.z, o.w = 2 * o.x, 2 * o.y, 2 * o.z, 2 * o.w
@@ -103,20 +102,30 @@ def test_bad_poses_are_rejected_naming_the_field():
         mc.pose_stamped_to_X(other, 'target')
 
 
-def test_reset_poses_zero_means_default():
-    assert mc.optional_pose_to_X(Pose(), 'bottle_pose') is None          # default Pose: all-zero position
+def test_reset_poses_default_means_default_and_nothing_is_repaired():
+    assert mc.optional_pose_to_X(Pose(), 'bottle_pose') is None          # default Pose: zero position, w = 1
+    zero = Pose()
+    zero.orientation.w = 0.0
+    assert mc.optional_pose_to_X(zero, 'bottle_pose') is None            # all-zero: also the default
     m = Pose()
     m.position.x, m.position.y = 1.7, 0.2
-    m.orientation.w = 0.0                                                # position only: identity
-    assert np.array_equal(mc.optional_pose_to_X(m, 'target_pose'), mc.pose_to_X(mc.X_to_pose(
-        np.array([[1, 0, 0, 1.7], [0, 1, 0, 0.2], [0, 0, 1, 0], [0, 0, 0, 1.0]]))))
+    m.orientation.w = 1.0
+    assert np.array_equal(mc.optional_pose_to_X(m, 'target_pose')[:3, 3], [1.7, 0.2, 0.0])
+    m.orientation.w = 0.0                                                # a position with a zero quaternion
+    with pytest.raises(mc.PoseError, match='^target_pose.orientation: zero quaternion'):
+        mc.optional_pose_to_X(m, 'target_pose')
     m = mc.X_to_pose(_X())
     o = m.orientation
-    o.x, o.y, o.z, o.w = 3 * o.x, 3 * o.y, 3 * o.z, 3 * o.w
-    assert np.max(np.abs(mc.optional_pose_to_X(m) - _X())) < 1e-12       # normalised
-    m.orientation.z = math.nan
-    with pytest.raises(mc.PoseError, match='^bottle_pose: contains NaN'):
+    o.x, o.y, o.z, o.w = 5 * o.x, 5 * o.y, 5 * o.z, 5 * o.w               # norm 5: refused, not normalised
+    with pytest.raises(mc.PoseError, match=r'^bottle_pose.orientation: quaternion norm 5.0 is not 1'):
         mc.optional_pose_to_X(m, 'bottle_pose')
+    m.orientation.z = math.nan
+    with pytest.raises(mc.PoseError, match='^bottle_pose.orientation: contains NaN'):
+        mc.optional_pose_to_X(m, 'bottle_pose')
+    turned = Pose()
+    turned.orientation.z, turned.orientation.w = 1.0, 0.0                # zero position, not the identity
+    with pytest.raises(mc.PoseError, match=r'^bottle_pose: position \(0, 0, 0\) means "the default"'):
+        mc.optional_pose_to_X(turned, 'bottle_pose')
 
 
 def test_vectors_and_points():
@@ -161,7 +170,8 @@ def test_bad_trajectories_are_rejected_naming_the_point():
                        ({'nanosec': 1_000_000_000}, r'point 1: time_from_start.nanosec: 1000000000 outside')):
         with pytest.raises(TrajectoryError, match=expect):
             mc.msg_to_traj(msg(**kw))
-    assert mc.msg_to_traj(msg(n_vel=0)).qd is None                       # velocities only when all have them
+    with pytest.raises(TrajectoryError, match='point 1: 0 velocities for 7 joint names'):
+        mc.msg_to_traj(msg(n_vel=0))                                     # never dropped silently
     m = msg()
     m.joint_names = []
     with pytest.raises(TrajectoryError, match='joint_names is empty'):

@@ -19,8 +19,8 @@ def test_target_round_trip():
 
 @pytest.mark.parametrize('edit, match', [
     (lambda m: setattr(m.header, 'frame_id', 'map'), "target.header.frame_id: unknown frame 'map', expected 'world'"),
-    (lambda m: setattr(m.header, 'frame_id', ''), "unknown frame ''"),
-    (lambda m: setattr(m.pose.position, 'x', math.inf), 'target.pose: contains NaN or infinity'),
+    (lambda m: setattr(m.header, 'frame_id', ''), "target.header.frame_id: empty, expected 'world'"),
+    (lambda m: setattr(m.pose.position, 'x', math.inf), 'target.pose.position: contains NaN or infinity'),
     (lambda m: setattr(m.pose.orientation, 'w', 0.5), 'target.pose.orientation: quaternion norm'),
 ])
 def test_bad_targets_name_the_field(edit, match):

@@ -8,29 +8,44 @@ here ros_backend.RosBackend: service clients for /sim/reset,
 /perception/detection topics. This node declares the parameters, converts
 the /throw request and answer, and publishes the current phase on
 /executive/phase (latched) and each outcome on /executive/throw_outcome.
+
+One throw at a time: a /throw while one runs is answered at once with
+success=false, phase "busy" and what runs (no queue); the running throw owns
+the simulator's scene under this node's name (bottleflip_sim/scene_owner.py)
+and gives it back when it ends.
 """
 from __future__ import annotations
 
 import threading
+import time
 
 import rclpy
 from bottleflip_core import msg_conversions as mc
+from bottleflip_core.request_limits import check_throw_request
 from bottleflip_core.scenario import load_scenario
 from bottleflip_interfaces.msg import CapDetection, ThrowOutcome
 from bottleflip_interfaces.srv import ExecuteTrajectory, PlanGrasp, PlanThrow, ResetScene, Throw
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.duration import Duration
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.qos import (DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Empty, String
 
+from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
+from bottleflip_executive.dependency_watch import DependencyWatch
+
+from bottleflip_planner.planner_config import default_planner_config
 from bottleflip_executive.ros_backend import RosBackend, RosInputs
 from bottleflip_executive.throw_sequence import SequenceOptions, ThrowRequest, run_throw
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-TIMEOUTS_S = {'reset': 20.0, 'perceive': 15.0, 'plan': 30.0, 'grasp': 120.0, 'swing': 180.0}
+# Back-stops for a live node not answering (a dead one fails the phase in ~2.5 s, dependency_watch).
+TIMEOUTS_S = {'reset': 20.0, 'perceive': 15.0, 'plan': 60.0, 'grasp': 120.0, 'swing': 180.0}
 _OPTS = SequenceOptions()   # the defaults of the sequence parameters
 
 
@@ -54,6 +69,8 @@ class ExecutiveNode(Node):
         self.scenario = load_scenario(self.get_parameter('scenario').value or None)
         self.throw_lock = threading.Lock()
         self.phase = 'idle'
+        self.throw_started = 0.0     # wall time the running throw started
+        self.throw_count = 0
         self.inputs = RosInputs()
         cb = ReentrantCallbackGroup()
         self.pub_phase = self.create_publisher(String, 'executive/phase', LATCHED)
@@ -69,9 +86,25 @@ class ExecutiveNode(Node):
                                 'execute': client(ExecuteTrajectory, 'sim/execute_trajectory'),
                                 'plan_grasp': client(PlanGrasp, 'plan_grasp'),
                                 'plan_throw': client(PlanThrow, 'plan_throw')}
-        self.create_service(Throw, 'throw', self.on_throw, callback_group=MutuallyExclusiveCallbackGroup())
+        # The other nodes' liveliness (bottleflip_core/liveliness.py): a dead node fails the phase at once.
+        self.watch = DependencyWatch()
+        alive_qos = QoSProfile(depth=1, liveliness=LivelinessPolicy.AUTOMATIC,
+                               liveliness_lease_duration=Duration(seconds=LEASE_S))
+        for dep, topic in ALIVE_TOPICS.items():
+            events = SubscriptionEventCallbacks(liveliness=lambda info, d=dep: self._on_liveliness(d, info))
+            self.create_subscription(Empty, topic, lambda _m: None, alive_qos, event_callbacks=events,
+                                     callback_group=cb)
+        # Reentrant: a second /throw is answered "busy" at once instead of waiting in the group.
+        self.create_service(Throw, 'throw', self.on_throw, callback_group=ReentrantCallbackGroup())
         self._publish_phase('idle')
         self.get_logger().info('executive ready: call /throw (bottleflip_interfaces/srv/Throw)')
+
+    def _on_liveliness(self, dep, info):
+        change = self.watch.on_liveliness(dep, info.alive_count, info.not_alive_count)
+        if change == 'lost':
+            self.get_logger().warn(f'{dep} node lost (liveliness of {self.watch.topic(dep)} lapsed)')
+        elif change == 'back':
+            self.get_logger().info(f'{dep} node back')
 
     def _publish_phase(self, phase):
         self.phase = phase
@@ -81,19 +114,38 @@ class ExecutiveNode(Node):
 
     def on_throw(self, req, resp):
         if not self.throw_lock.acquire(blocking=False):
-            resp.success, resp.message, resp.phase = False, 'a throw is already running', self.phase
+            resp.success, resp.phase = False, 'busy'
+            resp.message = (f'busy: throw {self.throw_count} is running (phase {self.phase}, started '
+                            f'{time.monotonic() - self.throw_started:.1f} s ago); one throw at a time, '
+                            'call again when /executive/phase is idle')
+            self.get_logger().warn(f'/throw refused: {resp.message}')
             return resp
+        self.throw_count += 1
+        self.throw_started = time.monotonic()
+        backend = None
         try:
-            return self._throw(req, resp)
+            backend = self._backend()
+            return self._throw(req, resp, backend)
         finally:
+            if backend is not None:
+                backend.release_scene()
             self.throw_lock.release()
             self._publish_phase('idle')
 
-    def _throw(self, req, resp):
-        try:   # an empty frame_id means the scenario's target
-            target = mc.target_from_msg(req.target) if req.target.header.frame_id else None
-        except mc.PoseError as e:
-            resp.success, resp.message, resp.phase = False, str(e), 'reset'
+    def _backend(self) -> RosBackend:
+        p = self.get_parameter
+        timeouts = {k: float(p(f'timeout_{k}_s').value) for k in TIMEOUTS_S}
+        return RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts, lambda: self.phase,
+                          owner=self.get_fully_qualified_name(), watch=self.watch)
+
+    def _throw(self, req, resp, backend):
+        try:   # checked before anything moves; a target left at its default = the scenario's
+            target = mc.throw_target_from_msg(req.target)
+            check_throw_request(target, req.flips, req.reset_scene, req.randomize_bottle,
+                                default_planner_config().targets)
+        except ValueError as e:
+            resp.success, resp.message, resp.phase = False, f'throw refused: {e}', 'request'
+            self.get_logger().warn(resp.message)
             return resp
         p = self.get_parameter
         opts = SequenceOptions.for_scenario(self.scenario, float(p('release_lead_s').value),
@@ -104,8 +156,6 @@ class ExecutiveNode(Node):
                                randomize_bottle=bool(req.randomize_bottle), seed=int(req.seed))
         self.get_logger().info(f'throw requested: target {"default" if target is None else target.round(3).tolist()}, '
                                f'flips {req.flips}, reset {req.reset_scene}, seed {req.seed}')
-        timeouts = {k: float(p(f'timeout_{k}_s').value) for k in TIMEOUTS_S}
-        backend = RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts, lambda: self.phase)
         rep = run_throw(backend, request, opts, on_phase=self._publish_phase)
         resp.success, resp.message, resp.phase = rep.success, rep.message, rep.phase
         if rep.outcome is not None:

@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 from bottleflip_core import msg_conversions as mc
 
+from bottleflip_executive.dependency_watch import DependencyWatch
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
 from bottleflip_executive.throw_steps import cap_frame_W, observation_move
 
@@ -51,9 +52,10 @@ class RosInputs:
         self._js_event.clear()
         self._js_event.wait(timeout_s)
 
-    def wait_for_detection(self, timeout_s: float):
+    def wait_for_detection(self, timeout_s: float, check: Callable[[], None] = lambda: None):
         """A detection whose image was taken after observe_since (the arm at
-        rest), or None after timeout_s (wall clock)."""
+        rest), or None after timeout_s (wall clock); check() is called every
+        0.2 s meanwhile (it raises to stop the wait)."""
         since = self.observe_since or 0.0
         end = time.monotonic() + timeout_s
         with self._det_cond:
@@ -65,6 +67,7 @@ class RosInputs:
                 left = end - time.monotonic()
                 if left <= 0:
                     return None
+                check()
                 self._det_cond.wait(min(left, 0.2))
 
 
@@ -97,27 +100,86 @@ class RosBackend:
     clients: {'reset', 'execute', 'plan_grasp', 'plan_throw'} -> rclpy clients of
     ResetScene, ExecuteTrajectory, PlanGrasp, PlanThrow;
     timeouts_s: {'reset', 'perceive', 'plan', 'grasp', 'swing'} -> wall s;
-    current_phase: () -> the phase running (for failures outside a phase's own step)."""
+    current_phase: () -> the phase running (for failures outside a phase's own step);
+    owner: the name the throw claims the simulator's scene with (its reset and
+    trajectories carry it; '' = anonymous, bottleflip_sim/scene_owner.py);
+    watch: the dependencies' liveliness (dependency_watch.py): while a step
+    waits, the node it waits on dying fails the phase at once, naming the node,
+    and so does the simulator dying (the scene is lost) in any phase."""
+
+    # the node behind each client
+    DEPENDS = {'reset': 'sim', 'execute': 'sim', 'plan_grasp': 'planner', 'plan_throw': 'planner'}
+    POLL_S = 0.1    # how often a waiting step looks at the dependencies, s
 
     def __init__(self, scenario, clients: dict, inputs: RosInputs, timeouts_s: dict,
-                 current_phase: Callable[[], str] = lambda: 'observe'):
+                 current_phase: Callable[[], str] = lambda: 'observe', owner: str = '',
+                 watch: DependencyWatch | None = None):
         self.sc = scenario
         self.cli = clients
         self.inputs = inputs
         self.timeout = timeouts_s
         self.current_phase = current_phase
+        self.owner = owner
+        self.watch = watch
+        # each dependency's loss count when this throw started: a node lost during the throw fails
+        # the phase at once; one already down before is waited for (restarting), as a service is
+        self._losses = {d: watch.losses(d) for d in ('sim', 'perception', 'planner')} if watch else {}
+        self._sim_deaths = None      # the simulator's deaths when this throw first used it (its scene)
+
+    def _lost_in_throw(self, dep: str) -> bool:
+        return self.watch.losses(dep) > self._losses.get(dep, 0)
+
+    def _check(self, phase: str, dep: str, what: str = '') -> None:
+        """Raise PhaseFailed naming the node if `dep` or the simulator died
+        (or the simulator was restarted since this throw started)."""
+        if self.watch is None:
+            return
+        for d in dict.fromkeys((dep, 'sim')):
+            if d == 'sim' and self._sim_deaths is not None and self.watch.deaths('sim') > self._sim_deaths \
+                    and self.watch.status('sim').alive:
+                raise PhaseFailed(phase, f'sim node restarted during the throw (in {phase}): the scene it held '
+                                         'is gone')
+            msg = self.watch.died_message(d, phase, what)
+            if msg:
+                raise PhaseFailed(phase, msg)
+
+    def _await(self, dep: str, timeout: float, phase: str, what: str) -> None:
+        """Before a step: `dep` alive (a node already down when the throw
+        started is waited for up to timeout: it may be restarting), not lost
+        during this throw, and the simulator neither."""
+        if self.watch is None:
+            return
+        if not self._lost_in_throw(dep) and not self.watch.wait_alive(dep, timeout):
+            lost = time.monotonic() - self.watch.status(dep).since
+            raise PhaseFailed(phase, f'{what}: {dep} node is not running (no liveliness on '
+                                     f'{self.watch.topic(dep)} for {lost:.0f} s)')
+        self._check(phase, dep, what)
+        if dep == 'sim' and self._sim_deaths is None:
+            self._sim_deaths = self.watch.deaths('sim')
 
     def _call(self, name, req, timeout, phase, what):
         client = self.cli[name]
+        dep = self.DEPENDS.get(name, 'sim')
+        self._await(dep, min(timeout, 30.0), phase, what)
         # Discovery of a service advertised late can take seconds on the SHM transport.
         if not client.wait_for_service(timeout_sec=min(timeout, 30.0)):
             raise PhaseFailed(phase, f'{what}: service {client.srv_name} not available')
         done = threading.Event()
         fut = client.call_async(req)
         fut.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout):
-            client.remove_pending_request(fut)
-            raise PhaseFailed(phase, f'{what}: no answer from {client.srv_name} within {timeout:.0f} s')
+        end = time.monotonic() + timeout
+        deaths = self.watch.deaths(dep) if self.watch is not None else 0
+        while not done.wait(min(self.POLL_S, max(end - time.monotonic(), 0.0))):
+            try:
+                if self.watch is not None and self.watch.deaths(dep) > deaths:   # died, already back
+                    raise PhaseFailed(phase, f'{dep} node died during {phase} and was restarted: the request '
+                                             f'to {client.srv_name} was lost')
+                self._check(phase, dep, f'no answer from {client.srv_name}')
+                if time.monotonic() >= end:
+                    raise PhaseFailed(phase, f'{what}: no answer from {client.srv_name} within {timeout:.0f} s')
+            except PhaseFailed:
+                client.remove_pending_request(fut)
+                raise
         if fut.exception() is not None:
             raise PhaseFailed(phase, f'{what}: {fut.exception()!r}')
         return fut.result()
@@ -126,12 +188,14 @@ class RosBackend:
         return self.cli[name].srv_type.Request(**fields)
 
     def _execute(self, traj_msg, event_msgs, is_throw, phase, timeout):
-        req = self._request('execute', trajectory=traj_msg, gripper_events=list(event_msgs), is_throw=bool(is_throw))
+        req = self._request('execute', trajectory=traj_msg, gripper_events=list(event_msgs), is_throw=bool(is_throw),
+                            owner=self.owner)
         return self._call('execute', req, timeout, phase, 'trajectory execution')
 
     # -- steps -------------------------------------------------------------
     def reset(self, request: ThrowRequest) -> dict:
-        req = self._request('reset', randomize_bottle=bool(request.randomize_bottle), seed=int(request.seed))
+        req = self._request('reset', randomize_bottle=bool(request.randomize_bottle), seed=int(request.seed),
+                            owner=self.owner)
         # Always explicit: an all-zero pose would leave the sim's target where the last throw put it.
         p = self.sc.p_W_target if request.p_W_target is None else request.p_W_target
         req.target_pose = mc.position_to_pose_stamped(p).pose
@@ -140,6 +204,17 @@ class RosBackend:
             raise PhaseFailed('reset', f'scene reset refused: {resp.message}')
         self.inputs.wait_for_fresh_joint_state()
         return {'message': resp.message}
+
+    def release_scene(self) -> bool:
+        """Give the simulator's scene back at the throw's end, without waiting
+        for the answer (a dead simulator must not delay the /throw answer; a
+        lost release lapses with the sim's scene_lease_s). False when the
+        simulator's reset service is not there."""
+        client = self.cli['reset']
+        if not self.owner or not client.service_is_ready():
+            return False
+        client.call_async(self._request('reset', owner=self.owner, release=True))
+        return True
 
     def current_q(self) -> np.ndarray:
         js = self.inputs.joint_state
@@ -160,7 +235,14 @@ class RosBackend:
         self.inputs.observe_since = self.inputs.sim_now()
 
     def perceive(self) -> CapEstimate:
-        det = self.inputs.wait_for_detection(self.timeout['perceive'])
+        self._await('perception', self.timeout['perceive'], 'perceive', 'perception')
+        deaths = self.watch.deaths('perception') if self.watch is not None else 0
+
+        def check():
+            if self.watch is not None and self.watch.deaths('perception') > deaths:
+                raise PhaseFailed('perceive', 'perception node died during perceive and was restarted')
+            self._check('perceive', 'perception', 'no /perception/detection')
+        det = self.inputs.wait_for_detection(self.timeout['perceive'], check)
         if det is None:
             return CapEstimate(False, f'no /perception/detection newer than the arm\'s stop within '
                                       f'{self.timeout["perceive"]:.0f} s (is the perception node running?)')

@@ -25,12 +25,15 @@ import rclpy.executors
 from bottleflip_interfaces.msg import CapDetection as CapDetectionMsg
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from std_msgs.msg import Empty
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import LivelinessPolicy, QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from bottleflip_core import msg_conversions as mc
+from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_core.image_codec import ImageFormatError
 from bottleflip_core.scenario import load_scenario
 
@@ -76,6 +79,10 @@ class PerceptionNode(Node):
         # Steady clock: waiting for an in-flight joint state is about wall time,
         # also when the sim clock is paused.
         self.create_timer(0.02, self.on_wait_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Liveliness only, never published: the executive notices within ~1 s when this node dies
+        # (bottleflip_core/liveliness.py). Created last: alive means started and serving.
+        self.create_publisher(Empty, ALIVE_TOPICS['perception'], QoSProfile(
+            depth=1, liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=Duration(seconds=LEASE_S)))
         self.get_logger().info(
             f'perception_node: scenario {path or "default"}, max joint-state age '
             f'{self.pipeline.max_joint_state_age_s * 1000:.0f} ms, rate {float(p["process_rate_hz"]):g} Hz')

@@ -8,14 +8,22 @@ a message naming the reason; the node keeps serving.
 from __future__ import annotations
 
 import math
+import os
+import sys
+import threading
 import time
 import traceback
 
 import rclpy
 from bottleflip_core import msg_conversions as mc
+from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_core.scenario import load_scenario
 from bottleflip_interfaces.srv import PlanGrasp, PlanRelease, PlanSwing, PlanThrow
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import LivelinessPolicy, QoSProfile
+from std_msgs.msg import Empty
 from rclpy.node import Node
 
 from bottleflip_planner.planner_config import load_planner_config
@@ -26,8 +34,13 @@ _BAD_FIELDS = (mc.PoseError, mc.JointStateError)
 
 
 def _grasp_in(req):
-    """X_GB of a request, or None for the nominal (default) grasp."""
-    return mc.pose_to_X(req.bottle_in_gripper, 'bottle_in_gripper') if req.use_bottle_in_gripper else None
+    """X_GB of a request, or None for the nominal (default) grasp; a
+    bottle_in_gripper set without use_bottle_in_gripper is refused (ignored otherwise)."""
+    if req.use_bottle_in_gripper:
+        return mc.pose_to_X(req.bottle_in_gripper, 'bottle_in_gripper')
+    if not mc.is_default_pose(req.bottle_in_gripper):
+        raise mc.PoseError('bottle_in_gripper: set, but use_bottle_in_gripper is false (it would be ignored)')
+    return None
 
 
 class PlannerNode(Node):
@@ -67,6 +80,10 @@ class PlannerNode(Node):
         self.create_service(PlanRelease, 'plan_release', self.on_plan_release)
         self.create_service(PlanSwing, 'plan_swing', self.on_plan_swing)
         self.create_service(PlanGrasp, 'plan_grasp', self.on_plan_grasp)
+        # Liveliness only, never published: the executive notices within ~1 s when this node dies
+        # (bottleflip_core/liveliness.py). Created last: alive means started and serving.
+        self.create_publisher(Empty, ALIVE_TOPICS['planner'], QoSProfile(
+            depth=1, liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=Duration(seconds=LEASE_S)))
         self.get_logger().info(f'planner ready (profile {scenario.profile_name}, settings {config.source}): '
                                '/plan_throw /plan_release /plan_swing /plan_grasp')
 
@@ -107,7 +124,8 @@ class PlannerNode(Node):
 
     def on_plan_grasp(self, req, resp):
         def run():
-            g = self.core.plan_grasp(mc.pose_stamped_to_X(req.cap_pose, 'cap_pose'), mc.joint_state_to_q(req.start))
+            g = self.core.plan_grasp(mc.workspace_pose_stamped_to_X(req.cap_pose, 'cap_pose'),
+                                    mc.joint_state_to_q(req.start))
             resp.trajectory = mc.traj_to_msg(g.traj)
             resp.gripper_events = mc.gripper_events_to_msgs(g.gripper_events)
             resp.post_grasp = mc.q_to_joint_state(g.q_post_grasp)
@@ -141,17 +159,43 @@ def _desc(text):
 
 
 def main(args=None):
+    """Serve on a daemon thread; the main thread only waits for Ctrl-C. An
+    IPOPT solve cannot be interrupted from Python (CasADi swallows a SIGINT
+    inside a solve and the plan goes on: 57 s measured), so on SIGINT the
+    process exits at once and a running solve is abandoned, without the
+    interpreter's teardown (bench/sigint_stop_times.py)."""
     rclpy.init(args=args)
-    node = None
+    failed = []
+
+    def serve():
+        node = None
+        try:
+            node = PlannerNode()
+            rclpy.spin(node)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except Exception:  # noqa: BLE001 - reported, and the process exits with an error
+            failed.append(traceback.format_exc())
+        finally:
+            if node is not None and rclpy.ok():
+                node.destroy_node()
+
+    worker = threading.Thread(target=serve, name='planner', daemon=True)
+    worker.start()
     try:
-        node = PlannerNode()
-        rclpy.spin(node)
+        while worker.is_alive():
+            worker.join(0.2)
     except KeyboardInterrupt:
-        pass
+        sys.stderr.write(f'[planner_node] Ctrl-C at {time.time():.3f}: exiting, a running solve is abandoned\n')
     finally:
-        if node is not None:
-            node.destroy_node()
         rclpy.try_shutdown()
+    worker.join(0.2)
+    if worker.is_alive():   # inside a solve: skip the interpreter's teardown (~1.4 s measured), exit now
+        sys.stderr.flush()
+        os._exit(0)
+    if failed:
+        sys.stderr.write(failed[0])
+        sys.exit(1)
 
 
 if __name__ == '__main__':

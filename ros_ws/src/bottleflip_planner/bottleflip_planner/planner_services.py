@@ -15,14 +15,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bottleflip_core import request_limits
 from bottleflip_core.targets import TargetError
 from bottleflip_planner.grasp import GraspInfeasible, GraspPlan, plan_grasp
 from bottleflip_planner.planner_config import PlannerConfig
 from bottleflip_planner.release import ReleaseInfeasible, plan_release_arm
-from bottleflip_planner.swing import SwingInfeasible, default_X_GB
+from bottleflip_planner.swing import SwingInfeasible, SwingOptions, default_X_GB
 from bottleflip_planner.throw_planner import ThrowInfeasible, ThrowPlan, plan_swing_for_release, plan_throw
 
-MAX_FLIPS = 3
+MAX_FLIPS = request_limits.MAX_FLIPS
 
 
 class RequestError(ValueError):
@@ -34,10 +35,11 @@ REFUSALS = (RequestError, TargetError, ReleaseInfeasible, SwingInfeasible, Grasp
 
 
 def check_flips(n) -> int:
-    """Number of flips of a request, 1..MAX_FLIPS; raises RequestError."""
-    if not 1 <= n <= MAX_FLIPS:
-        raise RequestError(f'flips: {n} not in [1, {MAX_FLIPS}]')
-    return int(n)
+    """Number of flips of a request, 1..MAX_FLIPS (request_limits); raises RequestError."""
+    try:
+        return request_limits.check_flips(n)
+    except ValueError as e:
+        raise RequestError(str(e)) from None
 
 
 @dataclass
@@ -92,16 +94,29 @@ class PlannerServices:
         return plan_throw(self.scenario, p_W_target, flips, self._q(q_start), self._X_GB(X_GB), self.config)
 
     def plan_release(self, p_W_target, flips: int):
-        """Stage 1 of plan_throw alone: the arm-aware release state (ReleaseState, W)."""
+        """Stage 1 of plan_throw alone: the arm-aware release state (ReleaseState,
+        W) with the release options of plan_throw's first attempt (planner.yaml
+        `throw.attempts[0]`), so that it plans the release plan_throw plans
+        first (the NLP checks the target against planner.yaml's `targets`)."""
         return plan_release_arm(self.scenario, p_W_target, check_flips(flips),
-                                options={'release_residual': self.config.release_residual,
+                                options={**self.config.attempts[0].release_options(),
+                                         'release_residual': self.config.release_residual,
                                          'target_limits': self.config.targets})
 
     def plan_swing(self, release, q_start=None, X_GB=None):
         """Stage 2 of plan_throw alone: the swing (SwingPlan) that makes the
-        bottle fly as `release` (ReleaseState, W)."""
+        bottle fly as `release` (ReleaseState, W), with the swing options of
+        plan_throw's attempts (their velocity fraction, the swing time budget),
+        so that it accepts the release plan_throw or plan_release returned."""
         return plan_swing_for_release(self.scenario, self._q(q_start), release, self._X_GB(X_GB),
-                                      self.config.release_residual)
+                                      self.config.release_residual, self.swing_options())
+
+    def swing_options(self, attempt=None) -> SwingOptions:
+        """The swing options plan_throw uses for `attempt` (a ThrowAttempt;
+        None = the first of planner.yaml `throw.attempts`)."""
+        a = self.config.attempts[0] if attempt is None else attempt
+        budget = {} if self.config.swing_max_cpu_time_s is None else {'max_cpu_time_s': self.config.swing_max_cpu_time_s}
+        return SwingOptions(velocity_fraction=a.swing_velocity_fraction, **budget)
 
     def plan_grasp(self, X_W_cap: np.ndarray, q_start=None) -> GraspPlan:
         """Approach, grasp and lift for the cap pose X_W_cap (4x4, W; position =

@@ -9,6 +9,13 @@ and (for a throw) the release and the bottle's flight are measured; after
 the motion it waits for a throw to settle (ThrowMonitor, outcome.py) or for
 the fingers to stop. No ROS import.
 
+Limits (bottleflip_core.request_limits): a trajectory at most
+MAX_TRAJECTORY_DURATION_S long with at most MAX_TRAJECTORY_POINTS points, at
+most MAX_GRIPPER_EVENTS gripper events, each on the trajectory's time axis
+(not after its last point). A `StopRequest` set from another thread (the
+simulator's shutdown, an abort) ends a running execution at the next 1 kHz
+step with success=False and the reason.
+
 Joint angles rad, velocities rad/s, times s from the trajectory's start,
 joints in ARM_JOINT_NAMES order; frames as in world.py.
 """
@@ -18,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bottleflip_core import request_limits as lim
+from bottleflip_core.request_limits import fmt
 from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import (GripperEvent, JointTrajectoryData, TrajectoryError, cubic_hermite,
                                         quintic_hermite)
@@ -65,6 +74,27 @@ class ExecutionResult:
     bottle_arm_contact_steps: int = 0
 
 
+class StopRequest:
+    """A request, from any thread, to stop the execution that is running:
+    set(reason) makes TrajectoryRun end at its next physics step (success
+    False, message 'stopped at t=... s: <reason>'), and refuse to start while
+    set; clear() withdraws it. (A str attribute: reads and writes are atomic.)"""
+
+    def __init__(self):
+        self._reason = None
+
+    def set(self, reason: str) -> None:
+        self._reason = str(reason)
+
+    def clear(self) -> None:
+        self._reason = None
+
+    @property
+    def reason(self) -> str | None:
+        """The reason given to set(), None when no stop is requested."""
+        return self._reason
+
+
 def sample_dense(traj: JointTrajectoryData, times: np.ndarray):
     """Vectorised JointTrajectoryData.sample: (q, qd, qdd) arrays of shape
     (len(times), n) at the times (s), with the same interpolation and the same
@@ -106,16 +136,20 @@ def check_trajectory(traj: JointTrajectoryData, q_now: np.ndarray, q_lower: np.n
     order; raises TrajectoryError naming the point and the reason."""
     if not isinstance(traj, JointTrajectoryData):
         raise TrajectoryError('trajectory: expected JointTrajectoryData')
+    if len(traj.t) > lim.MAX_TRAJECTORY_POINTS:
+        raise TrajectoryError(lim.over_limit('trajectory', len(traj.t), lim.MAX_TRAJECTORY_POINTS, '', 'points'))
+    if len(traj.t) and np.all(np.isfinite(traj.t)) and traj.t[-1] > lim.MAX_TRAJECTORY_DURATION_S:
+        raise TrajectoryError(lim.over_limit('trajectory', traj.t[-1], lim.MAX_TRAJECTORY_DURATION_S, 's', 'long'))
     if len(set(traj.joint_names)) != len(traj.joint_names):
-        raise TrajectoryError(f'joint names: duplicates in {traj.joint_names}')
+        raise TrajectoryError(f'joint_names: duplicates in {fmt(traj.joint_names)}')
     traj.validate(q_lower=None, q_upper=None, qd_max=None, expected_names=ARM_JOINT_NAMES)
     tr = traj.reordered(ARM_JOINT_NAMES)
     tr.validate(q_lower=q_lower, q_upper=q_upper, qd_max=qd_max, expected_names=ARM_JOINT_NAMES)
     d = np.abs(tr.q[0] - q_now)
     if np.max(d) > START_TOLERANCE_RAD:
         j = int(np.argmax(d))
-        raise TrajectoryError(f'point 0: position of {ARM_JOINT_NAMES[j]} = {tr.q[0, j]:.4f} rad is '
-                              f'{d[j]:.4f} rad from the current {q_now[j]:.4f} rad '
+        raise TrajectoryError(f'point 0: position of {ARM_JOINT_NAMES[j]} = {fmt(tr.q[0, j])} rad is '
+                              f'{fmt(d[j])} rad from the current {q_now[j]:.4f} rad '
                               f'(tolerance {START_TOLERANCE_RAD} rad)')
     vmax = qd_max * (1 + SAMPLED_VELOCITY_MARGIN)
     times = np.arange(tr.t[0], tr.t[-1], dt)
@@ -137,19 +171,27 @@ def check_trajectory(traj: JointTrajectoryData, q_now: np.ndarray, q_lower: np.n
     return tr
 
 
-def check_gripper_events(events, max_width_m: float, max_force_n: float) -> list:
-    """The GripperEvents sorted by time (stable), after checking each against
-    the gripper's limits (width_m <= max_width_m m, force_n <= max_force_n N)
-    and that at most one is the release. Raises TrajectoryError naming the
-    event's index and the reason."""
+def check_gripper_events(events, max_width_m: float, max_force_n: float, t_end_s: float | None = None) -> list:
+    """The GripperEvents sorted by time (stable), after checking their number
+    (at most request_limits.MAX_GRIPPER_EVENTS), each against the gripper's
+    limits (width_m <= max_width_m m, force_n <= max_force_n N) and, with
+    t_end_s (the trajectory's duration, s), its time (not after the last
+    point), and that at most one is the release. Raises TrajectoryError
+    naming the event's index and the reason."""
+    events = list(events or [])
+    if len(events) > lim.MAX_GRIPPER_EVENTS:
+        raise TrajectoryError(lim.over_limit('gripper_events', len(events), lim.MAX_GRIPPER_EVENTS, '', 'events'))
     out = []
-    for i, ev in enumerate(events or []):
+    for i, ev in enumerate(events):
         if not isinstance(ev, GripperEvent):
             raise TrajectoryError(f'gripper event {i}: expected a GripperEvent, got {type(ev).__name__}')
         if ev.width_m > float(max_width_m) + 1e-9:
-            raise TrajectoryError(f'gripper event {i}: width_m {ev.width_m} outside [0, {max_width_m}] m')
+            raise TrajectoryError(f'gripper event {i}: width_m {fmt(ev.width_m)} outside [0, {max_width_m}] m')
         if ev.force_n > float(max_force_n) + 1e-9:
-            raise TrajectoryError(f'gripper event {i}: force_n {ev.force_n} outside [0, {max_force_n}] N')
+            raise TrajectoryError(f'gripper event {i}: force_n {fmt(ev.force_n)} outside [0, {max_force_n}] N')
+        if t_end_s is not None and ev.time_from_start_s > float(t_end_s) + lim.GRIPPER_EVENT_AFTER_END_S + 1e-9:
+            raise TrajectoryError(f'gripper event {i}: time_from_start {fmt(ev.time_from_start_s)} s is after the '
+                                  f'trajectory\'s last point ({fmt(t_end_s)} s)')
         out.append(ev)
     if sum(e.is_release for e in out) > 1:
         raise TrajectoryError('gripper events: more than one is_release event')
@@ -161,13 +203,17 @@ class TrajectoryRun:
     checked, time-sorted gripper `events` on `world` (a World: control_step,
     update_grip, state and contact queries). `monitor`: the ThrowMonitor of a
     throw, None for any other motion. `run()` simulates and returns the
-    ExecutionResult (duration not yet filled in: the caller's clock)."""
+    ExecutionResult (duration not yet filled in: the caller's clock).
+    stop: a StopRequest checked every step (None: world.stop_request if the
+    world has one)."""
 
-    def __init__(self, world, tr: JointTrajectoryData, events: list, monitor: ThrowMonitor | None):
+    def __init__(self, world, tr: JointTrajectoryData, events: list, monitor: ThrowMonitor | None,
+                 stop: StopRequest | None = None):
         self.world = world
         self.tr = tr
         self.pending = list(events)
         self.monitor = monitor
+        self.stop = stop if stop is not None else getattr(world, 'stop_request', None)
         self.res = ExecutionResult(success=True)
         self.release_err_pending = False   # release commanded, bottle still touches the robot
         self.self_pairs = set()
@@ -180,7 +226,10 @@ class TrajectoryRun:
         Q_ref, QD_ref, QDD_ref = sample_dense(self.tr, np.arange(n_steps) * w.dt)
         no_finger_s = 0.0
         monitor = self.monitor
+        stop = self.stop
         for k in range(n_steps):
+            if stop is not None and stop.reason is not None:
+                return self._stopped(k * w.dt, t_end)
             self._fire_events(k * w.dt)
             q_ref = Q_ref[k]
             q, out = w.control_step(q_ref, QD_ref[k], QDD_ref[k])
@@ -212,11 +261,23 @@ class TrajectoryRun:
             self._settle_throw()
         else:
             self._settle_gripper()
+        if stop is not None and stop.reason is not None:
+            return self._stopped(t_end, t_end)
         if res.self_collision_steps:
             res.message += (f'; robot self-collision in {res.self_collision_steps} steps: '
                             f'{[" / ".join(pr) for pr in res.self_collision_pairs]}')
         if res.bottle_arm_contact_steps:
             res.message += f'; bottle touched the arm (not the fingers) in {res.bottle_arm_contact_steps} steps'
+        return res
+
+    def _stopped(self, t_rel: float, t_end: float) -> ExecutionResult:
+        """End the execution on a StopRequest: the arm holds where it is."""
+        res, w = self.res, self.world
+        w.q_hold = w.arm_state()[0].copy()
+        res.success = False
+        res.outcome = None
+        res.message = f'stopped at t={t_rel:.3f} s of {t_end:.3f} s: {self.stop.reason}'
+        res.self_collision_pairs = tuple(sorted(self.self_pairs))
         return res
 
     def _fire_events(self, t_rel: float) -> None:
@@ -243,6 +304,8 @@ class TrajectoryRun:
         w, res, monitor = self.world, self.res, self.monitor
         z = np.zeros(7)
         while not monitor.done:
+            if self.stop is not None and self.stop.reason is not None:
+                return
             w.control_step(w.q_hold, z, z)
             touching = w.bottle_contacts()
             monitor.update(w.bottle_state(), w.dt, touching)
@@ -267,6 +330,8 @@ class TrajectoryRun:
         z = np.zeros(7)
         t_wait = 0.0
         while t_wait < GRIPPER_SETTLE_TIMEOUT_S:
+            if self.stop is not None and self.stop.reason is not None:
+                return
             _, qdf = w.gripper.state()
             if np.max(np.abs(qdf)) < 1e-3 and (w.gripper.command.mode == 'open'
                                                or w.gripper.is_holding() or w.gripper.width() < 1e-3):

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from bottleflip_core.request_limits import fmt
 from bottleflip_sim.outcome import footprint_inside
 
 # Bottle pose given to reset(): how far off the platform top (m) and from
@@ -34,6 +35,11 @@ class WorldError(ValueError):
     """Bad input to the world (reset or execute); the message names the field."""
 
 
+def _m(v: float) -> str:
+    """A length (m) for a message: mm resolution, 4 significant digits when huge."""
+    return f'{v:.3f}' if abs(v) < 1e6 else fmt(v)
+
+
 def _upright(yaw: float, p_W) -> np.ndarray:
     """X_WB standing upright with yaw (rad) about z_W at position p_W (m)."""
     X = np.eye(4)
@@ -52,13 +58,13 @@ def check_target_xyz(xyz, floor_z_m: float, target_size, start_center, start_siz
     start_center, size start_size, m)."""
     xyz = np.asarray(xyz, float).reshape(-1)
     if xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
-        raise WorldError(f'target_pose: position must be 3 finite numbers, got {xyz.tolist()}')
+        raise WorldError(f'target_pose: position must be 3 finite numbers, got {fmt(xyz)}')
     d = float(np.hypot(xyz[0], xyz[1]))
     if d < MIN_PLATFORM_DISTANCE_M:
-        raise WorldError(f'target_pose: platform top centre {d:.3f} m from the robot base; '
+        raise WorldError(f'target_pose: platform top centre {_m(d)} m from the robot base; '
                          f'must be >= {MIN_PLATFORM_DISTANCE_M} m')
     if not floor_z_m < xyz[2] <= MAX_TARGET_HEIGHT_M:
-        raise WorldError(f'target_pose: top height z={xyz[2]:.3f} m outside '
+        raise WorldError(f'target_pose: top height z={_m(xyz[2])} m outside '
                          f'({floor_z_m}, {MAX_TARGET_HEIGHT_M}] m')
     half = (np.asarray(start_size, float)[:2] + np.asarray(target_size, float)[:2]) / 2.0
     if np.all(np.abs(xyz[:2] - np.asarray(start_center, float)[:2]) < half):
@@ -84,10 +90,10 @@ def check_bottle_pose(X_WB, start_center, start_size, body_radius_m: float) -> n
                          f'(tilt <= {math.degrees(RESET_TILT_TOLERANCE_RAD):.1f} deg)')
     top_z = start_center[2]
     if abs(X[2, 3] - top_z) > RESET_HEIGHT_TOLERANCE_M:
-        raise WorldError(f'bottle_pose: base z={X[2, 3]:.4f} m is not on the start platform top '
+        raise WorldError(f'bottle_pose: base z={_m(X[2, 3])} m is not on the start platform top '
                          f'(z={top_z:.4f} +- {RESET_HEIGHT_TOLERANCE_M} m)')
     if not footprint_inside(X[:3, 3], body_radius_m, start_center, start_size):
-        raise WorldError(f'bottle_pose: footprint at ({X[0, 3]:.3f}, {X[1, 3]:.3f}) m is not '
+        raise WorldError(f'bottle_pose: footprint at ({_m(X[0, 3])}, {_m(X[1, 3])}) m is not '
                          f'entirely on the start platform top centred at '
                          f'({start_center[0]:.3f}, {start_center[1]:.3f}) m')
     # Stand exactly upright on the top (a rest pose, not a drop).

@@ -8,7 +8,10 @@ Topics: /clock, /joint_states (7 arm + 2 finger joints),
 /sim/bottle_pose (ground truth, evaluation only), /sim/throw_outcome.
 Services: /sim/execute_trajectory, /sim/reset. Service callbacks run in a
 reentrant group on a multi-threaded executor and wait for the physics
-thread, so a long execute never stops /clock and /joint_states.
+thread, so a long execute never stops /clock and /joint_states. Scene
+ownership (scene_owner.py): a call with an `owner` claims the free scene; while
+it is owned, resets and trajectories of other callers are refused naming the
+owner, and a reset with `abort` stops the owner's throw.
 """
 from __future__ import annotations
 
@@ -17,8 +20,10 @@ import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import LivelinessPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from std_msgs.msg import Empty
 from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -27,9 +32,11 @@ from bottleflip_interfaces.msg import ThrowOutcome
 from bottleflip_interfaces.srv import ExecuteTrajectory, ResetScene
 
 from bottleflip_core import msg_conversions as mc
+from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_core.robot_model import CAMERA_FRAME
 from bottleflip_core.rotations import X_from
 from bottleflip_core.scenario import load_scenario
+from bottleflip_sim.scene_owner import DEFAULT_LEASE_S, JobAborted, SceneBusy
 from bottleflip_sim.sim_server import SimServer, stream_periods
 from bottleflip_sim.world import WorldError
 
@@ -53,6 +60,9 @@ class SimNode(Node):
         self.declare_parameter('clock_rate_hz', 250.0, d(description='/clock messages per sim second'))
         self.declare_parameter('seed', 0, d(description='Seed of the first scene reset'))
         self.declare_parameter('depth_noise', True, d(description='Add the scenario depth noise to the depth image'))
+        self.declare_parameter('scene_lease_s', DEFAULT_LEASE_S,
+                               d(description="A throw's hold on the scene lapses this long after its owner's "
+                                             'last call, wall s'))
         gp = self.get_parameter
         self.sc = load_scenario(gp('scenario').value or None)
         rate = float(gp('rate').value)
@@ -71,10 +81,14 @@ class SimNode(Node):
         self.pub_outcome = self.create_publisher(ThrowOutcome, 'sim/throw_outcome', 10)
         self.server = SimServer(self.sc, periods, self._publish, gui=bool(gp('gui').value), rate=rate,
                                 seed=int(gp('seed').value), on_job_error=self.get_logger().error,
-                                on_step_error=self._on_step_error)
+                                on_step_error=self._on_step_error, lease_s=float(gp('scene_lease_s').value))
         group = ReentrantCallbackGroup()
         self.create_service(ExecuteTrajectory, 'sim/execute_trajectory', self._on_execute, callback_group=group)
         self.create_service(ResetScene, 'sim/reset', self._on_reset, callback_group=group)
+        # Liveliness only, never published: the executive notices within ~1 s when this node dies
+        # (bottleflip_core/liveliness.py). Created last: alive means started and serving.
+        self.create_publisher(Empty, ALIVE_TOPICS['sim'], QoSProfile(
+            depth=1, liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=Duration(seconds=LEASE_S)))
         cam = periods['camera']
         self.get_logger().info(f'bottleflip_sim up: profile {self.sc.profile_name}, rate {rate or "max"}, '
                                f'camera {1 / cam if cam else 0:.1f} Hz, seed {int(gp("seed").value)}')
@@ -107,11 +121,15 @@ class SimNode(Node):
             traj = mc.msg_to_traj(req.trajectory)
             events = mc.msgs_to_gripper_events(req.gripper_events)
         except (ValueError, TypeError) as exc:
-            resp.success, resp.message = False, f'trajectory: {exc}'
-            log.warn(f'execute rejected: {resp.message}')
+            resp.success, resp.message = False, f'execute refused: {exc}'
+            log.warn(resp.message)
             return resp
         try:
-            res = self.server.execute(traj, events, bool(req.is_throw))
+            res = self.server.execute(traj, events, bool(req.is_throw), owner=req.owner)
+        except (SceneBusy, JobAborted) as exc:
+            resp.success, resp.message = False, str(exc)
+            log.warn(f'execute: {exc}')
+            return resp
         except Exception as exc:  # noqa: BLE001 - the service answers, the node keeps serving
             resp.success, resp.message = False, f'execution failed: {exc}'
             return resp
@@ -136,15 +154,20 @@ class SimNode(Node):
 
     def _on_reset(self, req, resp):
         try:
-            X_WB = None if req.randomize_bottle else mc.optional_pose_to_X(req.bottle_pose, 'bottle_pose')
-            X_WT = mc.optional_pose_to_X(req.target_pose, 'target_pose')
-            info = self.server.reset(X_WB, bool(req.randomize_bottle), None if X_WT is None else X_WT[:3, 3],
-                                     int(req.seed))
-        except (WorldError, mc.PoseError) as exc:
+            if req.release:
+                resp.success, resp.message = True, self.server.release(req.owner)
+                return resp
+            a = mc.reset_request_to_args(req)   # strict: nothing ignored or repaired
+            info = self.server.reset(a['X_WB'], a['randomize'], a['p_W_target'], a['seed'],
+                                     owner=req.owner, abort=bool(req.abort))
+        except (WorldError, mc.PoseError, SceneBusy, JobAborted) as exc:
             resp.success, resp.message = False, str(exc)
             self.get_logger().warn(f'reset rejected: {exc}')
             return resp
         resp.success, resp.message = True, 'scene reset'
+        if info['aborted']:
+            resp.message = f"scene reset; aborted the throw of {info['aborted']!r}"
+            self.get_logger().warn(resp.message)
         resp.bottle_pose = mc.X_to_pose(info['X_WB'])
         resp.target_pose = mc.X_to_pose(X_from(p=info['target_xyz']))
         p_b = info['X_WB'][:3, 3]

@@ -8,7 +8,9 @@ service callbacks) queue a job and wait for its result, so a long execute
 never stops the streams. After every physics step `StreamSchedule` says
 which periodic streams (clock, joint states, bottle pose, camera) are due,
 on sim time. `SimServer` puts these together for the node: the node
-converts messages and publishes, nothing else.
+converts messages and publishes, nothing else. It also keeps the scene's
+owner (scene_owner.py: one throw at a time; a reset or trajectory of anyone
+else is refused while a throw owns the scene, or, with abort, stops it).
 
 Times are sim seconds unless "wall" is said; rates are per sim second.
 """
@@ -23,6 +25,7 @@ from concurrent.futures import Future
 import numpy as np
 
 from bottleflip_core.scenario import Scenario
+from bottleflip_sim.scene_owner import DEFAULT_LEASE_S, JobAborted, SceneOwnership
 from bottleflip_sim.world import ExecutionResult, World, WorldError
 
 # How long a caller waits for the physics thread before giving up (wall s).
@@ -109,8 +112,11 @@ class PhysicsThread:
         return fut.result(timeout=timeout_s)
 
     def stop(self, timeout_s: float = 5.0) -> None:
-        """Stop after the current step or job; wait at most timeout_s (wall)."""
+        """Stop after the current step or job (a running execute ends at its
+        next step: World.stop_request); wait at most timeout_s (wall)."""
         self._running = False
+        if getattr(self.world, 'stop_request', None) is not None:
+            self.world.stop_request.set('the simulator is shutting down')
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=timeout_s)
         while True:   # jobs nobody will run
@@ -156,19 +162,24 @@ class SimServer:
     scenario, gui, rate (real-time factor), seed: as for World. periods:
     {stream: period s} (stream_periods). publish(stream, world) is called on
     the physics thread after each step for each due stream of STREAMS.
-    on_job_error / on_step_error: see PhysicsThread."""
+    on_job_error / on_step_error: see PhysicsThread. lease_s: the scene
+    owner's lease (scene_owner.SceneOwnership)."""
 
     def __init__(self, scenario: Scenario, periods: dict, publish: Callable[[str, World], None],
                  gui: bool = False, rate: float = 0.0, seed: int = 0,
                  on_job_error: Callable[[str], None] | None = None,
-                 on_step_error: Callable[[Exception], None] | None = None):
+                 on_step_error: Callable[[Exception], None] | None = None,
+                 lease_s: float = DEFAULT_LEASE_S):
         self.sc = scenario
         self.rate = float(rate)
+        self.owners = SceneOwnership(lease_s)
+        self._job_owner = None       # owner of the execution running on the physics thread
+        self._stop_reason = None     # set: the running execution stops at its next step
         self.world = World(scenario, gui=gui, rate=self.rate, seed=seed)
         self.schedule = StreamSchedule(periods)
         self.publish = publish
-        self.physics = PhysicsThread(self.world, self.rate, on_job_error=on_job_error,
-                                     on_step_error=on_step_error)
+        self.physics = PhysicsThread(self.world, self.rate, expected=(WorldError, JobAborted),
+                                     on_job_error=on_job_error, on_step_error=on_step_error)
         self.world.step_hooks.append(self._on_step)
         self.physics.start()
 
@@ -177,18 +188,50 @@ class SimServer:
             return
         for stream in self.schedule.due(world.t):
             self.publish(stream, world)
+        reason = self._stop_reason
+        if reason is not None and self._job_owner is not None:
+            self._stop_reason = None
+            raise JobAborted(reason)    # out of World.execute: the job answers with it
 
-    def execute(self, traj, events, is_throw: bool, flips: int = 1) -> ExecutionResult:
-        """World.execute on the physics thread (see there)."""
-        return self.physics.run(lambda: self.world.execute(traj, events, bool(is_throw), flips))
+    def execute(self, traj, events, is_throw: bool, flips: int = 1, owner: str = '') -> ExecutionResult:
+        """World.execute on the physics thread (see there). owner: the caller
+        (scene_owner); raises SceneBusy when another caller owns the scene
+        and JobAborted when an abort reset stopped it or took the scene."""
+        self.owners.begin(owner, '/sim/execute_trajectory')
 
-    def reset(self, X_WB=None, randomize: bool = False, p_W_target=None, seed: int = 0) -> dict:
+        def job():
+            self._job_owner, self._stop_reason = owner, None
+            try:
+                return self.world.execute(traj, events, bool(is_throw), flips)
+            finally:
+                self._job_owner = None
+        try:
+            return self.physics.run(job)
+        finally:
+            self.owners.end(owner)
+
+    def reset(self, X_WB=None, randomize: bool = False, p_W_target=None, seed: int = 0,
+              owner: str = '', abort: bool = False) -> dict:
         """World.reset on the physics thread. p_W_target None means the
-        scenario's target (World.reset would keep the last one). Raises
-        WorldError naming the bad field; returns dict(X_WB, target_xyz, seed)."""
+        scenario's target (World.reset would keep the last one). owner: the
+        caller; a non-empty owner claims the scene and starts a new throw (scene_owner). abort: reset
+        even if another caller owns the scene, stopping its running execution.
+        Raises WorldError naming the bad field, SceneBusy; returns
+        dict(X_WB, target_xyz, seed, aborted: the owner it took the scene from or None)."""
         target = self.sc.p_W_target if p_W_target is None else np.asarray(p_W_target, float)
-        return self.physics.run(lambda: self.world.reset(bottle_pose=X_WB, randomize=bool(randomize),
-                                                         target_xyz=target, seed=int(seed)))
+        taken_from = self.owners.begin(owner, '/sim/reset', new_throw=True, abort=bool(abort))
+        if taken_from is not None and self._job_owner == taken_from:
+            self._stop_reason = self.owners.abort_reason(taken_from)
+        try:
+            info = self.physics.run(lambda: self.world.reset(bottle_pose=X_WB, randomize=bool(randomize),
+                                                             target_xyz=target, seed=int(seed)))
+        finally:
+            self.owners.end(owner)
+        return {**info, 'aborted': taken_from}
+
+    def release(self, owner: str) -> str:
+        """The owner gives the scene back (scene_owner); raises SceneBusy."""
+        return self.owners.release(owner)
 
     @property
     def t(self) -> float:

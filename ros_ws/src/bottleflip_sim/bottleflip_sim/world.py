@@ -28,8 +28,8 @@ from bottleflip_core.robot_model import CAMERA_FRAME
 from bottleflip_core.scenario import Scenario
 from bottleflip_core.trajectory import JointTrajectoryData, TrajectoryError
 from bottleflip_sim.camera import render
-from bottleflip_sim.execution import (ExecutionResult, TrajectoryRun, check_gripper_events, check_trajectory,
-                                      sample_dense)
+from bottleflip_sim.execution import (ExecutionResult, StopRequest, TrajectoryRun, check_gripper_events,
+                                      check_trajectory, sample_dense)
 from bottleflip_sim.outcome import ThrowMonitor, ThrowOutcomeData
 from bottleflip_sim.placement import WorldError
 from bottleflip_sim.scene import Scene
@@ -49,6 +49,8 @@ class World(Scene):
         super().__init__(scenario, gui)
         self.rate = float(self.sc.sim.rate if rate is None else rate)
         self.step_hooks = []
+        # Set from any thread to end the running execute at its next step (execution.StopRequest).
+        self.stop_request = StopRequest()
         self._wall0 = None
         self._sim0 = 0.0
         self._camera_model = None
@@ -157,7 +159,7 @@ class World(Scene):
         try:
             tr = self.validate_trajectory(traj)
             g = self.sc.gripper
-            events = check_gripper_events(gripper_events, g.max_width_m, g.max_force_n)
+            events = check_gripper_events(gripper_events, g.max_width_m, g.max_force_n, tr.duration)
             if is_throw and not any(e.is_release for e in events):
                 raise TrajectoryError('gripper events: a throw needs one is_release open event')
         except TrajectoryError as exc:

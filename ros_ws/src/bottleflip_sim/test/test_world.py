@@ -171,7 +171,7 @@ def test_bad_trajectories_rejected_and_world_keeps_working(world):
     q1 = q0 + 0.1
     good = rest_to_rest([(0.0, q0), (1.0, q1)])
     cases = {
-        'joint names': JointTrajectoryData(['a'] + ARM_JOINT_NAMES[1:], good.t, good.q),
+        'joint_names': JointTrajectoryData(['a'] + ARM_JOINT_NAMES[1:], good.t, good.q),
         'is not after': JointTrajectoryData(ARM_JOINT_NAMES, [0.0, 0.0], good.q),
         'not finite': JointTrajectoryData(ARM_JOINT_NAMES, good.t, np.vstack([q0, q1 * np.nan])),
         'exceeds the limit': JointTrajectoryData(ARM_JOINT_NAMES, good.t, good.q,

@@ -85,7 +85,7 @@ def test_node_services_topics_and_shutdown(ros):
     bad = ResetScene.Request()
     bad.bottle_pose.position.x = float('nan')
     r = _call(reset, bad)
-    assert not r.success and 'bottle_pose: contains NaN' in r.message
+    assert not r.success and 'bottle_pose.position: contains NaN' in r.message
     good = ResetScene.Request()
     good.randomize_bottle, good.seed = True, 4
     good.target_pose.position.x, good.target_pose.position.y = 1.7, 0.2
@@ -99,7 +99,7 @@ def test_node_services_topics_and_shutdown(ros):
     assert not r.success and 'no points' in r.message
     bad_traj.trajectory.points.append(JointTrajectoryPoint(positions=[0.0]))
     r = _call(execute, bad_traj)                                     # rejected by the world
-    assert not r.success and 'joint names' in r.message
+    assert not r.success and 'joint_names' in r.message
     bad_traj.gripper_events.append(GripperEvent(command=7))
     r = _call(execute, bad_traj)
     assert not r.success and 'gripper event 0: command 7' in r.message
