@@ -54,13 +54,21 @@ class DependencyWatch:
     def topic(name: str) -> str:
         return '/' + ALIVE_TOPICS.get(name, f'{name}/alive')
 
-    def on_liveliness(self, name: str, alive_count: int, not_alive_count: int = 0) -> str | None:
+    def on_liveliness(self, name: str, alive_count: int, not_alive_count: int = 0,
+                      not_alive_count_change: int = 0) -> str | None:
         """A liveliness-changed event of `name`'s alive topic (alive_count
         writers alive, not_alive_count known but lapsed). Returns 'lost',
-        'back' (alive again after a loss), 'up' (first seen) or None (no change)."""
+        'back' (alive again after a loss), 'up' (first seen), 'restarted' (one
+        event for both: the old writer lapsed as the new one came) or None."""
         alive = int(alive_count) > 0
         with self._lock:
             s = self._st.setdefault(name, DependencyStatus(name))
+            if alive and s.alive and int(not_alive_count_change) > 0:
+                s.losses += 1
+                s.deaths += 1
+                s.since = self.clock()
+                self._lock.notify_all()
+                return 'restarted'
             if alive == s.alive:
                 return None
             now = self.clock()
@@ -82,6 +90,10 @@ class DependencyWatch:
 
     def losses(self, name: str) -> int:
         return self.status(name).losses
+
+    def restarts(self, name: str) -> int:
+        """How often `name` came back after a death (ended deaths)."""
+        return self.status(name).deaths
 
     def deaths(self, name: str) -> int:
         """How often `name` was dead (lost for grace_s or more), the current loss included."""

@@ -100,11 +100,11 @@ class ExecutiveNode(Node):
         self.get_logger().info('executive ready: call /throw (bottleflip_interfaces/srv/Throw)')
 
     def _on_liveliness(self, dep, info):
-        change = self.watch.on_liveliness(dep, info.alive_count, info.not_alive_count)
+        change = self.watch.on_liveliness(dep, info.alive_count, info.not_alive_count, info.not_alive_count_change)
         if change == 'lost':
             self.get_logger().warn(f'{dep} node lost (liveliness of {self.watch.topic(dep)} lapsed)')
-        elif change == 'back':
-            self.get_logger().info(f'{dep} node back')
+        elif change:
+            self.get_logger().info(f'{dep} node {change}')
 
     def _publish_phase(self, phase):
         self.phase = phase

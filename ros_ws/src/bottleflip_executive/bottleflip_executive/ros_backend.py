@@ -168,10 +168,10 @@ class RosBackend:
         fut = client.call_async(req)
         fut.add_done_callback(lambda _f: done.set())
         end = time.monotonic() + timeout
-        deaths = self.watch.deaths(dep) if self.watch is not None else 0
+        restarts = self.watch.restarts(dep) if self.watch is not None else 0
         while not done.wait(min(self.POLL_S, max(end - time.monotonic(), 0.0))):
             try:
-                if self.watch is not None and self.watch.deaths(dep) > deaths:   # died, already back
+                if self.watch is not None and self.watch.restarts(dep) > restarts:   # died, already back
                     raise PhaseFailed(phase, f'{dep} node died during {phase} and was restarted: the request '
                                              f'to {client.srv_name} was lost')
                 self._check(phase, dep, f'no answer from {client.srv_name}')
@@ -236,10 +236,10 @@ class RosBackend:
 
     def perceive(self) -> CapEstimate:
         self._await('perception', self.timeout['perceive'], 'perceive', 'perception')
-        deaths = self.watch.deaths('perception') if self.watch is not None else 0
+        restarts = self.watch.restarts('perception') if self.watch is not None else 0
 
         def check():
-            if self.watch is not None and self.watch.deaths('perception') > deaths:
+            if self.watch is not None and self.watch.restarts('perception') > restarts:
                 raise PhaseFailed('perceive', 'perception node died during perceive and was restarted')
             self._check('perceive', 'perception', 'no /perception/detection')
         det = self.inputs.wait_for_detection(self.timeout['perceive'], check)

@@ -155,4 +155,11 @@ def test_a_fast_restart_is_a_death_and_fails_the_request_in_flight():
     t0 = time.monotonic()
     with pytest.raises(PhaseFailed, match='sim node died during grasp and was restarted'):
         be.execute_grasp(GRASP)
-    assert time.monotonic() - t0 < 1.0 and w.deaths('sim') == 1
+    assert time.monotonic() - t0 < 1.0 and w.deaths('sim') == 1 and w.restarts('sim') == 1
+
+
+def test_one_event_for_a_lapse_and_a_new_writer_is_a_restart():
+    w = DependencyWatch(grace_s=1.0)
+    w.on_liveliness('perception', 1)
+    assert w.on_liveliness('perception', 1, 1, 1) == 'restarted'
+    assert w.restarts('perception') == 1 and w.losses('perception') == 1
