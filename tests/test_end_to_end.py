@@ -43,11 +43,23 @@ def test_readme_joint_states_echo(stack):
     assert all(math.isfinite(v) for v in doc['position'])
 
 
+def _arm_q(stack):
+    r = stack.ros2('topic', 'echo', '/joint_states', '--once', timeout=60)
+    assert r.returncode == 0, r.stderr
+    return yaml.safe_load(r.stdout.split('---')[0])['position'][:7]
+
+
 def test_unreachable_target_fails_cleanly(stack):
+    """3.9 m is inside /throw's target box but no release reaches it: refused
+    by the target check, before the scene is reset or the arm moves."""
+    q_before = _arm_q(stack)
     resp = _throw(stack, x=3.9)
     assert resp.success is False
-    assert resp.phase == 'plan_throw', resp.message
-    assert 'plan_throw' in resp.message and len(resp.message) > 20
+    assert resp.phase == 'check_target', resp.message
+    assert 'target refused before anything moved' in resp.message and '3.90 m' in resp.message, resp.message
+    assert list(resp.phase_names) == [], list(resp.phase_names)   # no phase finished: nothing moved
+    q_after = _arm_q(stack)
+    assert max(abs(a - b) for a, b in zip(q_before, q_after)) < 1e-3, (q_before, q_after)
     for p in stack.procs:
         assert p.alive(), f'{p.name} died'
 

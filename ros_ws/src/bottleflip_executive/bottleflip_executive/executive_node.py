@@ -1,10 +1,11 @@
 """The executive node: /throw runs a whole throw through the other nodes.
 
-observe -> perceive -> plan grasp -> grasp + lift -> plan throw -> swing with
-timed release -> wait for the outcome -> report. The state machine is
+check target (/plan_release, before anything moves) -> reset -> observe ->
+perceive -> plan grasp -> grasp + lift -> plan throw -> swing with timed
+release -> wait for the outcome -> report. The state machine is
 throw_sequence.run_throw (shared with the in-process campaigns), its steps
 here ros_backend.RosBackend: service clients for /sim/reset,
-/sim/execute_trajectory, /plan_grasp, /plan_throw, and the /joint_states and
+/sim/execute_trajectory, /plan_release, /plan_grasp, /plan_throw, and the /joint_states and
 /perception/detection topics. This node declares the parameters, converts
 the /throw request and answer, and publishes the current phase on
 /executive/phase (latched) and each outcome on /executive/throw_outcome.
@@ -24,10 +25,9 @@ from bottleflip_core import msg_conversions as mc
 from bottleflip_core.request_limits import check_throw_request
 from bottleflip_core.scenario import load_scenario
 from bottleflip_interfaces.msg import CapDetection, ThrowOutcome
-from bottleflip_interfaces.srv import ExecuteTrajectory, PlanGrasp, PlanThrow, ResetScene, Throw
+from bottleflip_interfaces.srv import ExecuteTrajectory, PlanGrasp, PlanRelease, PlanThrow, ResetScene, Throw
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -37,6 +37,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, String
 
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
+from bottleflip_core.ros_executor import SteadyMultiThreadedExecutor
 from bottleflip_executive.dependency_watch import DependencyWatch
 
 from bottleflip_planner.planner_config import default_planner_config
@@ -84,6 +85,7 @@ class ExecutiveNode(Node):
             return self.create_client(srv, self.resolve_service_name(name), callback_group=cb)
         self.clients_by_step = {'reset': client(ResetScene, 'sim/reset'),
                                 'execute': client(ExecuteTrajectory, 'sim/execute_trajectory'),
+                                'plan_release': client(PlanRelease, 'plan_release'),
                                 'plan_grasp': client(PlanGrasp, 'plan_grasp'),
                                 'plan_throw': client(PlanThrow, 'plan_throw')}
         # The other nodes' liveliness (bottleflip_core/liveliness.py): a dead node fails the phase at once.
@@ -185,7 +187,7 @@ def main(args=None):
     node = None
     try:
         node = ExecutiveNode()
-        ex = MultiThreadedExecutor(num_threads=4)
+        ex = SteadyMultiThreadedExecutor(num_threads=4)
         ex.add_node(node)
         ex.spin()
     except KeyboardInterrupt:

@@ -97,8 +97,8 @@ class RosExecution:
 
 class RosBackend:
     """Carries out the sequencer's steps through the other nodes' services.
-    clients: {'reset', 'execute', 'plan_grasp', 'plan_throw'} -> rclpy clients of
-    ResetScene, ExecuteTrajectory, PlanGrasp, PlanThrow;
+    clients: {'reset', 'execute', 'plan_release', 'plan_grasp', 'plan_throw'} -> rclpy
+    clients of ResetScene, ExecuteTrajectory, PlanRelease, PlanGrasp, PlanThrow;
     timeouts_s: {'reset', 'perceive', 'plan', 'grasp', 'swing'} -> wall s;
     current_phase: () -> the phase running (for failures outside a phase's own step);
     owner: the name the throw claims the simulator's scene with (its reset and
@@ -108,7 +108,8 @@ class RosBackend:
     and so does the simulator dying (the scene is lost) in any phase."""
 
     # the node behind each client
-    DEPENDS = {'reset': 'sim', 'execute': 'sim', 'plan_grasp': 'planner', 'plan_throw': 'planner'}
+    DEPENDS = {'reset': 'sim', 'execute': 'sim', 'plan_release': 'planner', 'plan_grasp': 'planner',
+               'plan_throw': 'planner'}
     POLL_S = 0.1    # how often a waiting step looks at the dependencies, s
 
     def __init__(self, scenario, clients: dict, inputs: RosInputs, timeouts_s: dict,
@@ -193,6 +194,14 @@ class RosBackend:
         return self._call('execute', req, timeout, phase, 'trajectory execution')
 
     # -- steps -------------------------------------------------------------
+    def check_target(self, p_W_target, flips) -> None:
+        """/plan_release on the target before anything moves (its refusal ends the throw)."""
+        p = self.sc.p_W_target if p_W_target is None else p_W_target
+        req = self._request('plan_release', target=mc.position_to_pose_stamped(p), flips=int(flips))
+        resp = self._call('plan_release', req, self.timeout['plan'], 'check_target', 'target check')
+        if not resp.success:
+            raise PhaseFailed('check_target', f'target refused before anything moved: {resp.message}')
+
     def reset(self, request: ThrowRequest) -> dict:
         req = self._request('reset', randomize_bottle=bool(request.randomize_bottle), seed=int(request.seed),
                             owner=self.owner)

@@ -1,7 +1,13 @@
 """The throw state machine, independent of how its steps are carried out.
 
-observe -> perceive -> plan grasp -> grasp + lift -> plan throw -> swing +
-timed release -> wait for the landing -> report.
+check target -> reset -> observe -> perceive -> plan grasp -> grasp + lift ->
+plan throw -> swing + timed release -> wait for the landing -> report.
+
+The target is checked first, before anything moves: the backend plans the
+release alone (the planner's first stage, with the nominal grasp) and a
+target no release reaches is refused there, without resetting, grasping and
+lifting the bottle first. The throw plan after the grasp plans the release
+again for the grasp actually made.
 
 A backend performs each step: `InProcessBackend` (inprocess_backend.py) calls
 the libraries and a PyBullet World directly (campaigns, tests); `RosBackend`
@@ -23,7 +29,7 @@ import numpy as np
 
 from bottleflip_core.trajectory import GripperEvent
 
-PHASES = ['reset', 'observe', 'perceive', 'plan_grasp', 'grasp', 'plan_throw', 'swing', 'landing', 'done']
+PHASES = ['check_target', 'reset', 'observe', 'perceive', 'plan_grasp', 'grasp', 'plan_throw', 'swing', 'landing', 'done']
 
 
 class PhaseFailed(RuntimeError):
@@ -71,6 +77,9 @@ class ThrowReport:
 class ThrowBackend(Protocol):
     """The steps; each raises PhaseFailed(phase, reason) when it fails.
     Frames: world W; joints in ARM_JOINT_NAMES order, rad."""
+
+    # a release reaching p_W_target (None = the scenario's) exists, or PhaseFailed('check_target', why)
+    def check_target(self, p_W_target: np.ndarray | None, flips: int) -> None: ...
 
     def reset(self, request: ThrowRequest) -> dict: ...
     def move_to_observe(self) -> None: ...
@@ -131,6 +140,10 @@ def run_throw(backend: ThrowBackend, request: ThrowRequest, options: SequenceOpt
         rep.phase_durations[name] = rep.phase_durations.get(name, 0.0) + time.perf_counter() - t0
 
     try:
+        t0 = phase('check_target')
+        backend.check_target(request.p_W_target, request.flips)
+        done('check_target', t0)
+
         if request.reset_scene:
             t0 = phase('reset')
             backend.reset(request)

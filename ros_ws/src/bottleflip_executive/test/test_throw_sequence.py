@@ -59,6 +59,9 @@ class FakeBackend:
         if name in self.fail:
             raise PhaseFailed(STEP_PHASE[name], self.fail[name])
 
+    def check_target(self, p_W_target, flips):
+        self._step('check_target', p_W_target, flips)
+
     def reset(self, request):
         self._step('reset', request)
         return {}
@@ -95,9 +98,9 @@ class FakeBackend:
         return next(a for n, a in self.calls if n == name)
 
 
-STEP_PHASE = {'reset': 'reset', 'move_to_observe': 'observe', 'plan_grasp': 'plan_grasp',
+STEP_PHASE = {'check_target': 'check_target', 'reset': 'reset', 'move_to_observe': 'observe', 'plan_grasp': 'plan_grasp',
               'execute_grasp': 'grasp', 'plan_throw': 'plan_throw', 'execute_throw': 'swing'}
-STEPS = ['reset', 'move_to_observe', 'perceive', 'plan_grasp', 'execute_grasp', 'plan_throw', 'execute_throw']
+STEPS = ['check_target', 'reset', 'move_to_observe', 'perceive', 'plan_grasp', 'execute_grasp', 'plan_throw', 'execute_throw']
 
 
 def test_a_whole_throw_runs_the_phases_in_order():
@@ -106,11 +109,22 @@ def test_a_whole_throw_runs_the_phases_in_order():
     rep = run_throw(be, ThrowRequest(p_W_target=target, flips=1, seed=4), SequenceOptions(), on_phase=seen.append)
     assert rep.success and rep.phase == 'done', rep.message
     assert be.names() == STEPS
-    assert seen == ['reset', 'observe', 'perceive', 'plan_grasp', 'grasp', 'plan_throw', 'swing', 'done']
-    assert list(rep.phase_durations) == ['reset', 'observe', 'perceive', 'plan_grasp', 'grasp', 'plan_throw', 'swing']
+    assert seen == ['check_target', 'reset', 'observe', 'perceive', 'plan_grasp', 'grasp', 'plan_throw', 'swing',
+                    'done']
+    assert list(rep.phase_durations) == ['check_target', 'reset', 'observe', 'perceive', 'plan_grasp', 'grasp', 'plan_throw', 'swing']
     assert rep.message.startswith('success: landed 12.0 mm from the target centre')
     assert rep.release_planned == 'release state' and rep.plan_info == {'attempt': 'first'}
     assert rep.perceive_attempts == 1 and rep.outcome is be.outcome
+
+
+def test_an_unreachable_target_is_refused_before_anything_moves():
+    be = FakeBackend(fail={'check_target': 'no release reaches 3.80 m'})
+    target = np.array([3.8, 0.0, -0.2])
+    rep = run_throw(be, ThrowRequest(p_W_target=target, flips=1), SequenceOptions())
+    assert not rep.success and rep.phase == 'check_target'
+    assert be.names() == ['check_target']          # no reset, no motion, no grasp
+    assert be.args('check_target')[0] is target and be.args('check_target')[1] == 1
+    assert rep.message == 'check_target failed: no release reaches 3.80 m'
 
 
 def test_the_throw_planner_gets_the_grasp_and_the_request():
@@ -164,7 +178,7 @@ def test_perceive_gives_up_after_its_attempts():
     rep = run_throw(be, ThrowRequest(), SequenceOptions(perceive_attempts=2))
     assert not rep.success and rep.phase == 'perceive'
     assert rep.message == 'perceive failed: no usable cap estimate after 2 attempts: not visible'
-    assert be.names() == ['reset', 'move_to_observe', 'perceive', 'perceive']
+    assert be.names() == ['check_target', 'reset', 'move_to_observe', 'perceive', 'perceive']
 
 
 def test_uncertain_cap_is_refused():
@@ -190,7 +204,8 @@ def test_landing_failures(outcome, message):
 def test_no_reset_when_not_asked():
     be = FakeBackend()
     rep = run_throw(be, ThrowRequest(reset_scene=False), SequenceOptions())
-    assert rep.success and be.names()[0] == 'move_to_observe' and 'reset' not in rep.phase_durations
+    assert rep.success and be.names()[:2] == ['check_target', 'move_to_observe']
+    assert 'reset' not in rep.phase_durations
 
 
 def test_options_for_a_scenario_take_its_release_latency():

@@ -72,6 +72,16 @@ def describe_throw(plan: ThrowPlan) -> str:
             f'tolerates +-{rs.release_time_tolerance * 1e3:.1f} ms / +-{rs.velocity_tolerance:.3f} m/s')
 
 
+def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int):
+    """The release plan_throw's first attempt plans (ReleaseState, W), alone:
+    the stage service /plan_release, and the executive's target check before
+    anything moves. Raises RequestError, TargetError or ReleaseInfeasible."""
+    return plan_release_arm(scenario, p_W_target, check_flips(flips),
+                            options={**config.attempts[0].release_options(),
+                                     'release_residual': config.release_residual,
+                                     'target_limits': config.targets})
+
+
 class PlannerServices:
     """The planner's services on plain data (see the module docstring)."""
 
@@ -98,10 +108,7 @@ class PlannerServices:
         W) with the release options of plan_throw's first attempt (planner.yaml
         `throw.attempts[0]`), so that it plans the release plan_throw plans
         first (the NLP checks the target against planner.yaml's `targets`)."""
-        return plan_release_arm(self.scenario, p_W_target, check_flips(flips),
-                                options={**self.config.attempts[0].release_options(),
-                                         'release_residual': self.config.release_residual,
-                                         'target_limits': self.config.targets})
+        return release_stage(self.scenario, self.config, p_W_target, flips)
 
     def plan_swing(self, release, q_start=None, X_GB=None):
         """Stage 2 of plan_throw alone: the swing (SwingPlan) that makes the

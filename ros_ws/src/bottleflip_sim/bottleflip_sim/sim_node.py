@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from bottleflip_core.ros_executor import SteadyMultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import LivelinessPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rcl_interfaces.msg import ParameterDescriptor
@@ -185,7 +186,7 @@ def main(args=None):
     node = None
     try:
         node = SimNode()
-        executor = MultiThreadedExecutor(num_threads=4)
+        executor = SteadyMultiThreadedExecutor(num_threads=4)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
