@@ -1,5 +1,6 @@
-"""Scene ownership across real processes (sim node + executive, no
-perception, so the throw waits in `perceive` and then fails there): one
+"""Scene ownership across real processes (sim, planner and executive, no
+perception, so the throw passes its target check, owns the scene, waits in
+`perceive` and then fails there): one
 /throw at a time with an immediate "busy" answer to a second one; while the
 throw owns the scene, /sim/reset and /sim/execute_trajectory of anyone else
 are refused naming the owner; an abort reset stops an owner's running
@@ -24,10 +25,11 @@ THROW = 'bottleflip_interfaces/srv/Throw'
 def stack(ros_module):
     r = ros_module
     r.start_node('bottleflip_sim', 'bottleflip_sim', {'camera_rate_hz': 0.0, 'rate': 1.0}, name='sim')
+    r.start_node('bottleflip_planner', 'planner_node', {'use_sim_time': True}, name='planner')
     r.start_node('bottleflip_executive', 'executive_node',
                  {'use_sim_time': True, 'perceive_attempts': 1, 'timeout_perceive_s': PERCEIVE_S}, name='executive')
-    for s in ('/sim/reset', '/sim/execute_trajectory', '/throw'):
-        r.wait_for_service(s, timeout=120)
+    for s in ('/sim/reset', '/sim/execute_trajectory', '/throw', '/plan_release'):   # /throw's target check
+        r.wait_for_service(s, timeout=180)
     return r
 
 

@@ -82,6 +82,20 @@ def _send(node, pubs, scene, depth, t_img, t_js, with_info=True):
     pubs['depth'].publish(img)
 
 
+def _send_until(node, pubs, scene, depth, t_img, t_js, got, n, with_info=True, timeout_s=20.0):
+    """Send one frame, again every 0.5 s (the same stamps: a repeat of a
+    processed frame is dropped by the node's rate rule) until detection n+1
+    arrives: the topics are best effort (sensor data QoS), a message can be lost."""
+    t_end = time.monotonic() + timeout_s
+    while len(got['det']) <= n and time.monotonic() < t_end:
+        _send(node, pubs, scene, depth, t_img, t_js, with_info)
+        for _ in range(10):
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if len(got['det']) > n:
+                break
+    return len(got['det']) > n
+
+
 def _wait(node, got, n, timeout_s=20.0):
     t_end = time.monotonic() + timeout_s
     while len(got['det']) < n and time.monotonic() < t_end:
@@ -93,7 +107,14 @@ def test_node_detects_reports_bad_and_stale(ros):
     node, pubs, got, scene, proc = ros
     scene.place_upright(0.03, -0.02, 0.7)
     _, depth = scene.render(rng=np.random.default_rng(0), noise=True)
-    # Discovery: resend the first frame (without camera_info) until the node answers.
+    # Discovery: every publisher matched with the node's subscription (a message
+    # published before its topic is matched is lost, and each topic matches on its own),
+    t_end = time.monotonic() + 30.0
+    while any(p.get_subscription_count() < 1 for p in pubs.values()) and time.monotonic() < t_end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    assert all(p.get_subscription_count() >= 1 for p in pubs.values()), \
+        {k: p.get_subscription_count() for k, p in pubs.items()}
+    # then resend the first frame (without camera_info) until the node answers.
     t = 10.0
     t_end = time.monotonic() + 30.0
     while not got['det'] and time.monotonic() < t_end:
@@ -106,8 +127,7 @@ def test_node_detects_reports_bad_and_stale(ros):
     # With camera_info: a detection.
     n = len(got['det'])
     t += 0.2
-    _send(node, pubs, scene, depth, t, t)
-    assert _wait(node, got, n + 1)
+    assert _send_until(node, pubs, scene, depth, t, t, got, n)
     ok = got['det'][-1]
     assert ok.status == CapDetection.OK, ok.message
     assert _wait(node, {'det': got['pose']}, 1, 5.0)
@@ -118,18 +138,15 @@ def test_node_detects_reports_bad_and_stale(ros):
     assert pose.pose.covariance[0] > 0 and abs(ok.tilt) < np.radians(3)
     # An all-NaN image: bad image, and the node keeps running.
     n = len(got['det'])
-    _send(node, pubs, scene, np.full_like(depth, np.nan), t + 1.0, t + 1.0)
-    assert _wait(node, got, n + 1)
+    assert _send_until(node, pubs, scene, np.full_like(depth, np.nan), t + 1.0, t + 1.0, got, n)
     assert got['det'][-1].status == CapDetection.BAD_IMAGE, got['det'][-1].message
     # A depth image of another size than camera_info says: bad image.
     n = len(got['det'])
-    _send(node, pubs, scene, depth[::2, ::2].copy(), t + 2.0, t + 2.0, with_info=False)
-    assert _wait(node, got, n + 1)
+    assert _send_until(node, pubs, scene, depth[::2, ::2].copy(), t + 2.0, t + 2.0, got, n, with_info=False)
     assert got['det'][-1].status == CapDetection.BAD_IMAGE and 'camera_info' in got['det'][-1].message
     # Joint states 1 s older than the image: stale input.
     n = len(got['det'])
-    _send(node, pubs, scene, depth, t + 4.0, t + 3.0)
-    assert _wait(node, got, n + 1)
+    assert _send_until(node, pubs, scene, depth, t + 4.0, t + 3.0, got, n)
     assert got['det'][-1].status == CapDetection.STALE_INPUT, got['det'][-1].message
     assert 'stale' in got['det'][-1].message
     # A malformed stamp (nanosec >= 1e9): the frame is dropped with a warning, the node keeps running.
