@@ -3,7 +3,7 @@
 Same syntax and YAML output as the real command for:
   ros2 topic list|echo|hz|pub|info     ros2 service list|type|call
   ros2 node list                       ros2 interface show|list
-  ros2 run <package> <executable> [args]
+  ros2 param list|get|set|describe     ros2 run <package> <executable> [args]
 Where a real ros2cli is installed, scripts/env.sh leaves that one on PATH.
 """
 from __future__ import annotations
@@ -611,6 +611,213 @@ def cmd_interface_list(a):
     return 0
 
 
+# --------------------------------------------------------------------------
+# param: through each node's standard rcl_interfaces parameter services
+# (<node>/list_parameters, get_parameters, set_parameters, describe_parameters)
+# --------------------------------------------------------------------------
+PARAM_TYPE_NAMES = {0: 'not set', 1: 'boolean', 2: 'integer', 3: 'double', 4: 'string', 5: 'byte array',
+                    6: 'boolean array', 7: 'integer array', 8: 'double array', 9: 'string array'}
+# (label, ParameterValue field) per type, as the real `ros2 param get` prints them
+PARAM_VALUE_LABELS = {1: ('Boolean value is:', 'bool_value'), 2: ('Integer value is:', 'integer_value'),
+                      3: ('Double value is:', 'double_value'), 4: ('String value is:', 'string_value'),
+                      5: ('Byte values are:', 'byte_array_value'), 6: ('Boolean values are:', 'bool_array_value'),
+                      7: ('Integer values are:', 'integer_array_value'),
+                      8: ('Double values are:', 'double_array_value'),
+                      9: ('String values are:', 'string_array_value')}
+
+
+def _node_full_name(name):
+    return name if name.startswith('/') else '/' + name
+
+
+def _node_names(s):
+    out = set()
+    for n, ns in s.node.get_node_names_and_namespaces():
+        if not _own(n):
+            out.add((ns.rstrip('/') + '/' + n) if ns != '/' else '/' + n)
+    return out
+
+
+def _wait_for_node(s, full_name, timeout):
+    """True once `full_name` is in the graph (spinning up to `timeout` s)."""
+    end = time.monotonic() + timeout
+    while full_name not in _node_names(s):
+        if time.monotonic() > end:
+            return False
+        s.spin_for(0.1)
+    return True
+
+
+def _param_call(s, full_name, srv_name, srv_cls, request, timeout):
+    """Call <node>/<srv_name>; CliError naming the service if it does not answer."""
+    name = f'{full_name}/{srv_name}'
+    cli = s.node.create_client(srv_cls, name)
+    if not cli.wait_for_service(timeout_sec=timeout):
+        raise CliError(f"Node '{full_name}' has no parameter service '{name}' (started without "
+                       'parameter services?)')
+    fut = cli.call_async(request)
+    end = time.monotonic() + timeout
+    while not fut.done():
+        s.rclpy.spin_once(s.node, timeout_sec=0.1)
+        if time.monotonic() > end:
+            raise CliError(f"No response from '{name}' within {timeout:g} s")
+    return fut.result()
+
+
+def _param_session(a):
+    """A session and the absolute node name, or CliError('Node not found')."""
+    s = Session()
+    full = _node_full_name(a.node_name)
+    if not _wait_for_node(s, full, a.spin_time):
+        s.close()
+        raise CliError('Node not found')
+    return s, full
+
+
+def parameter_value_from_string(text):
+    """rcl_interfaces/ParameterValue of a command-line value, typed as the real
+    CLI does: YAML ('true' boolean, '3' integer, '3.0' double, '[1, 2]' array,
+    anything else a string)."""
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    v = ParameterValue()
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError:
+        data = text
+    if isinstance(data, bool):
+        v.type, v.bool_value = ParameterType.PARAMETER_BOOL, data
+    elif isinstance(data, int):
+        v.type, v.integer_value = ParameterType.PARAMETER_INTEGER, data
+    elif isinstance(data, float):
+        v.type, v.double_value = ParameterType.PARAMETER_DOUBLE, data
+    elif isinstance(data, list) and data and all(isinstance(x, bool) for x in data):
+        v.type, v.bool_array_value = ParameterType.PARAMETER_BOOL_ARRAY, data
+    elif isinstance(data, list) and data and all(isinstance(x, int) and not isinstance(x, bool) for x in data):
+        v.type, v.integer_array_value = ParameterType.PARAMETER_INTEGER_ARRAY, data
+    elif isinstance(data, list) and data and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                 for x in data):
+        v.type, v.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, [float(x) for x in data]
+    elif isinstance(data, list) and data and all(isinstance(x, str) for x in data):
+        v.type, v.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, data
+    else:
+        v.type, v.string_value = ParameterType.PARAMETER_STRING, text
+    return v
+
+
+def cmd_param_list(a):
+    from rcl_interfaces.srv import DescribeParameters, ListParameters
+    s = Session()
+    try:
+        if a.node_name:
+            full = _node_full_name(a.node_name)
+            if not _wait_for_node(s, full, a.spin_time):
+                raise CliError('Node not found')
+            nodes = [full]
+        else:
+            s.discover(a.spin_time)
+            services = {n for n, _ in s.node.get_service_names_and_types()}
+            nodes = sorted(n for n in _node_names(s) if f'{n}/list_parameters' in services)
+        for full in nodes:
+            req = ListParameters.Request(prefixes=list(a.param_prefixes))
+            try:
+                names = sorted(_param_call(s, full, 'list_parameters', ListParameters, req,
+                                           a.timeout).result.names)
+                types = {}
+                if a.param_type:
+                    d = _param_call(s, full, 'describe_parameters', DescribeParameters,
+                                    DescribeParameters.Request(names=names), a.timeout)
+                    types = {x.name: PARAM_TYPE_NAMES.get(x.type, str(x.type)) for x in d.descriptors}
+            except CliError as e:
+                if a.node_name:
+                    raise
+                # like the real CLI: one node that does not answer does not hide the others
+                print(f"Exception while calling service of node '{full}': {e}", file=sys.stderr)
+                continue
+            if not a.node_name:
+                print(f'{full}:')
+            for n in names:
+                print(f'  {n} (type: {types[n]})' if a.param_type else f'  {n}')
+    finally:
+        s.close()
+    return 0
+
+
+def cmd_param_get(a):
+    from rcl_interfaces.srv import GetParameters
+    s, full = _param_session(a)
+    try:
+        resp = _param_call(s, full, 'get_parameters', GetParameters,
+                           GetParameters.Request(names=[a.parameter_name]), a.timeout)
+        if not resp.values:
+            raise CliError('Parameter not set')
+        pv = resp.values[0]
+        if pv.type == 0:
+            print('Parameter not set.')
+            return 0
+        if pv.type not in PARAM_VALUE_LABELS:
+            raise CliError(f"Unknown parameter type '{pv.type}'")
+        label, field = PARAM_VALUE_LABELS[pv.type]
+        value = getattr(pv, field)
+        if pv.type >= 5:
+            value = list(value)
+        print(value if a.hide_type else f'{label} {value}')
+    finally:
+        s.close()
+    return 0
+
+
+def cmd_param_set(a):
+    from rcl_interfaces.msg import Parameter
+    from rcl_interfaces.srv import SetParameters
+    if len(a.params_and_values) % 2:
+        raise CliError('Parameters must be provided as name/value pairs: name value [name value ...]. '
+                       f'Got {len(a.params_and_values)} argument(s).')
+    pairs = list(zip(a.params_and_values[::2], a.params_and_values[1::2]))
+    s, full = _param_session(a)
+    failed = False
+    try:
+        params = [Parameter(name=n, value=parameter_value_from_string(v)) for n, v in pairs]
+        resp = _param_call(s, full, 'set_parameters', SetParameters, SetParameters.Request(parameters=params),
+                           a.timeout)
+        for (name, _), r in zip(pairs, resp.results):
+            msg = 'Set parameter successful' if r.successful else 'Setting parameter failed'
+            if r.reason:
+                msg += ': ' + r.reason
+            line = f'{name}: {msg}' if len(pairs) > 1 else msg
+            print(line, file=sys.stdout if r.successful else sys.stderr)
+            failed |= not r.successful
+    finally:
+        s.close()
+    return 1 if failed else 0
+
+
+def cmd_param_describe(a):
+    from rcl_interfaces.srv import DescribeParameters
+    s, full = _param_session(a)
+    try:
+        resp = _param_call(s, full, 'describe_parameters', DescribeParameters,
+                           DescribeParameters.Request(names=list(a.parameter_names)), a.timeout)
+        for d in resp.descriptors:
+            print('Parameter name:', d.name)
+            print('  Type:', PARAM_TYPE_NAMES.get(d.type, str(d.type)))
+            if d.description:
+                print('  Description:', d.description)
+            print('  Constraints:')
+            if d.read_only:
+                print('    Read only: true')
+            ranges = list(d.floating_point_range) + list(d.integer_range)
+            if ranges:
+                print('    Min value:', ranges[0].from_value)
+                print('    Max value:', ranges[0].to_value)
+                if ranges[0].step:
+                    print('    Step:', ranges[0].step)
+            if d.additional_constraints:
+                print('    Additional constraints:', d.additional_constraints)
+    finally:
+        s.close()
+    return 0
+
+
 def cmd_run(a):
     prefixes = os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
     for pre in prefixes:
@@ -690,6 +897,29 @@ def build_parser():
     t = iface.add_parser('list')
     t.add_argument('package', nargs='?')
     t.set_defaults(func=cmd_interface_list)
+
+    param = sub.add_parser('param').add_subparsers(dest='cmd', required=True)
+    t = param.add_parser('list')
+    t.add_argument('node_name', nargs='?')
+    t.add_argument('--param-prefixes', nargs='+', default=[])
+    t.add_argument('--param-type', action='store_true')
+    t.set_defaults(func=cmd_param_list)
+    t = param.add_parser('get')
+    t.add_argument('node_name')
+    t.add_argument('parameter_name')
+    t.add_argument('--hide-type', action='store_true')
+    t.set_defaults(func=cmd_param_get)
+    t = param.add_parser('set')
+    t.add_argument('node_name')
+    t.add_argument('params_and_values', nargs='+', metavar='name value')
+    t.set_defaults(func=cmd_param_set)
+    t = param.add_parser('describe')
+    t.add_argument('node_name')
+    t.add_argument('parameter_names', nargs='+')
+    t.set_defaults(func=cmd_param_describe)
+    for t in param.choices.values():
+        t.add_argument('--spin-time', type=float, default=5.0, help='seconds to wait for the node to appear')
+        t.add_argument('--timeout', type=float, default=5.0, help='seconds to wait for the parameter service')
 
     t = sub.add_parser('run')
     t.add_argument('package')
