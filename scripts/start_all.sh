@@ -11,10 +11,15 @@
 #                                        print the outcome, stop; exit 0 only on success
 #   options: --scenario FILE  --gui  --seed N  --randomize  --log-dir DIR  --timeout S
 #            --max-restarts N (per node, default 3; 0 = a dead node stops everything)
+#            --viewer [--viewer-port P]  live 3-D view in a browser on 127.0.0.1:P (default 8080)
+#            --record DIR  start the recorder node; with --throw the throw is recorded to DIR/*.mcap
+#            --recorder    start the recorder node (idle: /throw with record_dir records)
+#            --no-viz      without the viz node (no /viz/markers)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 SCENARIO=""; GUI=false; THROW=0; SEED=0; RANDOMIZE=false; TIMEOUT=240; MAX_RESTARTS=3
+VIEWER=false; VIEWER_PORT=8080; RECORD_DIR=""; RECORDER=0; VIZ=1
 LOG_DIR="${BOTTLEFLIP_LOG_DIR:-$ROOT/results/logs/$(date +%Y%m%d-%H%M%S)}"
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -26,19 +31,29 @@ while [ $# -gt 0 ]; do
     --log-dir) LOG_DIR="$2"; shift 2;;
     --timeout) TIMEOUT="$2"; shift 2;;
     --max-restarts) MAX_RESTARTS="$2"; shift 2;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0;;
+    --viewer) VIEWER=true; shift;;
+    --viewer-port) VIEWER_PORT="$2"; shift 2;;
+    --record) [ -n "${2:-}" ] || { echo "start_all.sh: --record needs a directory" >&2; exit 2; }
+              RECORD_DIR="$(realpath -m "$2")"; RECORDER=1; shift 2;;
+    --recorder) RECORDER=1; shift;;
+    --no-viz) VIZ=0; shift;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0;;
     *) echo "start_all.sh: unknown option '$1' (see --help)" >&2; exit 2;;
   esac
 done
 if [ -n "$SCENARIO" ] && [ ! -f "$SCENARIO" ]; then echo "start_all.sh: scenario file not found: $SCENARIO" >&2; exit 2; fi
 if [ "$GUI" = true ] && [ -z "${DISPLAY:-}" ]; then echo "start_all.sh: --gui needs a display (DISPLAY is not set)" >&2; exit 2; fi
 case "$MAX_RESTARTS" in ''|*[!0-9]*) echo "start_all.sh: --max-restarts needs a whole number >= 0" >&2; exit 2;; esac
+case "$VIEWER_PORT" in ''|*[!0-9]*) echo "start_all.sh: --viewer-port needs a port number" >&2; exit 2;; esac
+if [ "$VIEWER" = true ] && [ "$VIZ" = 0 ]; then echo "start_all.sh: --viewer needs the viz node (drop --no-viz)" >&2; exit 2; fi
 
 if [ ! -f ros_ws/install/setup.bash ] || [ "$THROW" = 1 ]; then bash scripts/setup.sh; fi
 # shellcheck disable=SC1091
 source scripts/env.sh
 mkdir -p "$LOG_DIR"
 NAMES=(sim perception planner executive)
+[ "$VIZ" = 1 ] && NAMES+=(viz)
+[ "$RECORDER" = 1 ] && NAMES+=(recorder)
 declare -A PID=() RESTARTS=() WAITER=()
 log() { echo "[start_all] $*"; }
 
@@ -67,6 +82,8 @@ launch() {  # name: start (or restart) one node, its output appended to LOG_DIR/
     perception) pkg=bottleflip_perception; exe=perception_node; args=(-p use_sim_time:=true);;
     planner) pkg=bottleflip_planner; exe=planner_node; args=(-p use_sim_time:=true);;
     executive) pkg=bottleflip_executive; exe=executive_node; args=(-p use_sim_time:=true);;
+    viz) pkg=bottleflip_viz; exe=viz_node; args=(-p use_sim_time:=true -p "viewer:=$VIEWER" -p "viewer_port:=$VIEWER_PORT");;
+    recorder) pkg=bottleflip_viz; exe=recorder_node; args=(-p use_sim_time:=true);;
   esac
   "$ROOT/ros_ws/install/$pkg/lib/$pkg/$exe" --ros-args ${SC_ARG[@]+"${SC_ARG[@]}"} "${args[@]}" \
     >> "$LOG_DIR/$name.log" 2>&1 &
@@ -98,6 +115,8 @@ add_ready_args() {  # name: append that node's wait_ready.py arguments to RA
     planner) RA+=(--alive planner --service /plan_grasp --service /plan_throw
               --call /plan_release bottleflip_interfaces/srv/PlanRelease "$PLAN_PROBE");;
     executive) RA+=(--service /throw --call /bottleflip_executive/get_parameters "$GETP" "{names: [perceive_attempts]}");;
+    viz) RA+=(--topic /viz/markers --call /bottleflip_viz/get_parameters "$GETP" "{names: [viewer]}");;
+    recorder) RA+=(--service /recorder/start --call /bottleflip_recorder/get_parameters "$GETP" "{names: [output_dir]}");;
   esac
   RA+=(--pid "${PID[$1]}")
 }
@@ -114,6 +133,7 @@ if ! wait_ready "${NAMES[@]}"; then
   exit 1
 fi
 log "all nodes ready (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, FASTDDS_BUILTIN_TRANSPORTS=$FASTDDS_BUILTIN_TRANSPORTS)"
+[ "$VIEWER" = true ] && log "viewer: open http://127.0.0.1:$VIEWER_PORT/ in a browser (loopback only)"
 
 supervise() {  # one pass: restart each node that exited, or stop everything past the limit
   local name p rc how n
@@ -143,6 +163,7 @@ supervise() {  # one pass: restart each node that exited, or stop everything pas
 
 if [ "$THROW" = 1 ]; then
   REQ="{reset_scene: true, randomize_bottle: $RANDOMIZE, seed: $SEED}"
+  [ -n "$RECORD_DIR" ] && REQ="{reset_scene: true, randomize_bottle: $RANDOMIZE, seed: $SEED, record_dir: '$RECORD_DIR'}"
   log "throwing: ros2 service call /throw bottleflip_interfaces/srv/Throw \"$REQ\""
   ros2 service call /throw bottleflip_interfaces/srv/Throw "$REQ" --timeout "$TIMEOUT" > "$LOG_DIR/throw.out" 2>&1 &
   CALL=$!

@@ -5,7 +5,7 @@ package importing one it must not (docs/ARCHITECTURE.md, "Packages").
 Allowed, per package (besides the standard library and third-party modules):
 - bottleflip_core: nothing of ours but bottleflip_interfaces (messages, in
   msg_conversions only; every other core module is ROS-free);
-- sim, perception, planner: only bottleflip_core and bottleflip_interfaces;
+- sim, perception, planner, viz: only bottleflip_core and bottleflip_interfaces;
 - executive: all of them.
 Besides: no module outside a package's node file imports rclpy, and inside
 bottleflip_planner no module uses another module's private (_name) names.
@@ -25,8 +25,9 @@ ALLOWED = {
     'bottleflip_sim': {'bottleflip_core', 'bottleflip_interfaces'},
     'bottleflip_perception': {'bottleflip_core', 'bottleflip_interfaces'},
     'bottleflip_planner': {'bottleflip_core', 'bottleflip_interfaces'},
+    'bottleflip_viz': {'bottleflip_core', 'bottleflip_interfaces'},
     'bottleflip_executive': {'bottleflip_core', 'bottleflip_interfaces', 'bottleflip_sim',
-                             'bottleflip_perception', 'bottleflip_planner'},
+                             'bottleflip_perception', 'bottleflip_planner', 'bottleflip_viz'},
 }
 # The ROS adapters: the only modules that may import rclpy or message packages.
 ROS_MODULES = {'bottleflip_core.msg_conversions'}

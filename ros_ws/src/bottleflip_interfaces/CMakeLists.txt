@@ -21,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ExecuteTrajectory.srv"
   "srv/ResetScene.srv"
   "srv/Throw.srv"
+  "srv/StartRecording.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs sensor_msgs trajectory_msgs
 )
 

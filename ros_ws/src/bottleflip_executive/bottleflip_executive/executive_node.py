@@ -7,7 +7,11 @@ here ros_backend.RosBackend: service clients for /sim/reset,
 /sim/execute_trajectory, /plan_grasp, /plan_throw, and the /joint_states and
 /perception/detection topics. This node declares the parameters, converts
 the /throw request and answer, and publishes the current phase on
-/executive/phase (latched) and each outcome on /executive/throw_outcome.
+/executive/phase (latched) and each outcome on /executive/throw_outcome;
+for the viewers (bottleflip_viz) also the throw's target platform
+(/executive/target) and its plan (/executive/planned_swing,
+/executive/planned_release), all latched. A /throw with record_dir is
+recorded as a bag by the recorder node (recorder/start, recorder/stop).
 
 One throw at a time: a /throw while one runs is answered at once with
 success=false, phase "busy" and what runs (no queue); the running throw owns
@@ -24,7 +28,10 @@ from bottleflip_core import msg_conversions as mc
 from bottleflip_core.request_limits import check_throw_request
 from bottleflip_core.scenario import load_scenario
 from bottleflip_interfaces.msg import CapDetection, ThrowOutcome
-from bottleflip_interfaces.srv import ExecuteTrajectory, PlanGrasp, PlanThrow, ResetScene, Throw
+from bottleflip_interfaces.msg import ReleaseState
+from bottleflip_interfaces.srv import (ExecuteTrajectory, PlanGrasp, PlanThrow, ResetScene, StartRecording,
+                                       Throw)
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
@@ -35,6 +42,8 @@ from rclpy.qos import (DurabilityPolicy, LivelinessPolicy, QoSProfile, Reliabili
                        qos_profile_sensor_data)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, String
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_executive.dependency_watch import DependencyWatch
@@ -75,6 +84,9 @@ class ExecutiveNode(Node):
         cb = ReentrantCallbackGroup()
         self.pub_phase = self.create_publisher(String, 'executive/phase', LATCHED)
         self.pub_outcome = self.create_publisher(ThrowOutcome, 'executive/throw_outcome', 10)
+        self.pub_target = self.create_publisher(PoseStamped, 'executive/target', LATCHED)
+        self.pub_swing = self.create_publisher(JointTrajectory, 'executive/planned_swing', LATCHED)
+        self.pub_release = self.create_publisher(ReleaseState, 'executive/planned_release', LATCHED)
         self.create_subscription(JointState, 'joint_states', self.inputs.on_joint_state, qos_profile_sensor_data,
                                  callback_group=cb)
         self.create_subscription(CapDetection, 'perception/detection', self.inputs.on_detection, 10,
@@ -86,6 +98,7 @@ class ExecutiveNode(Node):
                                 'execute': client(ExecuteTrajectory, 'sim/execute_trajectory'),
                                 'plan_grasp': client(PlanGrasp, 'plan_grasp'),
                                 'plan_throw': client(PlanThrow, 'plan_throw')}
+        self.recorder = {'start': client(StartRecording, 'recorder/start'), 'stop': client(Trigger, 'recorder/stop')}
         # The other nodes' liveliness (bottleflip_core/liveliness.py): a dead node fails the phase at once.
         self.watch = DependencyWatch()
         alive_qos = QoSProfile(depth=1, liveliness=LivelinessPolicy.AUTOMATIC,
@@ -135,8 +148,9 @@ class ExecutiveNode(Node):
     def _backend(self) -> RosBackend:
         p = self.get_parameter
         timeouts = {k: float(p(f'timeout_{k}_s').value) for k in TIMEOUTS_S}
-        return RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts, lambda: self.phase,
-                          owner=self.get_fully_qualified_name(), watch=self.watch)
+        return PublishingBackend(RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts,
+                                            lambda: self.phase, owner=self.get_fully_qualified_name(),
+                                            watch=self.watch), self)
 
     def _throw(self, req, resp, backend):
         try:   # checked before anything moves; a target left at its default = the scenario's
@@ -156,11 +170,24 @@ class ExecutiveNode(Node):
                                randomize_bottle=bool(req.randomize_bottle), seed=int(req.seed))
         self.get_logger().info(f'throw requested: target {"default" if target is None else target.round(3).tolist()}, '
                                f'flips {req.flips}, reset {req.reset_scene}, seed {req.seed}')
-        rep = run_throw(backend, request, opts, on_phase=self._publish_phase)
+        if req.record_dir:
+            ok, text = self._recorder_call('start', StartRecording.Request(directory=req.record_dir))
+            if not ok:
+                resp.success, resp.message, resp.phase = False, f'throw refused: record_dir: {text}', 'request'
+                self.get_logger().warn(resp.message)
+                return resp
+            resp.bag_path = text
+        rep = None
+        try:
+            rep = run_throw(backend, request, opts, on_phase=self._publish_phase)
+        finally:
+            if req.record_dir:
+                self._publish_outcome_and_stop(rep)
         resp.success, resp.message, resp.phase = rep.success, rep.message, rep.phase
         if rep.outcome is not None:
             resp.outcome = rep.outcome
-            self.pub_outcome.publish(rep.outcome)
+            if not req.record_dir:   # (recorded throws published it before the bag closed)
+                self.pub_outcome.publish(rep.outcome)
         if rep.cap is not None and rep.cap.p_W_cap is not None:
             resp.cap_pose = mc.position_to_pose_stamped(rep.cap.p_W_cap)
         if rep.release_planned is not None:
@@ -174,6 +201,54 @@ class ExecutiveNode(Node):
         else:
             self.get_logger().warn(text)
         return resp
+
+
+    def _publish_outcome_and_stop(self, rep):
+        """A recorded throw: the outcome goes out before the bag closes."""
+        if rep is not None and rep.outcome is not None:
+            self.pub_outcome.publish(rep.outcome)
+        ok, text = self._recorder_call('stop', Trigger.Request())
+        if not ok:
+            self.get_logger().warn(f'recorder/stop: {text}')
+
+    def _recorder_call(self, which, request, timeout_s=10.0):
+        """(ok, path or message) of recorder/start or recorder/stop."""
+        cli = self.recorder[which]
+        if not cli.wait_for_service(timeout_sec=2.0):
+            return False, (f'no recorder: {cli.srv_name} is not available (start one with scripts/start_all.sh '
+                           '--record DIR or ros2 run bottleflip_viz recorder_node)')
+        done = threading.Event()
+        fut = cli.call_async(request)
+        fut.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout_s):
+            return False, f'{cli.srv_name} did not answer within {timeout_s:g} s'
+        r = fut.result()
+        if not r.success:
+            return False, r.message
+        return True, getattr(r, 'path', r.message)
+
+
+class PublishingBackend:
+    """The RosBackend, and on the way what the viewers draw: the target of
+    the reset, the planned swing and release."""
+
+    def __init__(self, inner: RosBackend, node: ExecutiveNode):
+        self.inner, self.node = inner, node
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def reset(self, request):
+        out = self.inner.reset(request)
+        p = self.node.scenario.p_W_target if request.p_W_target is None else request.p_W_target
+        self.node.pub_target.publish(mc.position_to_pose_stamped(p))
+        return out
+
+    def plan_throw(self, *args):
+        plan = self.inner.plan_throw(*args)
+        self.node.pub_swing.publish(plan.resp.trajectory)
+        self.node.pub_release.publish(plan.release)
+        return plan
 
 
 def _desc(text):

@@ -1,0 +1,80 @@
+"""`ros2 run bottleflip_viz bag info|play BAG.mcap`: what a throw bag holds,
+and playing it back.
+
+info: per topic its type, message count and first/last sim time (like
+`ros2 bag info`). play: publishes every message on its topic at the pace of
+its log times (x --rate), serialized as recorded, /clock included, so RViz,
+Foxglove, the viz node (and its browser view) see the throw again.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from bottleflip_viz.bag_file import format_summary, summarize
+
+
+def play(path: str, rate: float, topics=None) -> int:
+    import rclpy
+    from mcap.reader import make_reader
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from bottleflip_viz.recorder_node import QOS, TOPICS, get_message
+    rclpy.init()
+    node = rclpy.create_node('bottleflip_bag_player')
+    pubs, n = {}, 0
+    kinds = {node.resolve_topic_name(t): k for t, (_, k) in TOPICS.items()}
+    try:
+        with open(path, 'rb') as f:
+            reader = make_reader(f)
+            t0_bag, t0_wall = None, time.monotonic()
+            for schema, ch, msg in reader.iter_messages(topics=topics, log_time_order=True):
+                if ch.topic not in pubs:
+                    qos = QOS.get(kinds.get(ch.topic, 'reliable'),
+                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                             durability=DurabilityPolicy.VOLATILE))
+                    pubs[ch.topic] = node.create_publisher(get_message(schema.name), ch.topic, qos)
+                if t0_bag is None:
+                    t0_bag = msg.log_time
+                wait = t0_wall + (msg.log_time - t0_bag) * 1e-9 / rate - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+                pubs[ch.topic].publish(msg.data)   # serialized bytes, as recorded
+                n += 1
+        print(f'played {n} messages on {len(pubs)} topics in {time.monotonic() - t0_wall:.1f} s')
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='bag', description='throw bags (MCAP): info, play')
+    sub = p.add_subparsers(dest='cmd', required=True)
+    sub.add_parser('info').add_argument('bag')
+    t = sub.add_parser('play')
+    t.add_argument('bag')
+    t.add_argument('--rate', type=float, default=1.0, help='playback speed (sim time per wall time)')
+    t.add_argument('--topics', nargs='+', default=None)
+    a = p.parse_args(argv)
+    try:
+        if a.cmd == 'info':
+            print(format_summary(summarize(a.bag)))
+            return 0
+        if not a.rate > 0:
+            print(f'bag: error: --rate {a.rate}: must be > 0', file=sys.stderr)
+            return 2
+        return play(a.bag, a.rate, a.topics)
+    except (OSError, ValueError) as e:
+        print(f'bag: error: {a.bag}: {e}', file=sys.stderr)
+        return 1
+    except Exception as e:  # noqa: BLE001 - a corrupt file from the mcap reader
+        print(f'bag: error: {a.bag}: not a readable MCAP bag ({type(e).__name__}: {e})', file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
