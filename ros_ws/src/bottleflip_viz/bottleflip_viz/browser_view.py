@@ -25,7 +25,9 @@ def _rgb255(rgba) -> tuple:
 class BrowserView:
     """The viser server and the scene nodes it holds (one per Shape name)."""
 
-    def __init__(self, port: int = 8080, host: str = LOOPBACK):
+    def __init__(self, port: int = 8080, host: str = LOOPBACK, on_connect=None):
+        """port: TCP port on 127.0.0.1; on_connect(client_id, n_clients) is
+        called when a browser connects."""
         if host not in (LOOPBACK, 'localhost'):
             raise ValueError(f'viewer host {host!r}: the viewer listens on loopback only (127.0.0.1)')
         import viser
@@ -36,6 +38,8 @@ class BrowserView:
         cam = self.server.initial_camera
         cam.position = (1.1, -3.2, 1.6)
         cam.look_at = (1.2, 0.1, 0.0)
+        if on_connect is not None:
+            self.server.on_client_connect(lambda c: on_connect(c.client_id, self.client_count()))
         self._nodes: dict = {}     # name -> (handle, key of what was drawn)
         self._lock = threading.Lock()
         self.updates = 0

@@ -74,7 +74,8 @@ class VizNode(Node):
         self.view = None
         if self.get_parameter('viewer').value:
             from bottleflip_viz.browser_view import BrowserView
-            self.view = BrowserView(int(self.get_parameter('viewer_port').value))
+            self.view = BrowserView(int(self.get_parameter('viewer_port').value), on_connect=lambda cid, n: (
+                self.get_logger().info(f'browser view: client {cid} connected ({n} open)')))
             self.get_logger().info(f'browser view: {self.view.url}')
         self.pub = self.create_publisher(MarkerArray, 'viz/markers', QoSProfile(depth=2))
         self.create_subscription(JointState, 'joint_states', self.on_joints, qos_profile_sensor_data)
