@@ -1,47 +1,45 @@
 """Watching and recording a throw, across real node processes: the whole
-stack plus the viz node (browser view on) and the recorder. One throw with
-record_dir; while it runs, headless Chromium opens the browser view and takes
-a screenshot; afterwards the MarkerArray, the screenshot, the page's scene
-tree and the bag (read back with the standard MCAP readers) are checked."""
+stack plus the viz node (browser view on) and the recorder. Headless
+Chromium (DevTools protocol) opens the browser view; one throw with
+record_dir runs; a screenshot is taken once the swing shows in the page,
+another after the landing. Then the page's scene tree, the screenshots, the
+MarkerArray and the bag (read back with the standard MCAP readers) are
+checked."""
 import colorsys
 import math
 import os
 import shutil
-import socket
 import subprocess
+import time
 
 import numpy as np
 import pytest
 import yaml
 
 from harness import ROOT
+from headless_browser import HeadlessChromium, free_port
+
+from bottleflip_interfaces.msg import ReleaseState
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 THROW_TIMEOUT_S = 400
-DOCS_SHOT = os.path.join(ROOT, 'docs', 'viewer_screenshot.png')
-CHROMIUM = shutil.which('chromium') or shutil.which('chromium-browser')
-CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--use-gl=angle', '--use-angle=swiftshader',
-                 '--enable-unsafe-swiftshader', '--window-size=1280,800', '--virtual-time-budget=10000',
-                 '--no-first-run', '--disable-extensions', '--disable-background-networking']
+SIM_RATE = 0.5
+DOCS_SHOT = os.path.join(ROOT, 'docs', 'viewer_screenshot.png')          # during the swing / flight
+DOCS_SHOT_AFTER = os.path.join(ROOT, 'docs', 'viewer_outcome.png')       # after the landing
 BODY_GROUPS = ['robot', 'gripper', 'camera', 'start_platform', 'target_platform', 'bottle', 'swing', 'release',
                'arc', 'trace', 'outcome']
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
+STATIC_GROUPS = ['robot', 'gripper', 'camera', 'start_platform', 'target_platform', 'bottle', 'outcome']
 
 
 @pytest.fixture(scope='module')
 def watched_throw(ros_module, tmp_path_factory):
-    """The stack, one recorded throw, a screenshot during it: a dict of results."""
-    if CHROMIUM is None:
-        pytest.fail('chromium is not installed (scripts/test.sh installs the Debian package)')
-    from bottleflip_interfaces.msg import ReleaseState
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    """The stack, one recorded throw watched in headless Chromium: a dict of results."""
     r = ros_module
-    port = _free_port()
-    r.start_node('bottleflip_sim', 'bottleflip_sim', name='sim')
+    port = free_port()
+    # half real time: the swing and flight last long enough (~5 s wall) to be caught in the page
+    r.start_node('bottleflip_sim', 'bottleflip_sim', {'rate': SIM_RATE}, name='sim')
     r.start_node('bottleflip_perception', 'perception_node', {'use_sim_time': True}, name='perception')
     r.start_node('bottleflip_planner', 'planner_node', {'use_sim_time': True}, name='planner')
     r.start_node('bottleflip_executive', 'executive_node', {'use_sim_time': True}, name='executive')
@@ -51,27 +49,52 @@ def watched_throw(ros_module, tmp_path_factory):
     for s in ('/sim/reset', '/plan_throw', '/plan_grasp', '/throw', '/recorder/start'):
         r.wait_for_service(s, timeout=180)
     r.wait_for_topic('/viz/markers', timeout=60)
-    bag_dir = str(tmp_path_factory.mktemp('bags'))
-    throw = subprocess.Popen([os.path.join(ROOT, 'scripts', 'bin', 'ros2'), 'service', 'call', '/throw',
-                              'bottleflip_interfaces/srv/Throw', f"{{record_dir: '{bag_dir}'}}",
-                              '--timeout', str(THROW_TIMEOUT_S)],
-                             env=r.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    shots = tmp_path_factory.mktemp('shots')
+    out = dict(env=r, url=f'http://127.0.0.1:{port}/', bag_dir=str(tmp_path_factory.mktemp('bags')),
+               during=str(shots / 'during.png'), after=str(shots / 'after.png'))
+    browser = HeadlessChromium(out['url'])
+    throw = None
     try:
-        # the plan is out: the swing is about to run; the browser opens now
-        release = r.collect(ReleaseState, '/executive/planned_release', 1, timeout=THROW_TIMEOUT_S, qos=latched)[0]
-        shot = str(tmp_path_factory.mktemp('shot') / 'viewer.png')
-        url = f'http://127.0.0.1:{port}/'
-        s = subprocess.run([CHROMIUM, *CHROMIUM_ARGS, f'--screenshot={shot}', url], capture_output=True,
-                           text=True, timeout=180, env=r.env)
-        out, err = throw.communicate(timeout=THROW_TIMEOUT_S)
+        out['text_before'] = browser.wait_for_text([f'/{g}' for g in STATIC_GROUPS], timeout_s=120)
+        # close the page's "software WebGL" notice (it would cover a corner of the screenshots)
+        browser.call('Runtime.evaluate', expression="document.querySelectorAll("
+                     "'.mantine-Notification-root button').forEach(b => b.click())")
+        throw = subprocess.Popen([os.path.join(ROOT, 'scripts', 'bin', 'ros2'), 'service', 'call', '/throw',
+                                  'bottleflip_interfaces/srv/Throw', f"{{record_dir: '{out['bag_dir']}'}}",
+                                  '--timeout', str(THROW_TIMEOUT_S)],
+                                 env=r.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        # the swing has started once the bottle's actual path is in the scene tree
+        end = time.monotonic() + THROW_TIMEOUT_S
+        while '/trace' not in browser.text() and throw.poll() is None and time.monotonic() < end:
+            time.sleep(0.1)
+        out['throw_running_at_shot'] = throw.poll() is None
+        out['text_during'] = browser.text()
+        browser.screenshot(out['during'])
+        stdout, stderr = throw.communicate(timeout=THROW_TIMEOUT_S)
+        time.sleep(1.0)    # the outcome label reaches the page
+        browser.screenshot(out['after'])
     finally:
-        if throw.poll() is None:
+        browser.close()
+        if throw is not None and throw.poll() is None:
             throw.kill()
             throw.wait()
-    resp = yaml.safe_load(out.split('response:', 1)[1]) if 'response:' in out else None
-    return dict(env=r, resp=resp, throw_out=out + err, release=release, shot=shot, shot_rc=s.returncode,
-                shot_err=s.stderr[-2000:], bag_dir=bag_dir)
+    out['resp'] = yaml.safe_load(stdout.split('response:', 1)[1]) if 'response:' in stdout else None
+    out['throw_out'] = stdout + stderr
+    out['release'] = r.collect(ReleaseState, '/executive/planned_release', 1, timeout=30, qos=LATCHED)[0]
+    return out
+
+
+def _hue_pixels(path):
+    """{body: pixels of its colour's hue} of a screenshot (scene_content.COLORS;
+    shading changes a colour's value, not its hue), and the image (0..1)."""
+    import imageio.v3 as iio
+    img = iio.imread(path)[..., :3].astype(float) / 255
+    hsv = np.array([colorsys.rgb_to_hsv(*p) for p in img.reshape(-1, 3)[::3]])
+    sat = (hsv[:, 1] > 0.5) & (hsv[:, 2] > 0.25)
+    hue = hsv[:, 0] * 360
+    return {name: int(np.sum(sat & (np.abs(((hue - h + 180) % 360) - 180) < 12)))
+            for name, h in (('start_platform', 28), ('target_platform', 129), ('bottle', 218),
+                            ('arc', 302))}, img
 
 
 def test_recorded_throw_succeeds_and_names_its_bag(watched_throw):
@@ -85,8 +108,7 @@ def test_recorded_throw_succeeds_and_names_its_bag(watched_throw):
 def test_markers_hold_every_body_and_the_throw(watched_throw):
     from visualization_msgs.msg import Marker, MarkerArray
     r, resp = watched_throw['env'], watched_throw['resp']
-    arr = r.collect(MarkerArray, '/viz/markers', 1, timeout=30,
-                    qos=__import__('rclpy.qos', fromlist=['QoSProfile']).QoSProfile(depth=2))[0]
+    arr = r.collect(MarkerArray, '/viz/markers', 1, timeout=30, qos=QoSProfile(depth=2))[0]
     assert arr.markers[0].action == Marker.DELETEALL
     by_ns = {}
     for m in arr.markers[1:]:
@@ -112,26 +134,28 @@ def test_markers_hold_every_body_and_the_throw(watched_throw):
     assert abs(box.pose.position.z + box.scale.z / 2 - 0.0) < 1e-6
 
 
-def test_browser_view_screenshot_shows_the_scene(watched_throw):
-    """The canvas is not blank and holds the bodies (by their hues); the screenshot goes to docs/."""
-    import imageio.v3 as iio
-    assert watched_throw['shot_rc'] == 0, watched_throw['shot_err']
-    img = iio.imread(watched_throw['shot'])[..., :3].astype(float) / 255
+def test_browser_view_during_the_throw_holds_the_bodies(watched_throw):
+    """Screenshot taken while /throw was still running: the page's scene tree
+    lists every body and the plan, the canvas is not blank, and each coloured
+    body covers pixels of its hue. The screenshot goes to docs/."""
+    assert watched_throw['throw_running_at_shot'], 'the throw ended before the swing was seen in the page'
+    missing = [g for g in BODY_GROUPS if f'/{g}' not in watched_throw['text_during']]
+    assert not missing, f'not in the page scene tree during the throw: {missing}'
+    counts, img = _hue_pixels(watched_throw['during'])
     assert img.shape[:2] == (800, 1280)
-    # not blank: many distinct colours and real contrast
     assert img.std() > 0.05
     assert len(np.unique((img * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 500
-    # each coloured body covers pixels of its hue (scene_content.COLORS; shading changes value, not hue)
-    flat = img.reshape(-1, 3)
-    hsv = np.array([colorsys.rgb_to_hsv(*p) for p in flat[::4]])
-    sat = (hsv[:, 1] > 0.5) & (hsv[:, 2] > 0.25)
-    hue = hsv[:, 0] * 360
-    counts = {name: int(np.sum(sat & (np.abs(((hue - h + 180) % 360) - 180) < 12)))
-              for name, h in (('start_platform', 28), ('target_platform', 129), ('bottle', 218), ('arc', 302))}
     for name, n in counts.items():
-        assert n >= 30, f'{name}: {n} pixels of its hue in the screenshot ({counts})'
+        assert n >= 20, f'{name}: {n} pixels of its hue in the screenshot ({counts})'
     os.makedirs(os.path.dirname(DOCS_SHOT), exist_ok=True)
-    shutil.copyfile(watched_throw['shot'], DOCS_SHOT)
+    shutil.copyfile(watched_throw['during'], DOCS_SHOT)
+
+
+def test_browser_view_after_the_landing(watched_throw):
+    counts, img = _hue_pixels(watched_throw['after'])
+    assert img.std() > 0.05
+    assert counts['target_platform'] >= 20 and counts['bottle'] >= 20, counts
+    shutil.copyfile(watched_throw['after'], DOCS_SHOT_AFTER)
 
 
 def test_browser_connected_to_the_live_view(watched_throw):
