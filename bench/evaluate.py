@@ -57,7 +57,7 @@ def run_inprocess(args, tasks):
     """The throws on the chosen engine (--engine pool|dask), streamed into the progress bar."""
     setup = engines.make_setup(args.profile, args.scenario, args.video_dir,
                                nice=0 if args.scheduler else 5,   # never renice a user's cluster
-                               planner_config_path=args.planner_config)
+                               planner_config_path=args.planner_config, viewer_port=args.viewer)
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
@@ -162,12 +162,19 @@ def main(argv=None):
     ap.add_argument('--azimuth', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['azimuth_deg'])
     ap.add_argument('--height', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['height_m'])
     ap.add_argument('--video', type=int, nargs='*', default=[], help='throw indices to record as GIF')
+    ap.add_argument('--viewer', type=int, default=0, metavar='PORT',
+                    help='watch the throws in a browser on 127.0.0.1:PORT (in-process, --workers 1)')
     ap.add_argument('--throw-timeout', type=float, default=300.0)
     ap.add_argument('--out', default=os.path.join(ROOT, 'results', time.strftime('campaign-%Y%m%d-%H%M%S')))
     ap.add_argument('--report', action='store_true', help='build report.md and plots from the records')
     args = ap.parse_args(argv)
     if args.n < 1:
         ap.error('--n must be >= 1')
+    if args.viewer and (args.mode != 'inprocess' or args.engine != 'pool' or args.workers != 1):
+        ap.error('--viewer watches in-process throws in this process: needs --mode inprocess --engine pool '
+                 '--workers 1 (for the ROS stack use scripts/start_all.sh --viewer)')
+    if args.viewer and not 0 < args.viewer < 65536:
+        ap.error(f'--viewer: port {args.viewer} out of range')
     if args.scheduler and args.engine != 'dask':
         ap.error('--scheduler needs --engine dask')
     if args.engine == 'dask' and args.mode != 'inprocess':

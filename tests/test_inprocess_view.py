@@ -43,3 +43,24 @@ def test_inprocess_throw_feeds_the_view():
         assert view.view.node_names() == set(shapes)
     finally:
         view.view.close()
+
+
+def test_campaign_throws_feed_the_view():
+    """A serial campaign with a viewer port: each throw goes through the view."""
+    from bottleflip_executive import campaign_engines as engines
+    port = _free_port()
+    setup = engines.make_setup(viewer_port=port)
+    tasks = [engines.ThrowTask(i, 1000 + i, None) for i in range(2)]
+    view = None
+    try:
+        recs = engines.run_serial(tasks, setup)
+        view = engines.worker_view(setup, engines.worker_backend(setup))   # the one the throws used
+        assert urllib.request.urlopen(view.url, timeout=10).status == 200
+        names = {s.name for s in view.scene.shapes()}
+        assert {'swing/tcp_path', 'arc/predicted', 'trace/actual'} <= names
+        text = next(s.text for s in view.scene.shapes() if s.name == 'outcome/text')
+        assert text == recs[-1]['message']
+        assert len(recs) == 2 and all('phase' in r for r in recs)
+    finally:
+        if view is not None:
+            view.view.close()

@@ -82,8 +82,9 @@ def release_error(planned: dict | None, actual: dict | None, dt_s: float = 0.0, 
 
 
 def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize: bool = True,
-            flips: int = 1, options=None) -> dict:
-    """Run one throw through `backend` (InProcessBackend) and build its record."""
+            flips: int = 1, options=None, on_phase=None) -> dict:
+    """Run one throw through `backend` (InProcessBackend) and build its record;
+    on_phase(name) is called as the sequencer enters each phase."""
     from bottleflip_executive.throw_sequence import SequenceOptions, ThrowRequest, run_throw
     world = backend.world
     sc = backend.sc
@@ -92,7 +93,7 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
     sim_t0 = world.t
     wall0 = time.perf_counter()
     try:
-        rep = run_throw(backend, req, opts)
+        rep = run_throw(backend, req, opts, on_phase=on_phase)
         error = None
     except Exception:  # noqa: BLE001 - a campaign records crashes instead of stopping
         rep, error = None, traceback.format_exc()

@@ -75,6 +75,7 @@ class WorkerSetup:
     video_dir: str = ''
     nice: int = 0            # niceness increment of a worker process (once per process)
     planner_overrides: dict = field(default_factory=dict)   # merged over bottleflip_planner's planner.yaml
+    viewer_port: int = 0     # > 0: the browser view of this process's throws on 127.0.0.1:port (serial runs)
 
     def key(self) -> str:
         return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides], sort_keys=True)
@@ -90,7 +91,7 @@ def _read_mapping(path: str, error) -> dict:
 
 
 def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', nice: int = 0,
-               planner_config_path: str = '') -> WorkerSetup:
+               planner_config_path: str = '', viewer_port: int = 0) -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -104,7 +105,7 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
         load_planner_config(planner_config_path)
         planner = _read_mapping(planner_config_path, PlannerConfigError)
     setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
-                        planner_overrides=planner)
+                        planner_overrides=planner, viewer_port=int(viewer_port))
     load_setup_scenario(setup)
     return setup
 
@@ -146,9 +147,28 @@ def worker_backend(setup: WorkerSetup):
     return backend
 
 
+_views: dict = {}             # viewer port -> InProcessView, per process
+
+
+def worker_view(setup: WorkerSetup, backend):
+    """This process's browser view (bottleflip_viz.inprocess_view), attached
+    to the backend's World on first use; None without setup.viewer_port."""
+    if setup.viewer_port <= 0:
+        return None
+    view = _views.get(setup.viewer_port)
+    if view is None:
+        import sys
+        from bottleflip_viz.inprocess_view import InProcessView
+        view = _views[setup.viewer_port] = InProcessView(backend.sc, port=setup.viewer_port)
+        view.attach(backend.world)
+        sys.stderr.write(f'viewer: open {view.url} in a browser (loopback only)\n')
+    return view
+
+
 def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
     """Run one throw on this worker's warm backend; returns its record."""
     backend = worker_backend(setup)
+    view = worker_view(setup, backend)
     recorder = None
     if task.video:
         from bottleflip_sim.spectator import SpectatorRecorder
@@ -157,7 +177,12 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
     target = None if task.target is None else np.asarray(task.target, float)
     cpu0 = time.process_time()
     try:
-        rec = campaign.run_one(backend, task.index, task.seed, target, randomize=True)
+        if view is None:
+            rec = campaign.run_one(backend, task.index, task.seed, target, randomize=True)
+        else:
+            rec = campaign.run_one(view.observe(backend), task.index, task.seed, target, randomize=True,
+                                   on_phase=view.set_phase)
+            view.set_outcome(rec['success'], rec['message'])
         rec['cpu_time_s'] = time.process_time() - cpu0    # this worker process's CPU time for the throw
     finally:
         if recorder is not None:

@@ -49,6 +49,10 @@ class InProcessView:
         self.scene.set_phase(phase)
         self.view.update(self.scene.shapes())
 
+    def set_outcome(self, success: bool, text: str) -> None:
+        self.scene.set_outcome(success, text)
+        self.view.update(self.scene.shapes())
+
     def set_report(self, rep) -> None:
         """The sequencer's ThrowReport: its outcome (or the failed phase) on the view."""
         o = rep.outcome
