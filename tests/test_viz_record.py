@@ -222,3 +222,23 @@ def test_throw_record_dir_without_recorder_is_refused(watched_throw):
     # 'no recorder: /recorder/start is not available ...' (or, while the graph still lists the
     # stopped node's service, that it did not answer)
     assert resp.message.startswith('throw refused: record_dir: ') and 'recorder/start' in resp.message, resp.message
+
+
+def test_bag_play_republishes_the_recording(watched_throw):
+    """`bag play` publishes the recorded outcome again, the same message."""
+    from bottleflip_interfaces.msg import ThrowOutcome
+    r, resp = watched_throw['env'], watched_throw['resp']
+    play = subprocess.Popen([os.path.join(ROOT, 'scripts', 'bin', 'ros2'), 'run', 'bottleflip_viz', 'bag', 'play',
+                             resp['bag_path'], '--topics', '/executive/throw_outcome', '/executive/phase',
+                             '--delay', '3', '--rate', '4'],
+                            env=r.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        got = r.collect(ThrowOutcome, '/executive/throw_outcome', 1, timeout=60, qos=QoSProfile(depth=10))
+        out, err = play.communicate(timeout=120)
+    finally:
+        if play.poll() is None:
+            play.kill()
+            play.wait()
+    assert play.returncode == 0, err
+    assert 'played' in out and 'on 2 topics' in out, out
+    assert got[0].success and abs(got[0].landing_error - resp['outcome']['landing_error']) < 1e-12

@@ -96,6 +96,8 @@ class BagWriter:
 
     def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
         """One CDR-serialised message on a declared topic at log_time_ns (sim time, ns)."""
+        if topic not in self._channels:
+            raise KeyError(f'topic {topic}: not declared (add_topic first)')
         seq = self.counts[topic]
         self._writer.add_message(self._channels[topic], int(log_time_ns), bytes(data),
                                  int(log_time_ns if publish_time_ns is None else publish_time_ns), seq)

@@ -15,26 +15,34 @@ import time
 from bottleflip_viz.bag_file import format_summary, summarize
 
 
-def play(path: str, rate: float, topics=None) -> int:
+def play(path: str, rate: float, topics=None, delay_s: float = 0.0) -> int:
+    """Publish the bag's messages (all, or those on `topics`) at `rate` x the
+    pace of their log times, after `delay_s` wall seconds (for subscribers to
+    connect, like `ros2 bag play --delay`)."""
     import rclpy
     from mcap.reader import make_reader
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from bottleflip_viz.recorder_node import QOS, TOPICS, get_message
     rclpy.init()
     node = rclpy.create_node('bottleflip_bag_player')
-    pubs, n = {}, 0
     kinds = {node.resolve_topic_name(t): k for t, (_, k) in TOPICS.items()}
+    n = 0
     try:
         with open(path, 'rb') as f:
             reader = make_reader(f)
+            summ = reader.get_summary()
+            pubs = {}
+            for ch in summ.channels.values():
+                if topics and ch.topic not in topics:
+                    continue
+                qos = QOS.get(kinds.get(ch.topic), QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+                pubs[ch.topic] = node.create_publisher(get_message(summ.schemas[ch.schema_id].name), ch.topic, qos)
+            if topics and not pubs:
+                raise ValueError(f'none of the topics {list(topics)} is in the bag')
+            time.sleep(max(0.0, delay_s))
             t0_bag, t0_wall = None, time.monotonic()
-            for schema, ch, msg in reader.iter_messages(topics=topics, log_time_order=True):
-                if ch.topic not in pubs:
-                    qos = QOS.get(kinds.get(ch.topic, 'reliable'),
-                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                             durability=DurabilityPolicy.VOLATILE))
-                    pubs[ch.topic] = node.create_publisher(get_message(schema.name), ch.topic, qos)
+            for _schema, ch, msg in reader.iter_messages(topics=list(pubs), log_time_order=True):
                 if t0_bag is None:
                     t0_bag = msg.log_time
                 wait = t0_wall + (msg.log_time - t0_bag) * 1e-9 / rate - time.monotonic()
@@ -43,6 +51,7 @@ def play(path: str, rate: float, topics=None) -> int:
                 pubs[ch.topic].publish(msg.data)   # serialized bytes, as recorded
                 n += 1
         print(f'played {n} messages on {len(pubs)} topics in {time.monotonic() - t0_wall:.1f} s')
+        time.sleep(0.5)   # reliable messages still in flight reach their subscribers
     except KeyboardInterrupt:
         return 130
     finally:
@@ -59,6 +68,7 @@ def main(argv=None):
     t.add_argument('bag')
     t.add_argument('--rate', type=float, default=1.0, help='playback speed (sim time per wall time)')
     t.add_argument('--topics', nargs='+', default=None)
+    t.add_argument('--delay', type=float, default=0.0, help='wall seconds to wait before playing')
     a = p.parse_args(argv)
     try:
         if a.cmd == 'info':
@@ -67,7 +77,7 @@ def main(argv=None):
         if not a.rate > 0:
             print(f'bag: error: --rate {a.rate}: must be > 0', file=sys.stderr)
             return 2
-        return play(a.bag, a.rate, a.topics)
+        return play(a.bag, a.rate, a.topics, a.delay)
     except (OSError, ValueError) as e:
         print(f'bag: error: {a.bag}: {e}', file=sys.stderr)
         return 1
