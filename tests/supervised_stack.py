@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from harness import ROOT, RosTestEnv
 
-NODES = ('sim', 'perception', 'planner', 'executive')
+NODES = ('sim', 'perception', 'planner', 'executive', 'viz')   # what start_all.sh starts by default
 _STARTED = re.compile(r'\[start_all\] (\w+) started \(pid (\d+)')
 _EXEC_WITH_SIGINT = ('import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); '
                      'os.execvp(sys.argv[1], sys.argv[1:])')

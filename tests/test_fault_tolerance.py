@@ -21,7 +21,7 @@ import time
 
 import pytest
 
-from supervised_stack import SupervisedStack
+from supervised_stack import NODES, SupervisedStack
 
 ANSWER_BOUND_S = 5.0
 # node, the phase it is killed in, the phase the throw then fails in (the one waiting on it)
@@ -53,7 +53,7 @@ def _assert_named_answer(res, node, phase):
 
 def test_killed_nodes_are_named_restarted_and_recovered(stack):
     before = stack.pids()
-    assert set(before) == {'sim', 'perception', 'planner', 'executive'}, stack.output()
+    assert set(before) == set(NODES), stack.output()
     for i, (node, kill_phase, phase) in enumerate(KILLS):
         res = stack.throw(seed=i, kill=node, at_phase=kill_phase)
         print(f'{node} killed in {kill_phase}: answered after {res.kill_to_answer_s:.2f} s: {res.response.message}')

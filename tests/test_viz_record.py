@@ -26,6 +26,8 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
 
 THROW_TIMEOUT_S = 400
 SIM_RATE = 0.5
+# BOTTLEFLIP_WRITE_DOCS=1 scripts/test.sh tests/test_viz_record.py refreshes the committed screenshots
+WRITE_DOCS = os.environ.get('BOTTLEFLIP_WRITE_DOCS') == '1'
 DOCS_SHOT = os.path.join(ROOT, 'docs', 'viewer_screenshot.png')          # during the swing / flight
 DOCS_SHOT_AFTER = os.path.join(ROOT, 'docs', 'viewer_outcome.png')       # after the landing
 BODY_GROUPS = ['robot', 'gripper', 'camera', 'start_platform', 'target_platform', 'bottle', 'swing', 'release',
@@ -137,7 +139,7 @@ def test_markers_hold_every_body_and_the_throw(watched_throw):
 def test_browser_view_during_the_throw_holds_the_bodies(watched_throw):
     """Screenshot taken while /throw was still running: the page's scene tree
     lists every body and the plan, the canvas is not blank, and each coloured
-    body covers pixels of its hue. The screenshot goes to docs/."""
+    body covers pixels of its hue (docs/viewer_screenshot.png is one, see WRITE_DOCS)."""
     assert watched_throw['throw_running_at_shot'], 'the throw ended before the swing was seen in the page'
     missing = [g for g in BODY_GROUPS if f'/{g}' not in watched_throw['text_during']]
     assert not missing, f'not in the page scene tree during the throw: {missing}'
@@ -147,15 +149,16 @@ def test_browser_view_during_the_throw_holds_the_bodies(watched_throw):
     assert len(np.unique((img * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 500
     for name, n in counts.items():
         assert n >= 20, f'{name}: {n} pixels of its hue in the screenshot ({counts})'
-    os.makedirs(os.path.dirname(DOCS_SHOT), exist_ok=True)
-    shutil.copyfile(watched_throw['during'], DOCS_SHOT)
+    if WRITE_DOCS:
+        shutil.copyfile(watched_throw['during'], DOCS_SHOT)
 
 
 def test_browser_view_after_the_landing(watched_throw):
     counts, img = _hue_pixels(watched_throw['after'])
     assert img.std() > 0.05
     assert counts['target_platform'] >= 20 and counts['bottle'] >= 20, counts
-    shutil.copyfile(watched_throw['after'], DOCS_SHOT_AFTER)
+    if WRITE_DOCS:
+        shutil.copyfile(watched_throw['after'], DOCS_SHOT_AFTER)
 
 
 def test_browser_connected_to_the_live_view(watched_throw):

@@ -145,7 +145,7 @@ class ExecutiveNode(Node):
             self.throw_lock.release()
             self._publish_phase('idle')
 
-    def _backend(self) -> RosBackend:
+    def _backend(self) -> 'PublishingBackend':
         p = self.get_parameter
         timeouts = {k: float(p(f'timeout_{k}_s').value) for k in TIMEOUTS_S}
         return PublishingBackend(RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts,
@@ -202,13 +202,14 @@ class ExecutiveNode(Node):
             self.get_logger().warn(text)
         return resp
 
-
     def _publish_outcome_and_stop(self, rep):
         """A recorded throw: the outcome goes out before the bag closes."""
         if rep is not None and rep.outcome is not None:
             self.pub_outcome.publish(rep.outcome)
         ok, text = self._recorder_call('stop', Trigger.Request())
-        if not ok:
+        if ok:
+            self.get_logger().info(f'throw recorded: {text}')
+        else:
             self.get_logger().warn(f'recorder/stop: {text}')
 
     def _recorder_call(self, which, request, timeout_s=10.0):
