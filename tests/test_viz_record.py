@@ -228,20 +228,26 @@ def test_throw_record_dir_without_recorder_is_refused(watched_throw):
 
 
 def test_bag_play_republishes_the_recording(watched_throw):
-    """`bag play` publishes the recorded outcome again, the same message."""
+    """`bag play --loop` publishes the recorded outcome again, the same message
+    (looped: a reliable message sent before this test's subscription matched is lost)."""
+    import signal
     from bottleflip_interfaces.msg import ThrowOutcome
     r, resp = watched_throw['env'], watched_throw['resp']
     play = subprocess.Popen([os.path.join(ROOT, 'scripts', 'bin', 'ros2'), 'run', 'bottleflip_viz', 'bag', 'play',
                              resp['bag_path'], '--topics', '/executive/throw_outcome', '/executive/phase',
-                             '--delay', '3', '--rate', '4'],
-                            env=r.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                             '--rate', '4', '--loop'],
+                            env=r.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            start_new_session=True)
     try:
-        got = r.collect(ThrowOutcome, '/executive/throw_outcome', 1, timeout=60, qos=QoSProfile(depth=10))
-        out, err = play.communicate(timeout=120)
+        got = r.collect(ThrowOutcome, '/executive/throw_outcome', 1, timeout=120, qos=QoSProfile(depth=10))
     finally:
         if play.poll() is None:
-            play.kill()
-            play.wait()
+            os.killpg(play.pid, signal.SIGINT)
+        try:
+            out, err = play.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(play.pid, signal.SIGKILL)
+            out, err = play.communicate()
     assert play.returncode == 0, err
     assert 'played' in out and 'on 2 topics' in out, out
     assert got[0].success and abs(got[0].landing_error - resp['outcome']['landing_error']) < 1e-12

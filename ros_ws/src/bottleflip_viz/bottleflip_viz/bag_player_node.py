@@ -15,10 +15,11 @@ import time
 from bottleflip_viz.bag_file import format_summary, summarize
 
 
-def play(path: str, rate: float, topics=None, delay_s: float = 0.0) -> int:
+def play(path: str, rate: float, topics=None, delay_s: float = 0.0, loop: bool = False) -> int:
     """Publish the bag's messages (all, or those on `topics`) at `rate` x the
     pace of their log times, after `delay_s` wall seconds (for subscribers to
-    connect, like `ros2 bag play --delay`)."""
+    connect, like `ros2 bag play --delay`); `loop` plays it again and again
+    until Ctrl-C."""
     import rclpy
     from mcap.reader import make_reader
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -27,7 +28,7 @@ def play(path: str, rate: float, topics=None, delay_s: float = 0.0) -> int:
     rclpy.init()
     node = rclpy.create_node('bottleflip_bag_player')
     kinds = {node.resolve_topic_name(t): k for t, (_, k) in TOPICS.items()}
-    n = 0
+    n, t_start = 0, time.monotonic()
     try:
         with open(path, 'rb') as f:
             reader = make_reader(f)
@@ -41,22 +42,27 @@ def play(path: str, rate: float, topics=None, delay_s: float = 0.0) -> int:
             if topics and not pubs:
                 raise ValueError(f'none of the topics {list(topics)} is in the bag')
             time.sleep(max(0.0, delay_s))
-            t0_bag, t0_wall = None, time.monotonic()
-            for _schema, ch, msg in reader.iter_messages(topics=list(pubs), log_time_order=True):
-                if t0_bag is None:
-                    t0_bag = msg.log_time
-                wait = t0_wall + (msg.log_time - t0_bag) * 1e-9 / rate - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
-                pubs[ch.topic].publish(msg.data)   # serialized bytes, as recorded
-                n += 1
-        print(f'played {n} messages on {len(pubs)} topics in {time.monotonic() - t0_wall:.1f} s')
+            t_start = time.monotonic()
+            while True:
+                t0_bag, t0_wall = None, time.monotonic()
+                for _schema, ch, msg in reader.iter_messages(topics=list(pubs), log_time_order=True):
+                    if t0_bag is None:
+                        t0_bag = msg.log_time
+                    wait = t0_wall + (msg.log_time - t0_bag) * 1e-9 / rate - time.monotonic()
+                    if wait > 0:
+                        time.sleep(wait)
+                    pubs[ch.topic].publish(msg.data)   # serialized bytes, as recorded
+                    n += 1
+                if not loop:
+                    break
+                time.sleep(0.2)
         time.sleep(0.5)   # reliable messages still in flight reach their subscribers
     except KeyboardInterrupt:
-        return 130
+        pass
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    print(f'played {n} messages on {len(pubs)} topics in {time.monotonic() - t_start:.1f} s', flush=True)
     return 0
 
 
@@ -69,6 +75,7 @@ def main(argv=None):
     t.add_argument('--rate', type=float, default=1.0, help='playback speed (sim time per wall time)')
     t.add_argument('--topics', nargs='+', default=None)
     t.add_argument('--delay', type=float, default=0.0, help='wall seconds to wait before playing')
+    t.add_argument('--loop', action='store_true', help='play again and again until Ctrl-C')
     a = p.parse_args(argv)
     try:
         if a.cmd == 'info':
@@ -77,7 +84,7 @@ def main(argv=None):
         if not a.rate > 0:
             print(f'bag: error: --rate {a.rate}: must be > 0', file=sys.stderr)
             return 2
-        return play(a.bag, a.rate, a.topics, a.delay)
+        return play(a.bag, a.rate, a.topics, a.delay, a.loop)
     except (OSError, ValueError) as e:
         print(f'bag: error: {a.bag}: {e}', file=sys.stderr)
         return 1

@@ -18,6 +18,7 @@ from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
 from bottleflip_interfaces.msg import ReleaseState, ThrowOutcome
 from geometry_msgs.msg import Point, PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -60,7 +61,7 @@ class VizNode(Node):
         super().__init__('bottleflip_viz')
         d = lambda text: ParameterDescriptor(description=text)  # noqa: E731
         self.declare_parameter('scenario', '', descriptor=d('scenario YAML ("" = packaged default)'))
-        self.declare_parameter('rate_hz', 10.0, descriptor=d('marker (and viewer) updates per wall second'))
+        self.declare_parameter('rate_hz', 10.0, descriptor=d('marker (and viewer) updates per wall-clock second'))
         self.declare_parameter('frame_id', 'world', descriptor=d('frame of the markers'))
         self.declare_parameter('viewer', False, descriptor=d('serve the live 3-D view in a browser (viser)'))
         self.declare_parameter('viewer_port', 8080, descriptor=d('port of the browser view on 127.0.0.1'))
@@ -85,7 +86,8 @@ class VizNode(Node):
         self.create_subscription(JointTrajectory, 'executive/planned_swing', self.on_swing, LATCHED)
         self.create_subscription(ReleaseState, 'executive/planned_release', self.on_release, LATCHED)
         self.create_subscription(ThrowOutcome, 'executive/throw_outcome', self.on_outcome, 10)
-        self.create_timer(1.0 / rate, self.tick)
+        # wall-clock pace: a simulator running k x real time must not multiply the drawing cost
+        self.create_timer(1.0 / rate, self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'markers on {self.resolve_topic_name("viz/markers")} in frame {self.frame_id}, '
                                f'{rate:g} Hz')
 
