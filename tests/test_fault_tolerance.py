@@ -25,7 +25,7 @@ from supervised_stack import NODES, SupervisedStack
 
 ANSWER_BOUND_S = 5.0
 # node, the phase it is killed in, the phase the throw then fails in (the one waiting on it)
-KILLS = (('sim', 'grasp', 'grasp'), ('perception', 'reset', 'perceive'))
+KILLS = (('sim', 'grasp', 'grasp'), ('perception', 'check_target', 'perceive'))   # the earliest phase: the most margin
 
 
 @pytest.fixture(scope='module')

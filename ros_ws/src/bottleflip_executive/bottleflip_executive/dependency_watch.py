@@ -12,8 +12,13 @@ lost since t. A loss shorter than `grace_s` is tolerated (a process stalled
 for a moment); a node lost for longer is declared dead. `losses` counts the
 alive -> lost transitions, `deaths` the losses that were deaths: lost for
 the grace or more, or back through a *new* writer while the old one is still
-known as not alive (not_alive_count > 0: a restarted process, which can be
-back in 1-2 s, before the grace ends). A simulator dead and back has lost its
+known as not alive (not_alive_count > 0 and the event did not move a writer
+out of not-alive, not_alive_count_change >= 0: a restarted process, which can
+be back in 1-2 s, before the grace ends). A restarted node's old writer stays
+counted in not_alive_count for a while, so a later short lapse of the *new*
+writer (not_alive_count_change -1 on its return) is a flap, not a death: CI
+failed a throw on exactly that ("sim node restarted during the throw" 1 s
+after perception, not the sim, was killed). A simulator dead and back has lost its
 scene and a request in flight to a dead process is lost; one whose
 liveliness lapsed for 0.2 s under load (same writer back, not_alive_count 0;
 seen in a soak: 0.1-0.3 s lapses of a live simulator) has lost nothing.
@@ -72,7 +77,10 @@ class DependencyWatch:
             if alive == s.alive:
                 return None
             now = self.clock()
-            if alive and s.seen and (now - s.since >= self.grace_s or int(not_alive_count) > 0):
+            # back through a new writer while a lapsed one is still known (a replaced process), unless the
+            # writer that came back is the lapsed one itself (it moves from not-alive to alive: change < 0)
+            replaced = int(not_alive_count) > 0 and int(not_alive_count_change) >= 0
+            if alive and s.seen and (now - s.since >= self.grace_s or replaced):
                 s.deaths += 1
             s.alive, s.since = alive, now
             self._lock.notify_all()

@@ -163,3 +163,17 @@ def test_one_event_for_a_lapse_and_a_new_writer_is_a_restart():
     w.on_liveliness('perception', 1)
     assert w.on_liveliness('perception', 1, 1, 1) == 'restarted'
     assert w.restarts('perception') == 1 and w.losses('perception') == 1
+
+
+def test_a_flap_of_a_restarted_node_is_no_death():
+    """After a restart the old writer stays known as not alive (not_alive_count
+    1); a short lapse of the new writer then returns with not_alive_count 1 but
+    not_alive_count_change -1 (the lapsed writer itself is back): no death."""
+    w = DependencyWatch(grace_s=1.0)
+    w.on_liveliness('sim', 1)
+    assert w.on_liveliness('sim', 0, 1, 1) == 'lost'          # killed: its writer lapses
+    assert w.on_liveliness('sim', 1, 1, 0) == 'back'          # the restarted process: a new writer
+    assert w.deaths('sim') == 1
+    assert w.on_liveliness('sim', 0, 2, 1) == 'lost'          # the new writer lapses for a moment ...
+    assert w.on_liveliness('sim', 1, 1, -1) == 'back'         # ... and is back itself
+    assert w.deaths('sim') == 1 and w.losses('sim') == 2
