@@ -6,6 +6,8 @@
     python bench/evaluate.py --n 500 --engine dask --scheduler tcp://HOST:8786   # an existing cluster
     python bench/evaluate.py --n 10 --mode ros                   # through the ROS stack (/throw)
     python bench/evaluate.py --n 200 --out results/campaign200 --report
+    python bench/evaluate.py --n 200 --randomize-world --throws-per-world 10       # 20 randomised worlds
+    python bench/evaluate.py --n 200 --randomize-world --randomize-only fill --fill-range 0.3 0.7
 
 Every throw's record (scenario, plan, actual release, outcome, timings) is
 written as JSON lines and CSV under --out, with summary.json; --report builds
@@ -45,19 +47,29 @@ def progress(done, total, ok, t0, width=30):
         sys.stderr.write('\n')
 
 
-def make_tasks(n, seed0, region, videos):
+def world_seed(seed0, world_index):
+    """The seed of randomised world `world_index` of a campaign seeded seed0."""
+    return seed0 * 1000 + world_index
+
+
+def make_tasks(n, seed0, region, videos, throws_per_world=0):
     """The campaign's throws: seeded per throw (same seed, same throw), the
-    targets drawn from one generator seeded by seed0."""
+    targets drawn from one generator seeded by seed0. throws_per_world > 0:
+    throw i runs in randomised world i // throws_per_world (seeded by
+    world_seed)."""
     rng = np.random.default_rng(seed0)
     return [engines.ThrowTask(i, seed0 * 100003 + i, tuple(campaign.sample_target(rng, region).tolist()),
-                              i in videos) for i in range(n)]
+                              i in videos,
+                              world_seed(seed0, i // throws_per_world) if throws_per_world > 0 else None)
+            for i in range(n)]
 
 
 def run_inprocess(args, tasks):
     """The throws on the chosen engine (--engine pool|dask), streamed into the progress bar."""
     setup = engines.make_setup(args.profile, args.scenario, args.video_dir,
                                nice=0 if args.scheduler else 5,   # never renice a user's cluster
-                               planner_config_path=args.planner_config)
+                               planner_config_path=args.planner_config,
+                               randomize=args.randomize_spec)
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
@@ -163,6 +175,19 @@ def main(argv=None):
     ap.add_argument('--height', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['height_m'])
     ap.add_argument('--video', type=int, nargs='*', default=[], help='throw indices to record as GIF')
     ap.add_argument('--throw-timeout', type=float, default=300.0)
+    ap.add_argument('--randomize-world', action='store_true',
+                    help='simulate randomised worlds (bottle, water, friction, gripper, arm, camera mount: '
+                         'bottleflip_sim/world_randomizer.py) while planner and perception keep the nominal '
+                         'scenario; the drawn values go into each throw record')
+    ap.add_argument('--throws-per-world', type=int, default=10, help='--randomize-world: throws per world')
+    ap.add_argument('--fill-range', type=float, nargs=2, default=None, metavar=('LOW', 'HIGH'),
+                    help='--randomize-world: water fill fraction range (default 0.3 0.7)')
+    ap.add_argument('--water-model', choices=['slosh', 'rigid'], default='slosh',
+                    help='--randomize-world: the water model the drawn fill applies to')
+    ap.add_argument('--randomize-only', nargs='+', default=[], metavar='QUANTITY',
+                    help='--randomize-world: draw only these quantities (the rest nominal): '
+                         'mass com inertia fill pad_friction platform_friction restitution '
+                         'release_latency joint_friction actuation_delay camera_mount')
     ap.add_argument('--out', default=os.path.join(ROOT, 'results', time.strftime('campaign-%Y%m%d-%H%M%S')))
     ap.add_argument('--report', action='store_true', help='build report.md and plots from the records')
     args = ap.parse_args(argv)
@@ -176,16 +201,36 @@ def main(argv=None):
         ap.error('--planner-config applies to in-process throws (start the planner node with planner_config)')
     if args.retries < 0:
         ap.error('--retries must be >= 0')
+    args.randomize_spec = None
+    if args.randomize_world:
+        from bottleflip_sim.world_randomizer import RandomizeError, RandomizeSpec
+        if args.mode != 'inprocess':
+            ap.error('--randomize-world runs in-process throws (the sim node takes randomize_world_seed)')
+        if args.throws_per_world < 1:
+            ap.error('--throws-per-world must be >= 1')
+        try:
+            spec = RandomizeSpec(only=tuple(args.randomize_only), water_model=args.water_model,
+                                 **({'fill_range': tuple(args.fill_range)} if args.fill_range else {}))
+        except RandomizeError as e:
+            ap.error(f'--randomize-world: {e}')
+        args.randomize_spec = spec.to_dict()
+    elif args.fill_range or args.randomize_only:
+        ap.error('--fill-range and --randomize-only need --randomize-world')
     os.makedirs(args.out, exist_ok=True)
     args.video_dir = os.path.join(args.out, 'videos')
     if args.video:
         os.makedirs(args.video_dir, exist_ok=True)
     region = {'distance_m': tuple(args.distance), 'azimuth_deg': tuple(args.azimuth), 'height_m': tuple(args.height)}
-    tasks = make_tasks(args.n, args.seed, region, set(args.video))
+    tasks = make_tasks(args.n, args.seed, region, set(args.video),
+                       args.throws_per_world if args.randomize_world else 0)
     t0 = time.time()
     records = run_inprocess(args, tasks) if args.mode == 'inprocess' else run_ros(args, tasks)
     paths = campaign.write_records(records, args.out)
     summary = campaign.summarize(records)
+    if args.randomize_world:
+        summary['randomize_world'] = dict(args.randomize_spec, throws_per_world=args.throws_per_world,
+                                          worlds=sorted({t.world_seed for t in tasks}))
+        summary['per_world'] = campaign.per_world_summary(records)
     summary.update(mode=args.mode, engine=args.engine, scheduler=args.scheduler or None,
                    planner_config=args.planner_config or None, workers=args.workers, seed=args.seed, region=region,
                    wall_time_total_s=time.time() - t0, command=' '.join(['python', 'bench/evaluate.py'] + (argv or sys.argv[1:])))

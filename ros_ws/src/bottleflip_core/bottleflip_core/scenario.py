@@ -305,6 +305,32 @@ class GripperSpec(_Section):
         self._positive('speed_m_s')
 
 
+WATER_MODELS = ('rigid', 'slosh')
+
+
+@_section
+class WaterSpec(_Section):
+    """The water in the bottle (simulator only: planner and perception use the
+    bottle's rigid totals). `rigid`: the water is part of the one rigid body.
+    `slosh`: the water is a second body, a point mass on a damped prismatic
+    joint along z_B inside the body cylinder (bottleflip_sim/slosh.py); the
+    bottle's mass_kg, com_z_m (water settled low) and inertia_com_kg_m2 stay
+    the totals, so only how much of the mass can move depends on the fill."""
+
+    model: str                         # rigid | slosh
+    fill_fraction: float               # share of the body cylinder's volume filled with water
+    density_kg_m3: float
+    damping_time_s: float              # slosh: water mass / viscous damping coefficient, s
+
+    def _check(self) -> None:
+        if self.model not in WATER_MODELS:
+            raise ScenarioError.at('model', f"unknown water model '{self.model}' (known: {', '.join(WATER_MODELS)})")
+        if not 0.0 < self.fill_fraction < 1.0:
+            raise ScenarioError.at('fill_fraction', f'must be in (0, 1), got {self.fill_fraction!r}')
+        self._positive('density_kg_m3')
+        self._positive('damping_time_s')
+
+
 @_section
 class BottleSpec(_Section):
     """The bottle, in its frame B: base disc centre at z_B = 0, z_B along the axis."""
@@ -326,9 +352,30 @@ class BottleSpec(_Section):
     default_xy_offset_m: tuple[float, ...] = _vector(2)  # placement from the start centre
     random_xy_offset_m: float          # randomised placement: +-a, m
     random_yaw_rad: float              # randomised yaw: +-a, rad
+    water: WaterSpec                   # the water: rigid or sloshing (simulator only)
 
     def _check(self) -> None:
         self._positive('mass_kg')
+        for i, v in enumerate(self.inertia_com_kg_m2):
+            if not v > 0:
+                raise ScenarioError.at(f'inertia_com_kg_m2[{i}]', f'must be a positive number, got {v!r}')
+        if self.water.model == 'slosh':
+            m_w = self.water_mass_kg
+            if not m_w < 0.9 * self.mass_kg:
+                raise ScenarioError.at('water.fill_fraction',
+                                       f'water of {m_w:.3f} kg at this fill leaves under 10 % of '
+                                       f'mass_kg {self.mass_kg} kg for the bottle itself')
+
+    @property
+    def water_column_m(self) -> float:
+        """Height of the settled water column in the body cylinder, m."""
+        return float(self.water.fill_fraction) * float(self.body_length_m)
+
+    @property
+    def water_mass_kg(self) -> float:
+        """Mass of the water at the fill fraction (body cylinder volume), kg."""
+        return (float(self.water.density_kg_m3) * math.pi * float(self.body_radius_m) ** 2
+                * self.water_column_m)
 
     @property
     def cap_top_z_m(self) -> float:
@@ -397,9 +444,19 @@ class SimSpec(_Section):
     settle_omega_rad_s: float          # ... and this angular speed
     max_flight_time_s: float
     max_settle_time_s: float
+    # The simulated world's own imperfections (planner and perception do not know them):
+    joint_friction_nm: tuple[float, ...] = _vector(7)   # Coulomb friction of each arm joint, N m
+    actuation_delay_s: float           # arm torque applied this long after it is computed, s
+    gripper_open_delay_s: float        # open command -> fingers start to open, s
 
     def _check(self) -> None:
         self._positive('physics_rate_hz')
+        for name in ('actuation_delay_s', 'gripper_open_delay_s'):
+            if getattr(self, name) < 0:
+                raise ScenarioError.at(name, f'must be >= 0, got {getattr(self, name)!r}')
+        for i, v in enumerate(self.joint_friction_nm):
+            if v < 0:
+                raise ScenarioError.at(f'joint_friction_nm[{i}]', f'must be >= 0, got {v!r}')
         if self.rate < 0:
             raise ScenarioError.at('rate', 'must be >= 0 (0 = as fast as possible)')
 

@@ -67,6 +67,20 @@ bottle:                     # half-filled 0.5 l bottle (DESIGN.md)
   default_xy_offset_m: [0.0, 0.0]
   random_xy_offset_m: 0.05  # uniform in [-a, a] around the platform centre
   random_yaw_rad: 3.14159
+  # The water, in the simulator only (planner and perception always use the
+  # rigid totals above). rigid: part of the one rigid body. slosh: a separate
+  # point mass on a damped prismatic joint along the bottle axis, free between
+  # settled low (column from the base) and pressed against the shoulder (column
+  # under the neck); mass = density x body-cylinder volume x fill. The totals
+  # above stay the whole bottle's with the water settled: the shell gets the
+  # rest (bottleflip_sim/slosh.py; docs/ARCHITECTURE.md "Water that moves").
+  water:
+    model: rigid            # rigid | slosh
+    fill_fraction: 0.5      # of the body cylinder's volume (0.5: 0.198 kg of water)
+    density_kg_m3: 1000.0
+    # water mass / viscous coefficient: a column 7 cm short of the top falls
+    # through it in ~0.15 s, like water running down a flipped bottle.
+    damping_time_s: 0.05
 
 start_platform:
   center_xyz: [0.55, 0.0, 0.0]   # top centre
@@ -119,6 +133,11 @@ sim:
   settle_omega_rad_s: 0.1    # ... and this angular speed
   max_flight_time_s: 3.0
   max_settle_time_s: 5.0
+  # The simulated world's own imperfections, unknown to planner and perception
+  # (all zero here: the ideal arm; bottleflip_sim/world_randomizer.py draws them).
+  joint_friction_nm: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # Coulomb friction per arm joint
+  actuation_delay_s: 0.0     # arm torque applied this long after it is computed (whole physics steps)
+  gripper_open_delay_s: 0.0  # open command -> fingers start moving
 
 success:
   upright_tolerance_deg: 10.0

@@ -216,6 +216,25 @@ def summarize(records: list) -> dict:
     }
 
 
+def per_world_summary(records: list) -> list:
+    """Per randomised world (records with a 'world'): its seed, throws,
+    successes, failure reasons and drawn values, in world-seed order."""
+    worlds: dict = {}
+    for r in records:
+        w = r.get('world')
+        if not w:
+            continue
+        e = worlds.setdefault(w['seed'], {'seed': w['seed'], 'throws': 0, 'successes': 0, 'failure_reasons': {},
+                                          'drawn': {k: v for k, v in w.items()
+                                                    if k not in ('seed', 'overrides', 'quantities', 'spec')}})
+        e['throws'] += 1
+        e['successes'] += bool(r.get('success'))
+        if not r.get('success'):
+            k = r.get('failure_reason') or r.get('phase') or 'unknown'
+            e['failure_reasons'][k] = e['failure_reasons'].get(k, 0) + 1
+    return [worlds[k] for k in sorted(worlds)]
+
+
 def _dig(r, keys):
     for k in keys:
         if not isinstance(r, dict):

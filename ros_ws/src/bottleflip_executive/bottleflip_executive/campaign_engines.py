@@ -63,6 +63,7 @@ class ThrowTask:
     seed: int
     target: tuple | None = None
     video: bool = False
+    world_seed: int | None = None    # randomised world of this throw (None: the nominal world)
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,7 @@ class WorkerSetup:
     video_dir: str = ''
     nice: int = 0            # niceness increment of a worker process (once per process)
     planner_overrides: dict = field(default_factory=dict)   # merged over bottleflip_planner's planner.yaml
+    randomize: dict = field(default_factory=dict)   # world_randomizer.RandomizeSpec.to_dict() of seeded tasks
 
     def key(self) -> str:
         return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides], sort_keys=True)
@@ -90,7 +92,7 @@ def _read_mapping(path: str, error) -> dict:
 
 
 def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', nice: int = 0,
-               planner_config_path: str = '') -> WorkerSetup:
+               planner_config_path: str = '', randomize: dict | None = None) -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -103,8 +105,11 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
     if planner_config_path:
         load_planner_config(planner_config_path)
         planner = _read_mapping(planner_config_path, PlannerConfigError)
+    if randomize:
+        from bottleflip_sim.world_randomizer import RandomizeSpec
+        randomize = RandomizeSpec.from_dict(randomize).to_dict()     # checked here, before any worker starts
     setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
-                        planner_overrides=planner)
+                        planner_overrides=planner, randomize=randomize or {})
     load_setup_scenario(setup)
     return setup
 
@@ -149,6 +154,10 @@ def worker_backend(setup: WorkerSetup):
 def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
     """Run one throw on this worker's warm backend; returns its record."""
     backend = worker_backend(setup)
+    world_rec = None
+    if task.world_seed is not None or backend.world_seed is not None:
+        from bottleflip_sim.world_randomizer import RandomizeSpec
+        world_rec = backend.use_world(task.world_seed, RandomizeSpec.from_dict(setup.randomize))
     recorder = None
     if task.video:
         from bottleflip_sim.spectator import SpectatorRecorder
@@ -159,6 +168,8 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
     try:
         rec = campaign.run_one(backend, task.index, task.seed, target, randomize=True)
         rec['cpu_time_s'] = time.process_time() - cpu0    # this worker process's CPU time for the throw
+        if world_rec is not None:
+            rec['world'] = world_rec       # the randomised world's truth (evaluation only)
     finally:
         if recorder is not None:
             recorder.detach()

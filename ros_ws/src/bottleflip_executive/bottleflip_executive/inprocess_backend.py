@@ -32,13 +32,37 @@ class InProcessBackend:
 
     def __init__(self, scenario: Scenario, world: World | None = None, gui: bool = False,
                  planner_config: PlannerConfig | None = None):
-        self.sc = scenario
+        self.sc = scenario           # the nominal model: planner, perception, executive
+        self.gui = gui
         self.world = world or World(scenario, gui=gui)
+        self.world_seed = None       # the randomised world in use (None: the nominal world)
+        self.world_record = None
         self.cam_fk = CameraPoseFromJoints(scenario)
         self.shape = BottleShape.from_scenario(scenario)
         self.det_params = load_detector_params()
         self.planner_config = planner_config   # None: the packaged planner.yaml
         self.last = {}   # per-throw records for campaigns: grasp plan, executions, detection
+
+    def use_world(self, world_seed: int | None, spec=None) -> dict | None:
+        """Simulate randomised world `world_seed` (world_randomizer.draw_world
+        with RandomizeSpec `spec`) from the next throw on, or the nominal world
+        for None; planner, perception and executive keep the nominal scenario.
+        A new world is built only when the seed (or spec) changes. Returns the
+        world's record (drawn values), None for the nominal world."""
+        from bottleflip_sim.world_randomizer import RandomizeSpec, draw_world
+        spec = spec or RandomizeSpec()
+        key = None if world_seed is None else (int(world_seed), repr(spec.to_dict()))
+        if key == self.world_seed:
+            return self.world_record
+        if world_seed is None:
+            truth, rec = self.sc, None
+        else:
+            truth, rec = draw_world(self.sc, int(world_seed), spec)
+            rec['spec'] = spec.to_dict()
+        self.world.close()
+        self.world = World(truth, gui=self.gui, model_scenario=self.sc)
+        self.world_seed, self.world_record = key, rec
+        return rec
 
     # -- steps -----------------------------------------------------------------
     def reset(self, request: ThrowRequest) -> dict:

@@ -48,6 +48,10 @@ class Gripper:
         # speed_m_s is the opening speed of both fingers together.
         self.finger_speed_m_s = float(spec.speed_m_s) / 2.0
         self.command = GripperCommand('open', self.max_width_m, self.max_force_n)
+        # Dead time of an open command, physics steps (scenario.sim.gripper_open_delay_s;
+        # set by World): the fingers start to open this many steps after open().
+        self.open_delay_steps = 0
+        self._pending_steps = -1
         self._coupling = p.createConstraint(
             robot, self.fingers[0], robot, self.fingers[1], jointType=p.JOINT_GEAR,
             jointAxis=[1, 0, 0], parentFramePosition=[0, 0, 0], childFramePosition=[0, 0, 0],
@@ -65,14 +69,26 @@ class Gripper:
         w = float(np.clip(w, 0.0, self.max_width_m))
         f = self.max_force_n if force_n is None or force_n <= 0 else min(float(force_n), self.max_force_n)
         self.command = GripperCommand('open', w, f)
-        self._apply()
+        if self.open_delay_steps > 0:
+            self._pending_steps = self.open_delay_steps      # tick() applies it
+        else:
+            self._apply()
 
     def close(self, force_n: float | None = None) -> None:
         """Close until the jaws press with `force_n` (N, each jaw; at most the
         gripper's max_force_n)."""
         f = self.max_force_n if force_n is None or force_n <= 0 else min(float(force_n), self.max_force_n)
         self.command = GripperCommand('close', 0.0, f)
+        self._pending_steps = -1
         self._apply()
+
+    def tick(self) -> None:
+        """Before each physics step: start a delayed open when its dead time is over."""
+        if self._pending_steps == 0:          # open_delay_steps whole steps have passed
+            self._pending_steps = -1
+            self._apply()
+        elif self._pending_steps > 0:
+            self._pending_steps -= 1
 
     def _apply(self) -> None:
         target = self.command.width_m / 2.0
@@ -103,4 +119,6 @@ class Gripper:
         w = self.max_width_m if width_m is None else float(np.clip(width_m, 0, self.max_width_m))
         for j in self.fingers:
             p.resetJointState(self.robot, j, w / 2.0, 0.0, physicsClientId=self.client)
-        self.open(w)
+        self.command = GripperCommand('open', w, self.max_force_n)
+        self._pending_steps = -1
+        self._apply()

@@ -21,7 +21,7 @@ import pybullet as p
 from bottleflip_core.robot_model import FINGER_LINKS, TCP_FRAME, write_robot_urdf
 from bottleflip_core.rotations import quat_from_R, rotation_angle
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario, load_scenario
-from bottleflip_sim import bodies
+from bottleflip_sim import bodies, slosh
 from bottleflip_sim.controller import JointController
 from bottleflip_sim.gripper import Gripper
 from bottleflip_sim.outcome import BottleState
@@ -117,10 +117,15 @@ class Scene:
         self.start_size = np.asarray(sp.size_xyz, float)
         self.target_size = np.asarray(tp.size_xyz, float)
         self.start_center = np.asarray(sp.center_xyz, float)
-        self.start_platform = bodies.create_platform(c, self.start_center, self.start_size, float(sp.friction))
+        # Bullet multiplies the two bodies' restitutions: platforms at 1.0 make
+        # scenario.bottle.restitution the bottle-on-platform coefficient (the
+        # floor, fingers and arm stay at 0: the bottle does not bounce off them).
+        self.start_platform = bodies.create_platform(c, self.start_center, self.start_size, float(sp.friction),
+                                                     restitution=1.0)
         self.target_center = np.asarray(tp.center_xyz, float)
         self.target_platform = bodies.create_platform(c, self.target_center, self.target_size,
-                                                      float(tp.friction), rgba=(0.35, 0.55, 0.35, 1.0))
+                                                      float(tp.friction), rgba=(0.35, 0.55, 0.35, 1.0),
+                                                      restitution=1.0)
 
     def close(self) -> None:
         """Disconnect from PyBullet."""
@@ -177,6 +182,9 @@ class Scene:
             p.removeBody(self.bottle, physicsClientId=c)
         self.bottle = bodies.create_bottle(c, self.sc, X_WB[:3, 3], quat_from_R(X_WB[:3, :3]))
         self.bottle_com_z = float(p.getDynamicsInfo(self.bottle, -1, physicsClientId=c)[3][2])
+        # A sloshing bottle: the water's damping coefficient (N s/m), applied every step; None = rigid.
+        self.water_damping = (slosh.split_mass(b).damping_n_s_m if bodies.is_sloshing(c, self.bottle)
+                              else None)
         # A new body may reuse an old id: undo any filter left by spawn_free_bottle.
         for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
             p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 1, physicsClientId=c)
@@ -185,11 +193,12 @@ class Scene:
         return dict(X_WB=X_WB, target_xyz=self.target_center.copy(), seed=seed)
 
     def spawn_free_bottle(self, X_WB: np.ndarray, w_WB=(0.0, 0.0, 0.0), v_WBcm=(0.0, 0.0, 0.0),
-                          ignore_robot: bool = True) -> BottleState:
+                          ignore_robot: bool = True, water_s: float = 0.0) -> BottleState:
         """Teleport the bottle to X_WB (4x4, W) with angular velocity w_WB
         (rad/s, W) and COM velocity v_WBcm (m/s, W), for tests and
         validation without the arm. ignore_robot: no contacts between bottle
-        and robot (undone by reset). Returns the spawned state."""
+        and robot (undone by reset). water_s: a sloshing bottle's water
+        displacement (m from settled low). Returns the spawned state."""
         X_WB = np.asarray(X_WB, float)
         for name, a in (('X_WB', X_WB), ('w_WB', np.asarray(w_WB, float)),
                         ('v_WBcm', np.asarray(v_WBcm, float))):
@@ -203,7 +212,7 @@ class Scene:
                 p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 0, physicsClientId=self.client)
         # Stored velocity lives at t - dt/2 (see bottle_state).
         v_stored = np.asarray(v_WBcm, float) - self.g_W * (0.5 * self.dt)
-        bodies.set_bottle_state(self.client, self.bottle, X_WB, w_WB, v_stored)
+        bodies.set_bottle_state(self.client, self.bottle, X_WB, w_WB, v_stored, water_s=water_s)
         return self.bottle_state()
 
     # ---- state access ----------------------------------------------------------
@@ -239,7 +248,7 @@ class Scene:
         X_WB = _pose(pos_cm, quat)
         p_cm = np.asarray(pos_cm, float)
         X_WB[:3, 3] = p_cm - X_WB[:3, 2] * self.bottle_com_z
-        return X_WB, p_cm
+        return X_WB, p_cm       # p_cm: the base's COM (the shell's, for a sloshing bottle)
 
     def bottle_state(self) -> BottleState:
         """Ground truth bottle state now (world frame). Evaluation only.
@@ -250,8 +259,17 @@ class Scene:
         whose ballistic parabola the simulated flight follows exactly."""
         v, w = p.getBaseVelocity(self.bottle, physicsClientId=self.client)
         X_WB, p_cm = self._bottle_pose_com()
+        if self.water_damping is not None:     # the whole bottle's COM: shell and water
+            p_cm, v = bodies.total_com_state(self.client, self.bottle)
         return BottleState(X_WB, np.asarray(w, float), np.asarray(v, float) + self.g_W * (0.5 * self.dt),
                            p_cm, self.t)
+
+    def water_state(self) -> tuple[float, float]:
+        """(s m, sd m/s) of a sloshing bottle's water (displacement from settled
+        low along z_B); (nan, nan) for a rigid bottle."""
+        if self.water_damping is None:
+            return float('nan'), float('nan')
+        return bodies.water_state(self.client, self.bottle)
 
     def X_GB(self) -> np.ndarray:
         """Bottle frame B in the gripper TCP frame G (4x4), ground truth."""

@@ -15,6 +15,9 @@ owner, and a reset with `abort` stops the owner's throw.
 """
 from __future__ import annotations
 
+import json
+import sys
+
 import numpy as np
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -35,10 +38,12 @@ from bottleflip_core import msg_conversions as mc
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_core.robot_model import CAMERA_FRAME
 from bottleflip_core.rotations import X_from
-from bottleflip_core.scenario import load_scenario
+from bottleflip_core.scenario import ScenarioError, load_scenario
 from bottleflip_sim.scene_owner import DEFAULT_LEASE_S, JobAborted, SceneBusy
 from bottleflip_sim.sim_server import SimServer, stream_periods
 from bottleflip_sim.world import WorldError
+from bottleflip_sim.world_randomizer import (DEFAULT_FILL_RANGE, QUANTITIES, RandomizeError, RandomizeSpec,
+                                             draw_world)
 
 WORLD_FRAME = 'world'
 
@@ -63,8 +68,29 @@ class SimNode(Node):
         self.declare_parameter('scene_lease_s', DEFAULT_LEASE_S,
                                d(description="A throw's hold on the scene lapses this long after its owner's "
                                              'last call, wall s'))
+        self.declare_parameter('randomize_world_seed', -1, d(
+            description='>= 0: simulate the randomised world of this seed (bottle, water, frictions, gripper, '
+                        'arm, camera mount; bottleflip_sim/world_randomizer.py) while every other node keeps '
+                        'the nominal scenario; -1: the nominal world'))
+        self.declare_parameter('randomize_only', '', d(
+            description="randomised world: comma-separated quantities to draw ('' = all): "
+                        + ', '.join(QUANTITIES)))
+        self.declare_parameter('fill_range', list(DEFAULT_FILL_RANGE), d(
+            description='randomised world: water fill fraction range [low, high]'))
+        self.declare_parameter('water_model', 'slosh', d(
+            description='randomised world: water model of the drawn fill (slosh | rigid)'))
         gp = self.get_parameter
         self.sc = load_scenario(gp('scenario').value or None)
+        self.world_record = None
+        world_sc = None
+        seed_w = int(gp('randomize_world_seed').value)
+        if seed_w >= 0:
+            only = tuple(q.strip() for q in str(gp('randomize_only').value).split(',') if q.strip())
+            spec = RandomizeSpec(only=only, fill_range=tuple(gp('fill_range').value),
+                                 water_model=str(gp('water_model').value))
+            world_sc, self.world_record = draw_world(self.sc, seed_w, spec)
+            drawn = {k: v for k, v in self.world_record.items() if k not in ('overrides', 'quantities')}
+            self.get_logger().info(f'randomised world {seed_w}: {json.dumps(drawn)}')
         rate = float(gp('rate').value)
         rate = float(self.sc.sim.rate) if rate < 0 else rate
         periods = stream_periods(self.sc.sim, float(gp('clock_rate_hz').value),
@@ -81,7 +107,8 @@ class SimNode(Node):
         self.pub_outcome = self.create_publisher(ThrowOutcome, 'sim/throw_outcome', 10)
         self.server = SimServer(self.sc, periods, self._publish, gui=bool(gp('gui').value), rate=rate,
                                 seed=int(gp('seed').value), on_job_error=self.get_logger().error,
-                                on_step_error=self._on_step_error, lease_s=float(gp('scene_lease_s').value))
+                                on_step_error=self._on_step_error, lease_s=float(gp('scene_lease_s').value),
+                                world_scenario=world_sc)
         group = ReentrantCallbackGroup()
         self.create_service(ExecuteTrajectory, 'sim/execute_trajectory', self._on_execute, callback_group=group)
         self.create_service(ResetScene, 'sim/reset', self._on_reset, callback_group=group)
@@ -90,8 +117,11 @@ class SimNode(Node):
         self.create_publisher(Empty, ALIVE_TOPICS['sim'], QoSProfile(
             depth=1, liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=Duration(seconds=LEASE_S)))
         cam = periods['camera']
+        water = self.server.world.sc.bottle.water
+        world = 'nominal' if seed_w < 0 else f'randomised {seed_w}'
         self.get_logger().info(f'bottleflip_sim up: profile {self.sc.profile_name}, rate {rate or "max"}, '
-                               f'camera {1 / cam if cam else 0:.1f} Hz, seed {int(gp("seed").value)}')
+                               f'camera {1 / cam if cam else 0:.1f} Hz, seed {int(gp("seed").value)}, '
+                               f'world {world}, water {water.model} (fill {water.fill_fraction:.2f})')
 
     def _on_step_error(self, exc: Exception) -> None:
         if rclpy.ok():   # else: the context is gone (Ctrl-C), nothing to report
@@ -146,7 +176,8 @@ class SimNode(Node):
                                                    WORLD_FRAME)
             self.pub_outcome.publish(resp.outcome)
             log.info(f'throw: {res.outcome.summary()} slip={res.slip_translation * 1e3:.2f}mm '
-                     f'track={res.max_tracking_error * 1e3:.1f}mrad')
+                     f'track={res.max_tracking_error * 1e3:.1f}mrad'
+                     + (f" world {self.world_record['seed']}" if self.world_record else ''))
         else:
             log.info(f'motion done in {res.duration:.2f} s sim, max tracking error '
                      f'{res.max_tracking_error * 1e3:.2f} mrad')
@@ -183,6 +214,7 @@ class SimNode(Node):
 def main(args=None):
     rclpy.init(args=args)
     node = None
+    code = 0
     try:
         node = SimNode()
         executor = MultiThreadedExecutor(num_threads=4)
@@ -190,11 +222,16 @@ def main(args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ScenarioError, RandomizeError) as exc:   # a bad scenario or randomised-world parameter
+        sys.stderr.write(f'bottleflip_sim: {exc}\n')
+        code = 2
     finally:
         if node is not None:
             node.shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
+    if code:
+        sys.exit(code)
 
 
 if __name__ == '__main__':

@@ -169,13 +169,16 @@ class SimServer:
                  gui: bool = False, rate: float = 0.0, seed: int = 0,
                  on_job_error: Callable[[str], None] | None = None,
                  on_step_error: Callable[[Exception], None] | None = None,
-                 lease_s: float = DEFAULT_LEASE_S):
-        self.sc = scenario
+                 lease_s: float = DEFAULT_LEASE_S, world_scenario: Scenario | None = None):
+        self.sc = scenario           # the nominal model (what the arm's controller is told)
+        # world_scenario: the simulated world's own truth when it differs from
+        # the nominal model (world_randomizer.draw_world); None = the nominal.
         self.rate = float(rate)
         self.owners = SceneOwnership(lease_s)
         self._job_owner = None       # owner of the execution running on the physics thread
         self._stop_reason = None     # set: the running execution stops at its next step
-        self.world = World(scenario, gui=gui, rate=self.rate, seed=seed)
+        self.world = World(world_scenario or scenario, gui=gui, rate=self.rate, seed=seed,
+                           model_scenario=scenario)
         self.schedule = StreamSchedule(periods)
         self.publish = publish
         self.physics = PhysicsThread(self.world, self.rate, expected=(WorldError, JobAborted),

@@ -27,6 +27,7 @@ from bottleflip_core.camera_model import CameraModel
 from bottleflip_core.robot_model import CAMERA_FRAME
 from bottleflip_core.scenario import Scenario
 from bottleflip_core.trajectory import JointTrajectoryData, TrajectoryError
+from bottleflip_sim import bodies
 from bottleflip_sim.camera import render
 from bottleflip_sim.execution import (ExecutionResult, StopRequest, TrajectoryRun, check_gripper_events,
                                       check_trajectory, sample_dense)
@@ -35,6 +36,9 @@ from bottleflip_sim.placement import WorldError
 from bottleflip_sim.scene import Scene
 
 __all__ = ['World', 'WorldError', 'ExecutionResult', 'sample_dense']
+
+# Joint friction is Coulomb, smoothed as f tanh(qd / JOINT_FRICTION_V) (rad/s).
+JOINT_FRICTION_V = 0.01
 
 
 class World(Scene):
@@ -45,8 +49,17 @@ class World(Scene):
     after every physics step (publishers, recorders)."""
 
     def __init__(self, scenario: Scenario | None = None, gui: bool = False,
-                 rate: float | None = None, seed: int = 0):
+                 rate: float | None = None, seed: int = 0, model_scenario: Scenario | None = None):
         super().__init__(scenario, gui)
+        # What the arm's own controller is told about its load (the user's
+        # bottle data, as on a real robot): the nominal model when the world
+        # itself differs from it (world_randomizer), else the world's bottle.
+        self.model_sc = model_scenario if model_scenario is not None else self.sc
+        sim = self.sc.sim
+        self.joint_friction = np.asarray(sim.joint_friction_nm, float)
+        self.actuation_delay_steps = int(round(float(sim.actuation_delay_s) / self.dt))
+        self._tau_queue = []
+        self.gripper.open_delay_steps = int(round(float(sim.gripper_open_delay_s) / self.dt))
         self.rate = float(self.sc.sim.rate if rate is None else rate)
         self.step_hooks = []
         # Set from any thread to end the running execute at its next step (execution.StopRequest).
@@ -63,6 +76,7 @@ class World(Scene):
         throw's outcome."""
         info = super().reset(bottle_pose=bottle_pose, randomize=randomize, target_xyz=target_xyz, seed=seed)
         self._last_outcome = None
+        self._tau_queue = []
         return info
 
     # ---- stepping --------------------------------------------------------------------
@@ -97,13 +111,31 @@ class World(Scene):
         qf = np.array([st[7][0], st[8][0]])
         qdf = np.array([st[7][1], st[8][1]])
         out = self.controller.compute(q, qd, q_ref, qd_ref, qdd_ref, qf, qdf)
-        self.controller.apply(out.tau)
+        self.controller.apply(self._actuated(out.tau, qd))
+        if self.water_damping is not None:
+            bodies.apply_water_damping(self.client, self.bottle, self.water_damping)
+        self.gripper.tick()
         p.stepSimulation(physicsClientId=self.client)
         self.t += self.dt
         for hook in list(self.step_hooks):
             hook(self)
         self._pace()
         return q, out
+
+    def _actuated(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The torque that reaches the joints this step: the commanded one
+        `actuation_delay_steps` steps late (the first steps after a reset get
+        the oldest command), minus the joints' Coulomb friction
+        (scenario.sim.joint_friction_nm, smoothed over +-JOINT_FRICTION_V
+        rad/s). Both zero in the default scenario: tau unchanged."""
+        if self.actuation_delay_steps > 0:
+            self._tau_queue.append(np.asarray(tau, float).copy())
+            tau = self._tau_queue[0]
+            if len(self._tau_queue) > self.actuation_delay_steps:
+                tau = self._tau_queue.pop(0)
+        if np.any(self.joint_friction):
+            tau = tau - self.joint_friction * np.tanh(qd / JOINT_FRICTION_V)
+        return tau
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps holding the arm at its last commanded position."""
@@ -115,8 +147,9 @@ class World(Scene):
     def nominal_payload(self) -> tuple[float, np.ndarray, np.ndarray]:
         """Bottle as a payload at the nominal cap grasp (TCP at z_B = cap top
         - 10 mm, z_B = -z_G): (mass kg, COM in G m, inertia about the COM in G
-        axes kg m^2), for the controller's load data."""
-        b = self.sc.bottle
+        axes kg m^2), for the controller's load data (of the model scenario:
+        what the robot's user told it, not the world's truth)."""
+        b = self.model_sc.bottle
         z_tcp_B = float(b.cap_z_m) + float(b.cap_length_m) / 2.0 - 0.01
         p_G_com = np.array([0.0, 0.0, z_tcp_B - float(b.com_z_m)])
         R_GB = np.diag([1.0, -1.0, -1.0])
