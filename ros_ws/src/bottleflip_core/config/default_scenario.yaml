@@ -68,15 +68,16 @@ bottle:                     # half-filled 0.5 l bottle (DESIGN.md)
   random_xy_offset_m: 0.05  # uniform in [-a, a] around the platform centre
   random_yaw_rad: 3.14159
   # The water, in the simulator only (planner and perception always use the
-  # rigid totals above). rigid: part of the one rigid body. slosh: a separate
-  # point mass on a damped prismatic joint along the bottle axis, free between
-  # settled low (column from the base) and pressed against the shoulder (column
-  # under the neck); mass = density x body-cylinder volume x fill. The totals
-  # above stay the whole bottle's with the water settled: the shell gets the
-  # rest (bottleflip_sim/slosh.py; docs/ARCHITECTURE.md "Water that moves").
+  # rigid totals above). rigid: part of the one rigid body. slosh: the part of
+  # the water column above the bottle's COM (spin pushes it away from the COM)
+  # is a separate point mass on a damped prismatic joint along the bottle
+  # axis, free between settled low and pressed against the shoulder; water
+  # mass = density x body-cylinder volume x fill. The totals above stay the
+  # whole bottle's with the water settled: the shell gets the rest
+  # (bottleflip_sim/slosh.py; docs/ARCHITECTURE.md "Water that moves").
   water:
     model: rigid            # rigid | slosh
-    fill_fraction: 0.5      # of the body cylinder's volume (0.5: 0.198 kg of water)
+    fill_fraction: 0.5      # of the body cylinder's volume (0.5: 0.198 kg of water, 0.113 kg of it sliding)
     density_kg_m3: 1000.0
     # water mass / viscous coefficient: a column 7 cm short of the top falls
     # through it in ~0.15 s, like water running down a flipped bottle.

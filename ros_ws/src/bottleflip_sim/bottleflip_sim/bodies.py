@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 from bottleflip_core.rotations import quat_from_R
-from bottleflip_sim.slosh import WATER_LINK_INERTIA, split_mass
+from bottleflip_sim.slosh import WATER_LINK_INERTIA, slides, split_mass
 
 WATER_LINK = 0          # link index of the water in a sloshing bottle (slosh.py)
 
@@ -47,7 +47,7 @@ def create_bottle(client: int, scenario, pos_W, quat_W_xyzw=(0.0, 0.0, 0.0, 1.0)
     vis = p.createVisualShapeArray(shapeTypes=shapes, radii=radii, lengths=lengths,
                                    visualFramePositions=frames,
                                    physicsClientId=client)
-    slosh = b.water.model == 'slosh'
+    slosh = b.water.model == 'slosh' and slides(split_mass(b))
     if slosh:
         # Shell = base (every shape), water = a shapeless link on a prismatic
         # joint along z_B, its link frame at the settled water COM (s = 0).

@@ -34,16 +34,30 @@ def _X(p_W, R=np.eye(3)):
 def test_split_keeps_the_rigid_totals(fill):
     b = load_scenario(overrides={'bottle': {'water': {'model': 'slosh', 'fill_fraction': fill}}}).bottle
     s = split_mass(b)
-    # water = density x body cylinder x fill: 0.5 -> 0.198 kg
-    assert s.m_water == pytest.approx(1000 * np.pi * 0.03 ** 2 * 0.14 * fill, rel=1e-12)
+    # water = density x body cylinder x fill: 0.5 -> 0.198 kg, a column of h = fill x 0.14 m
+    h = 0.14 * fill
+    assert s.water_total_kg == pytest.approx(1000 * np.pi * 0.03 ** 2 * h, rel=1e-12)
+    # only the column above the 0.03 m COM slides; its COM halfway between the COM and the top
+    assert s.m_water == pytest.approx(s.water_total_kg * (h - 0.03) / h, rel=1e-12)
+    assert s.water_rest_z == pytest.approx(0.5 * (0.03 + h))
     assert s.m_shell + s.m_water == pytest.approx(b.mass_kg, abs=1e-12)
     assert s.com_z(0.0) == pytest.approx(b.com_z_m, abs=1e-12)          # rest COM = rigid COM
     assert s.transverse_inertia(0.0) == pytest.approx(b.inertia_com_kg_m2[0], rel=1e-9)
-    assert s.water_rest_z == pytest.approx(0.5 * fill * 0.14)             # half the settled column
     assert s.travel_m == pytest.approx(0.14 * (1 - fill))                # up to the shoulder
     # water moved up raises the COM and, past the COM, the inertia
-    assert s.com_z(s.travel_m) > s.com_z(0.0) + 0.01
-    assert s.transverse_inertia(s.travel_m) > 1.1 * s.transverse_inertia(0.0)
+    assert s.com_z(s.travel_m) > s.com_z(0.0) + 0.005
+    assert s.transverse_inertia(s.travel_m) > 1.05 * s.transverse_inertia(0.0)
+
+
+def test_a_column_below_the_com_has_nothing_to_slide_and_the_bottle_is_rigid():
+    sc = load_scenario(overrides={'bottle': {'water': {'model': 'slosh', 'fill_fraction': 0.2}}})
+    assert 0.14 * 0.2 < sc.bottle.com_z_m
+    assert split_mass(sc.bottle).m_water == 0.0
+    w = World(sc, rate=0.0)
+    try:
+        assert not bodies.is_sloshing(w.client, w.bottle) and np.isnan(w.water_state()[0])
+    finally:
+        w.close()
 
 
 def test_world_bottle_has_the_rigid_mass_and_rest_com(world):
