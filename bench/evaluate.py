@@ -69,7 +69,7 @@ def run_inprocess(args, tasks):
     setup = engines.make_setup(args.profile, args.scenario, args.video_dir,
                                nice=0 if args.scheduler else 5,   # never renice a user's cluster
                                planner_config_path=args.planner_config,
-                               randomize=args.randomize_spec)
+                               randomize=args.randomize_spec, identify_payload=args.identify_payload)
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
@@ -184,6 +184,9 @@ def main(argv=None):
                     help='--randomize-world: water fill fraction range (default 0.3 0.7)')
     ap.add_argument('--water-model', choices=['slosh', 'rigid'], default='slosh',
                     help='--randomize-world: the water model the drawn fill applies to')
+    ap.add_argument('--identify-payload', action='store_true',
+                    help='in-process: after the lift, identify the bottle mass and COM height from the joint '
+                         'torque sensors in three wrist orientations and plan the throw with them')
     ap.add_argument('--randomize-only', nargs='+', default=[], metavar='QUANTITY',
                     help='--randomize-world: draw only these quantities (the rest nominal): '
                          'mass com inertia fill pad_friction platform_friction restitution '
@@ -197,6 +200,8 @@ def main(argv=None):
         ap.error('--scheduler needs --engine dask')
     if args.engine == 'dask' and args.mode != 'inprocess':
         ap.error('--engine dask runs in-process throws (--mode inprocess)')
+    if args.identify_payload and args.mode != 'inprocess':
+        ap.error('--identify-payload runs in-process throws')
     if args.planner_config and args.mode != 'inprocess':
         ap.error('--planner-config applies to in-process throws (start the planner node with planner_config)')
     if args.retries < 0:
@@ -231,6 +236,8 @@ def main(argv=None):
         summary['randomize_world'] = dict(args.randomize_spec, throws_per_world=args.throws_per_world,
                                           worlds=sorted({t.world_seed for t in tasks}))
         summary['per_world'] = campaign.per_world_summary(records)
+    if args.identify_payload:
+        summary['payload_identification'] = campaign.identification_summary(records)
     summary.update(mode=args.mode, engine=args.engine, scheduler=args.scheduler or None,
                    planner_config=args.planner_config or None, workers=args.workers, seed=args.seed, region=region,
                    wall_time_total_s=time.time() - t0, command=' '.join(['python', 'bench/evaluate.py'] + (argv or sys.argv[1:])))

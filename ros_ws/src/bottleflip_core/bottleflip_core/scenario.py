@@ -448,10 +448,11 @@ class SimSpec(_Section):
     joint_friction_nm: tuple[float, ...] = _vector(7)   # Coulomb friction of each arm joint, N m
     actuation_delay_s: float           # arm torque applied this long after it is computed, s
     gripper_open_delay_s: float        # open command -> fingers start to open, s
+    torque_sensor_noise_nm: float      # sigma of each measured arm joint torque sample, N m
 
     def _check(self) -> None:
         self._positive('physics_rate_hz')
-        for name in ('actuation_delay_s', 'gripper_open_delay_s'):
+        for name in ('actuation_delay_s', 'gripper_open_delay_s', 'torque_sensor_noise_nm'):
             if getattr(self, name) < 0:
                 raise ScenarioError.at(name, f'must be >= 0, got {getattr(self, name)!r}')
         for i, v in enumerate(self.joint_friction_nm):

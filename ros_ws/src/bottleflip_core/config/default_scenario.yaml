@@ -139,6 +139,10 @@ sim:
   joint_friction_nm: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # Coulomb friction per arm joint
   actuation_delay_s: 0.0     # arm torque applied this long after it is computed (whole physics steps)
   gripper_open_delay_s: 0.0  # open command -> fingers start moving
+  # The arm's joint torque sensors (the iiwa has one in every joint): the
+  # torque each joint applies, plus Gaussian noise of this sigma per sample
+  # (/joint_states effort; payload identification).
+  torque_sensor_noise_nm: 0.1
 
 success:
   upright_tolerance_deg: 10.0

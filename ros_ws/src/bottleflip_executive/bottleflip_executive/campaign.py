@@ -235,6 +235,19 @@ def per_world_summary(records: list) -> list:
     return [worlds[k] for k in sorted(worlds)]
 
 
+def identification_summary(records: list) -> dict:
+    """Payload identification errors (estimate - world truth) over the records
+    that have one: mass (kg) and COM height (m), median |error|, p95 |error|, mean."""
+    out = {}
+    for k in ('mass_error_kg', 'com_z_error_m'):
+        v = np.array([r['payload_estimate'][k] for r in records if r.get('payload_estimate')], float)
+        out[k] = None if not len(v) else {'n': int(len(v)), 'mean': float(v.mean()),
+                                          'median_abs': float(np.median(np.abs(v))),
+                                          'p95_abs': float(np.percentile(np.abs(v), 95)),
+                                          'max_abs': float(np.abs(v).max())}
+    return out
+
+
 def _dig(r, keys):
     for k in keys:
         if not isinstance(r, dict):

@@ -77,9 +77,11 @@ class WorkerSetup:
     nice: int = 0            # niceness increment of a worker process (once per process)
     planner_overrides: dict = field(default_factory=dict)   # merged over bottleflip_planner's planner.yaml
     randomize: dict = field(default_factory=dict)   # world_randomizer.RandomizeSpec.to_dict() of seeded tasks
+    identify_payload: bool = False   # identify the held bottle from joint torques, plan with it
 
     def key(self) -> str:
-        return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides], sort_keys=True)
+        return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides, self.identify_payload],
+                          sort_keys=True)
 
 
 def _read_mapping(path: str, error) -> dict:
@@ -92,7 +94,8 @@ def _read_mapping(path: str, error) -> dict:
 
 
 def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', nice: int = 0,
-               planner_config_path: str = '', randomize: dict | None = None) -> WorkerSetup:
+               planner_config_path: str = '', randomize: dict | None = None,
+               identify_payload: bool = False) -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -109,7 +112,8 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
         from bottleflip_sim.world_randomizer import RandomizeSpec
         randomize = RandomizeSpec.from_dict(randomize).to_dict()     # checked here, before any worker starts
     setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
-                        planner_overrides=planner, randomize=randomize or {})
+                        planner_overrides=planner, randomize=randomize or {},
+                        identify_payload=bool(identify_payload))
     load_setup_scenario(setup)
     return setup
 
@@ -147,7 +151,8 @@ def worker_backend(setup: WorkerSetup):
     if backend is None:
         from bottleflip_executive.inprocess_backend import InProcessBackend
         backend = _backends[key] = InProcessBackend(load_setup_scenario(setup),
-                                                    planner_config=load_setup_planner_config(setup))
+                                                    planner_config=load_setup_planner_config(setup),
+                                                    identify_payload=setup.identify_payload)
     return backend
 
 
@@ -170,6 +175,13 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
         rec['cpu_time_s'] = time.process_time() - cpu0    # this worker process's CPU time for the throw
         if world_rec is not None:
             rec['world'] = world_rec       # the randomised world's truth (evaluation only)
+        est = backend.last.get('payload_estimate')
+        if est is not None:
+            truth = backend.world.sc.bottle      # evaluation only: the estimate never saw it
+            rec['payload_estimate'] = dict(est.to_dict(), true_mass_kg=float(truth.mass_kg),
+                                           true_com_z_m=float(truth.com_z_m),
+                                           mass_error_kg=est.mass_kg - float(truth.mass_kg),
+                                           com_z_error_m=est.com_z_B_m - float(truth.com_z_m))
     finally:
         if recorder is not None:
             recorder.detach()

@@ -12,11 +12,15 @@ import numpy as np
 from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.camera_pose import CameraPoseFromJoints
 from bottleflip_perception.cap_detector import detect_cap, load_detector_params
-from bottleflip_core.scenario import FINGER_JOINT_NAMES, Scenario
+from bottleflip_core.robot_model import pinocchio_model
+from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario
 from bottleflip_sim.world import World
 
 from bottleflip_core.targets import TargetError
 from bottleflip_planner.grasp import GraspInfeasible, plan_grasp
+from bottleflip_planner.kinematics.joint_move import joint_move
+from bottleflip_planner.payload_id import (IdentificationError, PayloadEstimate, TorqueModel, hold_poses,
+                                           identify)
 from bottleflip_planner.planner_config import PlannerConfig
 from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
@@ -25,14 +29,24 @@ from bottleflip_executive.throw_steps import observation_move
 # With the fingers closed on nothing the pads meet at the centre line; on the
 # 20 mm cap each pad stops ~10 mm out. Below this the grasp missed.
 MIN_GRIP_FINGER_M = 0.004
+# Payload identification: hold moves at this share of the joint limits, then
+# settle, then average the torque sensors (1 kHz) over the sample window (s).
+HOLD_MOVE_FRACTION = 0.3
+HOLD_SETTLE_S = 0.3
+HOLD_SAMPLE_S = 0.3
 
 
 class InProcessBackend:
     """Backend of throw_sequence.run_throw on a World in this process."""
 
     def __init__(self, scenario: Scenario, world: World | None = None, gui: bool = False,
-                 planner_config: PlannerConfig | None = None):
+                 planner_config: PlannerConfig | None = None, identify_payload: bool = False):
         self.sc = scenario           # the nominal model: planner, perception, executive
+        # identify_payload: after the lift, hold the bottle still in three wrist
+        # orientations, identify its mass and COM height from the joint torque
+        # sensors (planner payload_id.py) and plan the throw with them.
+        self.identify = bool(identify_payload)
+        self._torque_model = None
         self.gui = gui
         self.world = world or World(scenario, gui=gui)
         self.world_seed = None       # the randomised world in use (None: the nominal world)
@@ -112,11 +126,58 @@ class InProcessBackend:
         fingers = [q[names.index(j)] for j in FINGER_JOINT_NAMES]
         if min(fingers) < MIN_GRIP_FINGER_M:
             raise PhaseFailed('grasp', f'fingers closed to {min(fingers) * 1e3:.1f} mm: the grasp missed the cap')
+        if self.identify:
+            self.identify_payload(g.X_GB)
+
+    def identify_payload(self, X_GB) -> PayloadEstimate:
+        """Hold the bottle still in the wrist orientations of
+        payload_id.hold_poses (joint 6 tilted 0, +-0.45 rad from the pose after
+        the lift), average the joint torque sensors over HOLD_SAMPLE_S in each,
+        come back, and identify mass and COM height (payload_id.identify);
+        the throw is then planned with them. PhaseFailed('grasp') if a hold
+        move fails or the estimate is degenerate."""
+        w = self.world
+        if self._torque_model is None:
+            self._torque_model = TorqueModel(pinocchio_model(self.sc, fingers_m=None))
+        q_lift = w.arm_state()[0].copy()
+        samples = []
+        for q_goal in hold_poses(q_lift, w.q_lower, w.q_upper) + [q_lift]:
+            tr = joint_move(ARM_JOINT_NAMES, w.arm_state()[0], q_goal, self.sc.velocity_limits,
+                            self.sc.acceleration_limits, limit_fraction=HOLD_MOVE_FRACTION)
+            r = w.execute(tr, [], is_throw=False)
+            if not r.success:
+                raise PhaseFailed('grasp', f'payload identification: hold move failed: {r.message}')
+            if len(samples) == 3:
+                break                                       # back at the lift pose
+            w.step(int(HOLD_SETTLE_S / w.dt))
+            taus, qs, qfs = [], [], []
+            for _ in range(int(HOLD_SAMPLE_S / w.dt)):
+                w.step()
+                names, q, _, eff = w.joint_state()
+                taus.append(eff[:7])
+                qs.append(q[:7])
+                qfs.append(q[7:9])
+            samples.append((np.mean(qs, axis=0), np.mean(qfs, axis=0), np.mean(taus, axis=0)))
+        try:
+            est = identify(self._torque_model, samples, X_GB)
+        except IdentificationError as e:
+            raise PhaseFailed('grasp', f'payload identification: {e}') from None
+        self.last['payload_estimate'] = est
+        return est
+
+    def plan_scenario(self) -> Scenario:
+        """The scenario the throw is planned with: the nominal one, with the
+        identified bottle mass and COM height when identify_payload is on."""
+        est = self.last.get('payload_estimate')
+        if est is None:
+            return self.sc
+        return self.sc.with_overrides({'bottle': {'mass_kg': round(est.mass_kg, 4),
+                                                  'com_z_m': round(est.com_z_B_m, 5)}})
 
     def plan_throw(self, p_W_target, flips, q_start, X_GB):
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
         try:
-            plan = plan_throw(self.sc, p, flips, q_start, X_GB, self.planner_config)
+            plan = plan_throw(self.plan_scenario(), p, flips, q_start, X_GB, self.planner_config)
         except (TargetError, ThrowInfeasible) as e:
             raise PhaseFailed('plan_throw', str(e)) from None
         self.last['throw_plan'] = plan

@@ -77,6 +77,9 @@ class World(Scene):
         info = super().reset(bottle_pose=bottle_pose, randomize=randomize, target_xyz=target_xyz, seed=seed)
         self._last_outcome = None
         self._tau_queue = []
+        self.tau_applied = np.zeros(7)
+        # Torque sensor noise: its own generator (the scene's rng keeps the camera noise's sequence).
+        self._torque_rng = np.random.default_rng([info['seed'], 1])
         return info
 
     # ---- stepping --------------------------------------------------------------------
@@ -111,7 +114,8 @@ class World(Scene):
         qf = np.array([st[7][0], st[8][0]])
         qdf = np.array([st[7][1], st[8][1]])
         out = self.controller.compute(q, qd, q_ref, qd_ref, qdd_ref, qf, qdf)
-        self.controller.apply(self._actuated(out.tau, qd))
+        self.tau_applied = self._actuated(out.tau, qd)
+        self.controller.apply(self.tau_applied)
         if self.water_damping is not None:
             bodies.apply_water_damping(self.client, self.bottle, self.water_damping)
         self.gripper.tick()
@@ -136,6 +140,22 @@ class World(Scene):
         if np.any(self.joint_friction):
             tau = tau - self.joint_friction * np.tanh(qd / JOINT_FRICTION_V)
         return tau
+
+    def measured_joint_torques(self) -> np.ndarray:
+        """The arm's joint torque sensors now (N m, ARM_JOINT_NAMES order):
+        the torque each joint applied in the last step (after actuation delay
+        and joint friction) plus Gaussian noise of scenario.sim.torque_sensor_noise_nm."""
+        sigma = float(self.sc.sim.torque_sensor_noise_nm)
+        return self.tau_applied + (self._torque_rng.normal(0.0, sigma, 7) if sigma > 0 else 0.0)
+
+    def joint_state(self):
+        """(names, q, qd, effort) of the 7 arm + 2 finger joints (rad | m, rad/s
+        | m/s, N m | N); the arm's effort is its torque sensors'
+        (measured_joint_torques)."""
+        names, q, qd, effort = super().joint_state()
+        effort = effort.copy()
+        effort[:7] = self.measured_joint_torques()
+        return names, q, qd, effort
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps holding the arm at its last commanded position."""

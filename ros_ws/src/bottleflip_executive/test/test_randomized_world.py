@@ -1,0 +1,78 @@
+"""Randomised worlds in the in-process backend and campaign records, and the
+payload identification after the lift: the simulated world changes, the
+planner's scenario does not; the estimate is compared with the world's truth
+(which only the test reads). Bounds next to each assertion."""
+import numpy as np
+import pytest
+
+from bottleflip_core.scenario import load_scenario
+from bottleflip_executive import campaign
+from bottleflip_executive import campaign_engines as engines
+from bottleflip_executive.inprocess_backend import InProcessBackend
+from bottleflip_executive.throw_sequence import ThrowRequest
+from bottleflip_sim.world_randomizer import RandomizeError, RandomizeSpec, draw_world
+
+
+def test_use_world_changes_only_the_simulated_world():
+    nominal = load_scenario()
+    be = InProcessBackend(nominal)
+    try:
+        rec = be.use_world(5)
+        truth, rec2 = draw_world(nominal, 5)
+        assert be.world.sc == truth and be.sc == nominal          # planner side untouched
+        assert rec['seed'] == 5 and rec['bottle_mass_kg'] == rec2['bottle_mass_kg']
+        assert be.world.model_sc == nominal                       # the arm is told the nominal load
+        w = be.world
+        assert be.use_world(5) is rec and be.world is w           # same world: not rebuilt
+        assert be.use_world(5, RandomizeSpec(only=('mass',)))['quantities'] == ['mass']
+        assert be.use_world(None) is None and be.world.sc == nominal
+    finally:
+        be.world.close()
+
+
+def test_setup_checks_the_spec_before_any_worker():
+    with pytest.raises(RandomizeError, match='colour'):
+        engines.make_setup(randomize={'only': ['colour']})
+    s = engines.make_setup(randomize={'only': ['com'], 'fill_range': [0.4, 0.6]}, identify_payload=True)
+    assert s.randomize == {'only': ['com'], 'fill_range': [0.4, 0.6], 'water_model': 'slosh'}
+    assert s.identify_payload and s.key() != engines.make_setup().key()
+
+
+def test_per_world_and_identification_summaries():
+    recs = [{'success': True, 'world': {'seed': 2, 'bottle_mass_kg': 0.5, 'overrides': {}},
+             'payload_estimate': {'mass_error_kg': 0.001, 'com_z_error_m': -0.002}},
+            {'success': False, 'failure_reason': 'fell_over', 'world': {'seed': 2, 'bottle_mass_kg': 0.5},
+             'payload_estimate': {'mass_error_kg': -0.003, 'com_z_error_m': 0.001}},
+            {'success': True, 'world': {'seed': 1, 'bottle_mass_kg': 0.52}}]
+    pw = campaign.per_world_summary(recs)
+    assert [w['seed'] for w in pw] == [1, 2]
+    assert pw[1]['throws'] == 2 and pw[1]['successes'] == 1 and pw[1]['failure_reasons'] == {'fell_over': 1}
+    assert pw[1]['drawn'] == {'bottle_mass_kg': 0.5}
+    s = campaign.identification_summary(recs)
+    assert s['mass_error_kg']['n'] == 2 and s['mass_error_kg']['max_abs'] == pytest.approx(0.003)
+    assert s['com_z_error_m']['median_abs'] == pytest.approx(0.0015)
+
+
+def test_identification_after_the_lift_finds_the_worlds_bottle():
+    """A randomised world (mass, COM height, water): grasp, lift, hold in three
+    wrist orientations; the estimate from the joint torque sensors (noise
+    0.1 N m per sample) against the world's truth."""
+    nominal = load_scenario()
+    be = InProcessBackend(nominal, identify_payload=True)
+    try:
+        rec = be.use_world(6, RandomizeSpec(only=('mass', 'com', 'fill')))
+        be.reset(ThrowRequest(p_W_target=None, flips=1, reset_scene=True, randomize_bottle=True, seed=3))
+        be.move_to_observe()
+        cap = be.perceive()
+        assert cap.ok
+        be.execute_grasp(be.plan_grasp(cap, be.current_q()))
+        est = be.last['payload_estimate']
+        assert est.mass_kg == pytest.approx(rec['bottle_mass_kg'], abs=3e-3)      # within 3 g
+        # COM height on the axis through the planned grasp: within 4 mm (the
+        # real grasp sits ~2 mm off the planned one)
+        assert est.com_z_B_m == pytest.approx(rec['bottle_com_z_m'], abs=4e-3)
+        sc = be.plan_scenario()
+        assert sc.bottle.mass_kg == pytest.approx(est.mass_kg, abs=1e-4) and sc != nominal
+        assert np.allclose(be.current_q(), be.last['grasp_plan'].q_post_grasp, atol=2e-3)   # back at the lift pose
+    finally:
+        be.world.close()
