@@ -6,6 +6,7 @@ flight: the planned release of a 2.1 m throw), per fill fraction, against
 the rigid bottle's |w| T. Prints a table, writes bench/results/slosh_rotation_loss.json.
 
     python bench/bench_slosh.py [--fills 0.3 0.4 0.5 0.6 0.7] [--omega 6.9] [--flight 0.77]
+                                [--damping-times 0.01 0.05 0.2]
 """
 from __future__ import annotations
 
@@ -26,8 +27,9 @@ from bottleflip_sim.world import World
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results', 'slosh_rotation_loss.json')
 
 
-def flight(fill: float, omega: float, t_flight: float) -> dict:
-    sc = load_scenario(overrides={'bottle': {'water': {'model': 'slosh', 'fill_fraction': fill}}})
+def flight(fill: float, omega: float, t_flight: float, damping_time_s: float = 0.05) -> dict:
+    sc = load_scenario(overrides={'bottle': {'water': {'model': 'slosh', 'fill_fraction': fill,
+                                                       'damping_time_s': damping_time_s}}})
     w = World(sc)
     try:
         z = np.array([-0.488, -0.16, 0.858])
@@ -49,7 +51,7 @@ def flight(fill: float, omega: float, t_flight: float) -> dict:
             R_prev = R
             s_max = max(s_max, w.water_state()[0] if not math.isnan(w.water_state()[0]) else 0.0)
         sp = split_mass(sc.bottle)
-        return {'fill': fill, 'water_kg': sp.water_total_kg, 'sliding_kg': sp.m_water,
+        return {'fill': fill, 'damping_time_s': damping_time_s, 'water_kg': sp.water_total_kg, 'sliding_kg': sp.m_water,
                 'rotation_deg': math.degrees(angle), 'rigid_deg': math.degrees(omega * t_flight),
                 'loss_deg': math.degrees(omega * t_flight - angle),
                 'omega_end_rad_s': float(np.linalg.norm(w.bottle_state().w_WB)), 'water_travel_max_m': s_max}
@@ -62,12 +64,14 @@ def main(argv=None):
     ap.add_argument('--fills', type=float, nargs='+', default=[0.3, 0.4, 0.5, 0.6, 0.7])
     ap.add_argument('--omega', type=float, default=6.9)
     ap.add_argument('--flight', type=float, default=0.77)
+    ap.add_argument('--damping-times', type=float, nargs='+', default=[0.05],
+                    help='bottle.water.damping_time_s values (s; the scenario default is 0.05)')
     ap.add_argument('--out', default=OUT)
     args = ap.parse_args(argv)
-    rows = [flight(f, args.omega, args.flight) for f in args.fills]
-    print(f"{'fill':>5} {'water kg':>9} {'sliding kg':>10} {'rotation deg':>12} {'loss deg':>9} {'w end':>6} {'travel mm':>9}")
+    rows = [flight(f, args.omega, args.flight, tau) for tau in args.damping_times for f in args.fills]
+    print(f"{'tau s':>5} {'fill':>5} {'water kg':>9} {'sliding kg':>10} {'rotation deg':>12} {'loss deg':>9} {'w end':>6} {'travel mm':>9}")
     for r in rows:
-        print(f"{r['fill']:5.2f} {r['water_kg']:9.3f} {r['sliding_kg']:10.3f} {r['rotation_deg']:12.1f} "
+        print(f"{r['damping_time_s']:5.2f} {r['fill']:5.2f} {r['water_kg']:9.3f} {r['sliding_kg']:10.3f} {r['rotation_deg']:12.1f} "
               f"{r['loss_deg']:9.1f} {r['omega_end_rad_s']:6.2f} {r['water_travel_max_m'] * 1e3:9.1f}")
     with open(args.out, 'w') as f:
         json.dump({'command': ' '.join(['python', 'bench/bench_slosh.py'] + (argv or sys.argv[1:])),
