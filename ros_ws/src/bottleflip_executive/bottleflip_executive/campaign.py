@@ -217,6 +217,38 @@ def summarize(records: list) -> dict:
     }
 
 
+def per_world_summary(records: list) -> list:
+    """Per randomised world (records with a 'world'): its seed, throws,
+    successes, failure reasons and drawn values, in world-seed order."""
+    worlds: dict = {}
+    for r in records:
+        w = r.get('world')
+        if not w:
+            continue
+        e = worlds.setdefault(w['seed'], {'seed': w['seed'], 'throws': 0, 'successes': 0, 'failure_reasons': {},
+                                          'drawn': {k: v for k, v in w.items()
+                                                    if k not in ('seed', 'overrides', 'quantities', 'spec')}})
+        e['throws'] += 1
+        e['successes'] += bool(r.get('success'))
+        if not r.get('success'):
+            k = r.get('failure_reason') or r.get('phase') or 'unknown'
+            e['failure_reasons'][k] = e['failure_reasons'].get(k, 0) + 1
+    return [worlds[k] for k in sorted(worlds)]
+
+
+def identification_summary(records: list) -> dict:
+    """Payload identification errors (estimate - world truth) over the records
+    that have one: mass (kg) and COM height (m), median |error|, p95 |error|, mean."""
+    out = {}
+    for k in ('mass_error_kg', 'com_z_error_m'):
+        v = np.array([r['payload_estimate'][k] for r in records if r.get('payload_estimate')], float)
+        out[k] = None if not len(v) else {'n': int(len(v)), 'mean': float(v.mean()),
+                                          'median_abs': float(np.median(np.abs(v))),
+                                          'p95_abs': float(np.percentile(np.abs(v), 95)),
+                                          'max_abs': float(np.abs(v).max())}
+    return out
+
+
 def _dig(r, keys):
     for k in keys:
         if not isinstance(r, dict):
