@@ -68,6 +68,11 @@ class PlannerNode(Node):
         if self.get_parameter('robot_profile').value:
             scenario = scenario.with_profile(self.get_parameter('robot_profile').value)
         self.core = PlannerServices(scenario, config)
+        if self.core.envelope is not None:
+            self.get_logger().info(f'targets outside the measured envelope are refused before the NLP: '
+                                   f'{self.core.envelope_message}')
+        else:
+            self.get_logger().warn(self.core.envelope_message)
         if self.core.start.error:
             self.get_logger().error(f'default post-grasp configuration unavailable: {self.core.start.error}')
         if self.get_parameter('warm_up').value:

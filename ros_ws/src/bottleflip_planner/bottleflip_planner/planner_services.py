@@ -16,7 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from bottleflip_core import request_limits
-from bottleflip_core.targets import TargetError
+from bottleflip_core.targets import TargetError, check_target
+from bottleflip_planner import envelope as envelope_mod
+from bottleflip_planner.envelope import OutsideEnvelope
 from bottleflip_planner.grasp import GraspInfeasible, GraspPlan, plan_grasp
 from bottleflip_planner.planner_config import PlannerConfig
 from bottleflip_planner.release import ReleaseInfeasible, plan_release_arm
@@ -31,7 +33,30 @@ class RequestError(ValueError):
 
 
 # A request refused with a reason (answered success=false, the node keeps serving).
-REFUSALS = (RequestError, TargetError, ReleaseInfeasible, SwingInfeasible, GraspInfeasible, ThrowInfeasible)
+REFUSALS = (RequestError, TargetError, ReleaseInfeasible, SwingInfeasible, GraspInfeasible, ThrowInfeasible,
+            OutsideEnvelope)
+
+_ENVELOPES: dict = {}     # envelope key -> (EnvelopeTable or None, message)
+
+
+def envelope_for(scenario, config):
+    """(EnvelopeTable or None, message) for this scenario/profile/planner
+    settings (envelope.load_envelope, loaded once per key)."""
+    key = envelope_mod.envelope_key(scenario, config)
+    if key not in _ENVELOPES:
+        _ENVELOPES[key] = envelope_mod.load_envelope(scenario, config)
+    return _ENVELOPES[key]
+
+
+def check_envelope(scenario, config: PlannerConfig, p_W_target, flips: int) -> None:
+    """Refuse at once a target outside planner.yaml's `targets` box
+    (TargetError) or outside the measured envelope (OutsideEnvelope, naming
+    the nearest reachable distance); no-op when no table matches."""
+    p = np.asarray(p_W_target, float).reshape(3)
+    check_target(p, config.targets)
+    table, _ = envelope_for(scenario, config)
+    if table is not None:
+        table.check(p, flips)
 
 
 def check_flips(n) -> int:
@@ -72,10 +97,15 @@ def describe_throw(plan: ThrowPlan) -> str:
             f'tolerates +-{rs.release_time_tolerance * 1e3:.1f} ms / +-{rs.velocity_tolerance:.3f} m/s')
 
 
-def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int):
+def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_envelope: bool = True):
     """The release plan_throw's first attempt plans (ReleaseState, W), alone:
     the stage service /plan_release, and the executive's target check before
-    anything moves. Raises RequestError, TargetError or ReleaseInfeasible."""
+    anything moves. A target outside the measured envelope is refused before
+    the NLP (check_envelope; use_envelope=False: the NLP alone, to measure it).
+    Raises RequestError, TargetError, OutsideEnvelope or ReleaseInfeasible."""
+    flips = check_flips(flips)
+    if use_envelope:
+        check_envelope(scenario, config, p_W_target, flips)
     return plan_release_arm(scenario, p_W_target, check_flips(flips),
                             options={**config.attempts[0].release_options(),
                                      'release_residual': config.release_residual,
@@ -89,6 +119,7 @@ class PlannerServices:
         self.scenario = scenario
         self.config = config
         self.start = default_start(scenario)
+        self.envelope, self.envelope_message = envelope_for(scenario, config)
 
     def warm_up(self) -> float:
         """Plan one throw to the scenario's target from the default start (builds
@@ -101,6 +132,7 @@ class PlannerServices:
         """Release + swing to p_W_target (world, m) from q_start (7, rad; None =
         default start) holding the bottle with X_GB (4x4; None = the default grasp)."""
         flips = check_flips(flips)
+        check_envelope(self.scenario, self.config, p_W_target, flips)
         return plan_throw(self.scenario, p_W_target, flips, self._q(q_start), self._X_GB(X_GB), self.config)
 
     def plan_release(self, p_W_target, flips: int):
@@ -139,4 +171,4 @@ class PlannerServices:
 
 
 __all__ = ['PlannerServices', 'DefaultStart', 'default_start', 'check_flips', 'describe_throw',
-           'RequestError', 'REFUSALS']
+           'RequestError', 'REFUSALS', 'release_stage', 'check_envelope', 'envelope_for', 'OutsideEnvelope']

@@ -1,0 +1,249 @@
+"""The planner's envelope: per platform height and azimuth, the interval of
+target distances the release stage reaches, measured once by
+`bottleflip_planner.envelope_build` and looked up before any NLP so that a
+target outside it is refused in milliseconds, naming the nearest reachable
+distance there.
+
+No ROS import. A table holds, for each (height, azimuth) cell measured, the
+distances the release stage reached (`lo`..`hi`: the nearest and farthest
+successes) and the nearest distances beyond them where it failed
+(`lo_out`, `hi_out`; the box limit when none failed). The lookup is
+conservative, it never refuses a target the planner reached when the table
+was built, nor one between two cells that either reached:
+
+* only one-flip targets, with a height inside the table's heights and an
+  azimuth inside its azimuths, are decided; any other target goes to the NLP;
+* the cells bracketing the target (two heights x two azimuths, or fewer on a
+  grid line) are joined: the target is refused only when it is below every
+  reaching corner's `lo_out` or beyond every reaching corner's `hi_out` (or
+  no corner reached anything), i.e. outside a failure measured on every side.
+
+A table is valid only for the key it was built for (`envelope_key`: the
+scenario's robot section (profile, limits, home configuration), bottle,
+target platform size and gravity, the release options of planner.yaml's first
+attempt and the release residual, and a digest of the release planner's
+source files). A table whose key does not match is ignored (the NLP decides,
+as without a table); `load_envelope` says why.
+"""
+from __future__ import annotations
+
+import glob
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+FORMAT = 1
+PACKAGE = 'bottleflip_planner'
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+class OutsideEnvelope(ValueError):
+    """A target outside the planner's measured envelope; the message names
+    the target, the reachable interval there and the nearest reachable distance."""
+
+    def __init__(self, message: str, nearest_m: float | None):
+        super().__init__(message)
+        self.reason = message
+        self.nearest_m = nearest_m
+
+
+@dataclass
+class Cell:
+    """One (height, azimuth) cell: reached distances lo..hi (None: none
+    reached) and the nearest failures beyond them, lo_out < lo, hi_out > hi (m)."""
+
+    lo: float | None
+    hi: float | None
+    lo_out: float
+    hi_out: float
+    reached: list = field(default_factory=list)   # every distance reached (m)
+
+
+@dataclass
+class EnvelopeTable:
+    """The measured envelope of one scenario/profile/planner settings (`key`)."""
+
+    key: str
+    profile: str
+    heights_m: list
+    azimuths_deg: list
+    cells: dict                     # (height_m, azimuth_deg) -> Cell
+    meta: dict = field(default_factory=dict)
+
+    # -- lookup ------------------------------------------------------------
+    def check(self, p_W_target, flips: int = 1) -> None:
+        """Raise OutsideEnvelope when the table proves the target unreachable
+        (see the module docstring); return None when it may be reachable or
+        the table does not cover it."""
+        p = np.asarray(p_W_target, float).reshape(3)
+        if flips != 1:
+            return
+        dist = float(math.hypot(p[0], p[1]))
+        az = math.degrees(math.atan2(p[1], p[0]))
+        z = float(p[2])
+        hs = _bracket(self.heights_m, z)
+        azs = _bracket(self.azimuths_deg, az)
+        if hs is None or azs is None:
+            return
+        corners = [self.cells[(h, a)] for h in hs for a in azs]
+        reached = [c for c in corners if c.lo is not None]
+        where = f'{dist:.2f} m at azimuth {az:.0f} deg, platform height {z:.2f} m'
+        if not reached:
+            raise OutsideEnvelope(
+                f'{where}: no one-flip throw the planner reaches at that azimuth and height '
+                f'({self.profile}; {self._nearest_elsewhere(z)})', None)
+        # a corner that reached nothing failed at every distance: it widens nothing
+        lo_out = min(c.lo_out for c in reached)
+        hi_out = max(c.hi_out for c in reached)
+        lo = min(c.lo for c in reached)
+        hi = max(c.hi for c in reached)
+        if dist <= lo_out:
+            raise OutsideEnvelope(f'{where} is closer than the reachable {lo:.2f}-{hi:.2f} m there '
+                                  f'({self.profile}; nearest reachable: {lo:.2f} m)', lo)
+        if dist >= hi_out:
+            raise OutsideEnvelope(f'{where} is beyond the reachable {lo:.2f}-{hi:.2f} m there '
+                                  f'({self.profile}; nearest reachable: {hi:.2f} m)', hi)
+
+    def interval(self, height_m: float, azimuth_deg: float):
+        """(lo, hi) m reached in the cell (None, None if none), exact grid point only."""
+        c = self.cells[(height_m, azimuth_deg)]
+        return c.lo, c.hi
+
+    def _nearest_elsewhere(self, z):
+        best = None
+        for (h, a), c in self.cells.items():
+            if c.lo is not None and (best is None or abs(h - z) < abs(best[0] - z)):
+                best = (h, a, c)
+        if best is None:
+            return 'none at any height measured'
+        h, a, c = best
+        return f'nearest: {c.lo:.2f}-{c.hi:.2f} m at height {h:.2f} m, azimuth {a:.0f} deg'
+
+    # -- files ---------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {'format': FORMAT, 'key': self.key, 'profile': self.profile,
+                'heights_m': self.heights_m, 'azimuths_deg': self.azimuths_deg,
+                'cells': [{'height_m': h, 'azimuth_deg': a, 'lo': c.lo, 'hi': c.hi,
+                           'lo_out': c.lo_out, 'hi_out': c.hi_out, 'reached': c.reached}
+                          for (h, a), c in sorted(self.cells.items())],
+                'meta': self.meta}
+
+    @staticmethod
+    def from_dict(d: dict) -> 'EnvelopeTable':
+        if d.get('format') != FORMAT:
+            raise ValueError(f"envelope table format {d.get('format')!r}, expected {FORMAT}")
+        cells = {(float(c['height_m']), float(c['azimuth_deg'])):
+                 Cell(c['lo'], c['hi'], float(c['lo_out']), float(c['hi_out']), list(c.get('reached', [])))
+                 for c in d['cells']}
+        t = EnvelopeTable(d['key'], d['profile'], [float(h) for h in d['heights_m']],
+                          [float(a) for a in d['azimuths_deg']], cells, d.get('meta', {}))
+        missing = [(h, a) for h in t.heights_m for a in t.azimuths_deg if (h, a) not in cells]
+        if missing:
+            raise ValueError(f'envelope table misses cells {missing[:3]}')
+        return t
+
+    def save(self, path: str) -> str:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, 'w') as f:
+            json.dump(self.to_dict(), f, indent=1)
+        return path
+
+
+def _bracket(grid, x, tol=1e-9):
+    """The grid values bracketing x (one if x is on the grid), None outside."""
+    g = sorted(grid)
+    if x < g[0] - tol or x > g[-1] + tol:
+        return None
+    for v in g:
+        if abs(v - x) <= tol:
+            return [v]
+    for a, b in zip(g, g[1:]):
+        if a < x < b:
+            return [a, b]
+    return None
+
+
+# -- the key ---------------------------------------------------------------------
+RELEASE_SOURCES = ('arm_nlp.py', 'flight_nlp.py', 'flight.py', 'landing.py', 'reach.py', 'residual.py')
+
+
+def source_digest() -> str:
+    """Digest of the release planner's source files (a change makes tables stale)."""
+    h = hashlib.sha256()
+    for name in RELEASE_SOURCES:
+        with open(os.path.join(_HERE, 'release', name), 'rb') as f:
+            h.update(name.encode() + b'\0' + f.read())
+    h.update(open(os.path.join(_HERE, 'planner_services.py'), 'rb').read())
+    return h.hexdigest()[:16]
+
+
+def envelope_key(scenario, config) -> str:
+    """Content key of what the release stage's reach depends on (module docstring)."""
+    a0 = config.attempts[0]
+    data = {'format': FORMAT, 'robot': scenario.robot.key(), 'bottle': scenario.bottle.key(),
+            'platform': list(scenario.target_platform.size_xyz), 'gravity': scenario.sim.gravity_m_s2,
+            'release_options': {k: float(v) for k, v in sorted(a0.release_options().items())},
+            'residual': [float(v) for v in config.release_residual.as_vector()],
+            'source': source_digest()}
+    text = json.dumps(data, sort_keys=True, separators=(',', ':'))
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def packaged_dir() -> str:
+    """config/envelope of the package (installed share/, else the source tree)."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        d = os.path.join(get_package_share_directory(PACKAGE), 'config', 'envelope')
+        if os.path.isdir(d):
+            return d
+    except Exception:  # noqa: BLE001 - not installed: the source tree
+        pass
+    return os.path.join(os.path.dirname(_HERE), 'config', 'envelope')
+
+
+def cache_dir() -> str:
+    """Where tables built for other settings go: $BOTTLEFLIP_CACHE_DIR/envelope
+    (default ~/.cache/bottleflip/envelope)."""
+    base = os.environ.get('BOTTLEFLIP_CACHE_DIR') or os.path.join(os.path.expanduser('~'), '.cache',
+                                                                   'bottleflip')
+    return os.path.join(base, 'envelope')
+
+
+def load_envelope(scenario, config, directories=None):
+    """(EnvelopeTable or None, message): the table whose key matches this
+    scenario/profile/planner settings, searched in `directories` (default:
+    the packaged config/envelope, then cache_dir()). None with the reason
+    when there is none or every candidate is stale."""
+    key = envelope_key(scenario, config)
+    dirs = [packaged_dir(), cache_dir()] if directories is None else list(directories)
+    stale = []
+    for d in dirs:
+        for path in sorted(glob.glob(os.path.join(d, '*.json'))):
+            try:
+                with open(path) as f:
+                    raw = json.load(f)
+                if raw.get('profile') != scenario.profile_name:
+                    continue
+                if raw.get('key') != key:
+                    stale.append(os.path.basename(path))
+                    continue
+                return EnvelopeTable.from_dict(raw), f'envelope table {path} (key {key})'
+            except (OSError, ValueError, KeyError, TypeError) as e:
+                stale.append(f'{os.path.basename(path)} ({e})')
+    why = f'no envelope table for key {key} (profile {scenario.profile_name})'
+    if stale:
+        why += f'; stale or unreadable: {", ".join(stale)}'
+    return None, why + ': targets are checked by the release NLP alone (build one: ' \
+                       f'python bench/build_envelope.py --profile {scenario.profile_name})'
+
+
+def table_path(directory: str, scenario, key: str) -> str:
+    return os.path.join(directory, f'{scenario.profile_name}-{key}.json')
+
+
+__all__ = ['EnvelopeTable', 'Cell', 'OutsideEnvelope', 'envelope_key', 'load_envelope', 'packaged_dir',
+           'cache_dir', 'source_digest', 'table_path']

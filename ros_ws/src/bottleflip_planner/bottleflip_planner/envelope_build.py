@@ -1,0 +1,97 @@
+"""Measure the planner's envelope (bottleflip_planner.envelope): run the
+release stage (`planner_services.release_stage`, what /plan_release,
+/plan_throw's first attempt and the executive's target check solve) over a
+grid of distances per platform height and azimuth, then bisect each edge.
+
+No ROS import. Slow (an infeasible target costs a full release solve,
+4-7 s): run it from bench/build_envelope.py, not at start-up.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from bottleflip_planner.envelope import Cell, EnvelopeTable, envelope_key
+from bottleflip_planner.planner_services import REFUSALS, release_stage
+
+FAR_M = 1.0e3      # "no failure beyond": stands for +infinity in the table
+
+
+def reaches(scenario, config, distance_m, height_m, azimuth_deg) -> bool:
+    """Does the release stage plan a one-flip release to this target?"""
+    az = np.radians(azimuth_deg)
+    p = np.array([distance_m * np.cos(az), distance_m * np.sin(az), height_m])
+    try:
+        release_stage(scenario, config, p, 1, use_envelope=False)
+        return True
+    except REFUSALS:
+        return False
+
+
+def measure_cell(scenario, config, height_m, azimuth_deg, distances, refine_m=0.125,
+                 skip=None, log=None) -> Cell:
+    """One cell: the release stage at each of `distances` (ascending; those
+    for which skip(distance) is true count as failures without a solve: the
+    physical bound rules them out), then each edge bisected until the gap
+    between a success and a failure is <= refine_m."""
+    def probe(d):
+        if skip is not None and skip(d):
+            return False
+        t = time.perf_counter()
+        ok = reaches(scenario, config, d, height_m, azimuth_deg)
+        if log:
+            log(f'  z {height_m:+.2f} az {azimuth_deg:+5.0f} d {d:.3f}: {"ok" if ok else "--"} '
+                f'({time.perf_counter() - t:.1f} s)')
+        return ok
+    res = {float(d): probe(float(d)) for d in distances}
+    ok = sorted(d for d, v in res.items() if v)
+    if not ok:
+        return Cell(None, None, 0.0, FAR_M, [])
+    lo, hi = ok[0], ok[-1]
+    below = [d for d, v in res.items() if not v and d < lo]
+    above = [d for d, v in res.items() if not v and d > hi]
+    lo_out = max(below) if below else 0.0
+    hi_out = min(above) if above else FAR_M
+    if below:
+        while lo - lo_out > refine_m + 1e-9:
+            mid = round(0.5 * (lo + lo_out), 4)
+            if probe(mid):
+                lo = mid
+                ok.append(mid)
+            else:
+                lo_out = mid
+    if above:
+        while hi_out - hi > refine_m + 1e-9:
+            mid = round(0.5 * (hi + hi_out), 4)
+            if probe(mid):
+                hi = mid
+                ok.append(mid)
+            else:
+                hi_out = mid
+    return Cell(lo, hi, lo_out, hi_out, sorted(set(ok)))
+
+
+def build_envelope(scenario, config, heights_m, azimuths_deg, distances, refine_m=0.125,
+                   skip=None, log=None) -> EnvelopeTable:
+    """The table over heights x azimuths; skip(height, distance) as in
+    measure_cell. Cells are measured in order of height, then azimuth."""
+    t0 = time.perf_counter()
+    cells = {}
+    for h in heights_m:
+        for a in azimuths_deg:
+            sk = None if skip is None else (lambda d, h=h: skip(h, d))
+            cells[(float(h), float(a))] = measure_cell(scenario, config, float(h), float(a), distances,
+                                                       refine_m, sk, log)
+            if log:
+                c = cells[(float(h), float(a))]
+                log(f'{scenario.profile_name} z {h:+.2f} az {a:+5.0f}: reached {c.lo}-{c.hi} m '
+                    f'(fails at {c.lo_out} / {c.hi_out})')
+    return EnvelopeTable(envelope_key(scenario, config), scenario.profile_name,
+                         [float(h) for h in heights_m], [float(a) for a in azimuths_deg], cells,
+                         meta={'distances_m': [float(d) for d in distances], 'refine_m': refine_m,
+                               'build_time_s': time.perf_counter() - t0,
+                               'built': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())})
+
+
+__all__ = ['build_envelope', 'measure_cell', 'reaches', 'FAR_M']

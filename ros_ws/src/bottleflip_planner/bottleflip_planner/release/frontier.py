@@ -1,0 +1,426 @@
+"""The physical frontier of one-flip throws: an optimistic bound, computed
+independently of the planner's release NLPs, on whether ANY one-flip release
+state the arm can hold reaches a target.
+
+No ROS import. For a target (distance D from the base axis, platform height
+z_t, azimuth) and a robot profile it minimises r = max_i |qd_i| / qd_max_i over
+every arm configuration q (URDF position limits, no margin), joint velocity
+qd, flight time T and landing angle a, subject only to
+
+* kinematics: TCP pose and twist from q, qd (Pinocchio model of
+  bottleflip_core.robot_model, CasADi forward kinematics);
+* grasp: 'cap' = the top-down cap grasp (bottle axis z_B = -z_G, TCP on the
+  axis 0.15 m from the COM, flip axis along +-y_G, either bottle yaw) or
+  'free' = held at the cap with any orientation (z_B anywhere in the flip
+  plane, the tilt th0 a variable);
+* a planar backflip: the gripper turns about the horizontal flip axis
+  y = z x d only (d: horizontal unit from the released COM towards the
+  target), the COM moves in the vertical plane of d; the bottle flies with
+  the arm's state plus the release residual (planner.yaml, measured release
+  physics; zero by option);
+* the flight of bottleflip_planner.release.flight / the planner's landing
+  geometry: rim edge on the platform plane at T while falling,
+  a = th0 + w T + 2 pi (w < 0), total rotation |w| T within 360 +- 60 deg
+  (DESIGN.md's success bound), a within the union of the calibrated landing
+  model's stable window (landing.stable_window) for the landing state
+  (vx, vz, w), tabulated on a grid and interpolated linearly, widened by
+  WINDOW_SLACK_RAD (`window_interpolants`), settled base centre within the
+  platform footprint along d (|error| <= half width - base radius);
+* r <= 1 for "possible" (r is reported also above 1: how much more than the
+  limits a throw needs).
+
+Everything else is relaxed: accelerations, torques, the swing that must
+reach the state, grasp friction, collisions, the planner's margins. The
+search over q is multi-start local (IPOPT from random and library
+configurations, continued along distance): a missed configuration can only
+make the reported minimum too high. The problem is invariant under a turn of
+the whole scene about the base z axis (joint 1) and under the mirror y -> -y
+(joints 1, 3, 5, 7 negated); with joint 1's symmetric +-170 deg limits every
+solution at azimuth 0 gives one at every azimuth in [-170, 170] deg
+(`rotate_solution`), so the bound is computed at azimuth 0 and holds at
+every azimuth of the planner's +-90 deg box.
+
+Frames: W world (robot base, z up); G gripper TCP; B bottle. Units SI.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from bottleflip_core import robot_model as rm
+from bottleflip_planner.kinematics import CasadiKinematics
+from bottleflip_planner.release import landing
+from bottleflip_planner.release.flight import BottleParams
+
+GRASPS = ('cap', 'free')
+TWO_PI = 2.0 * math.pi
+FLIP_TOLERANCE_RAD = math.radians(60.0)      # DESIGN.md: 360 +- 60 deg per flip
+P_GB_Z_M = 0.18                               # TCP on the bottle axis at the cap grasp
+MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+# the throw-seed configurations of the planner's reach search (joint space
+# starts only; the search itself is this module's)
+from bottleflip_planner.release.reach import THROW_SEED_LIBRARY  # noqa: E402
+
+
+# Landing-state grid of the stable-window table (vx m/s, vz m/s at impact, w rad/s)
+WINDOW_GRID = (np.arange(0.0, 4.41, 0.4), np.arange(-9.0, -0.99, 0.5), np.arange(-14.0, -1.99, 1.5))
+WINDOW_SLACK_RAD = math.radians(1.5)
+NO_WINDOW = (1.5, -0.5)          # (lo, hi) rad where nothing stands: an empty window
+
+
+@functools.lru_cache(maxsize=8)
+def window_table(mass_kg, inertia, com_z_m, base_radius_m, gravity, mu) -> dict:
+    """The calibrated landing model's backflip stable window
+    (landing.stable_window, 0.5 deg steps) on WINDOW_GRID: dict(lo, hi)
+    arrays (rad) of shape (len vx, len vz, len w); NO_WINDOW where no
+    impact angle stands."""
+    params = BottleParams(mass_kg, inertia, com_z_m, base_radius_m, 0.19, gravity)
+    gx, gz, gw = WINDOW_GRID
+    lo = np.empty((len(gx), len(gz), len(gw)))
+    hi = np.empty_like(lo)
+    for i, vx in enumerate(gx):
+        for j, vz in enumerate(gz):
+            for k, w in enumerate(gw):
+                win = landing.stable_window(vx, vz, w, params, mu, lo_rad=-0.35, hi_rad=1.2,
+                                            step_rad=math.radians(0.5))
+                lo[i, j, k], hi[i, j, k] = (win[0], win[1]) if win is not None else NO_WINDOW
+    return {'lo': lo, 'hi': hi}
+
+
+def window_for(scenario) -> dict:
+    """window_table for the scenario's bottle and platform friction."""
+    b = scenario.bottle
+    return window_table(b.mass_kg, tuple(b.inertia_com_kg_m2), b.com_z_m, b.body_radius_m,
+                        scenario.sim.gravity_m_s2, b.friction)
+
+
+def window_interpolants(scenario):
+    """CasADi linear interpolants (lo, hi) of window_for over WINDOW_GRID,
+    widened by WINDOW_SLACK_RAD (optimistic between grid points)."""
+    tab = window_for(scenario)
+    grid = [list(g) for g in WINDOW_GRID]
+    # CasADi wants the first grid axis fastest: Fortran order
+    lo = ca.interpolant('win_lo', 'linear', grid, (tab['lo'] - WINDOW_SLACK_RAD).ravel(order='F'))
+    hi = ca.interpolant('win_hi', 'linear', grid, (tab['hi'] + WINDOW_SLACK_RAD).ravel(order='F'))
+    return lo, hi
+
+
+def exact_window(scenario, vx, vz, w):
+    """(lo, hi) rad of the calibrated model's stable window for one landing
+    state (None: nothing stands); the check of a bound's optimum."""
+    params = BottleParams.from_scenario(scenario)
+    win = landing.stable_window(vx, vz, w, params, scenario.bottle.friction, lo_rad=-0.35, hi_rad=1.2,
+                                step_rad=math.radians(0.5))
+    return None if win is None else (win[0], win[1])
+
+
+@dataclass
+class BoundResult:
+    """Least joint-velocity ratio r of any one-flip release to the target
+    (inf: no release found at all); possible = r <= 1. q (rad), qd (rad/s),
+    T (s), a (rad, landing angle), th0 (rad, release tilt) of the best."""
+
+    ratio: float
+    possible: bool
+    q: np.ndarray | None = None
+    qd: np.ndarray | None = None
+    T: float = math.nan
+    a: float = math.nan
+    th0: float = math.nan
+    info: dict = field(default_factory=dict)
+
+
+def _flight_expressions(p_G, R_G, lin, ang, phi, th0_free, grasp, residual, params, p_t):
+    """Symbolic release quantities (CasADi) for throw direction angle phi."""
+    d = ca.vertcat(ca.cos(phi), ca.sin(phi), 0)
+    ez = ca.DM([0, 0, 1])
+    yb = ca.vertcat(-ca.sin(phi), ca.cos(phi), 0)           # flip axis z x d
+    Lg = P_GB_Z_M - params.com_z_m
+    if grasp == 'cap':
+        zb = -R_G[:, 2]
+    else:
+        zb = ca.sin(th0_free) * d + ca.cos(th0_free) * ez
+    p_cm = p_G - Lg * zb
+    v_arm = lin + ca.cross(ang, p_cm - p_G)
+    w = ca.dot(ang, yb)
+    # the bottle flies with the held state plus the release residual (throw frame)
+    vs = ca.dot(v_arm, d) + residual[0]
+    vz = v_arm[2] + residual[1]
+    wf = w + residual[2]
+    th0 = ca.atan2(ca.dot(zb, d), zb[2])
+    h = ca.vertcat(p_t[0] - p_cm[0], p_t[1] - p_cm[1])
+    dist = h[0] * d[0] + h[1] * d[1]
+    cross = h[0] * d[1] - h[1] * d[0]
+    return dict(d=d, yb=yb, zb=zb, p_cm=p_cm, v_arm=v_arm, w=wf, vs=vs, vz=vz, th0=th0,
+                dist=dist, cross=cross)
+
+
+_SOLVERS: dict = {}
+
+
+def _solver(scenario, key):
+    if key in _SOLVERS:
+        return _SOLVERS[key]
+    grasp, residual, platform_half = key[1], key[3], key[6]
+    params = BottleParams.from_scenario(scenario)
+    model = rm.pinocchio_model(scenario)
+    kin = CasadiKinematics(model)
+    q = ca.SX.sym('q', 7)
+    qd = ca.SX.sym('qd', 7)
+    T, a, r, phi, th0f = (ca.SX.sym(n) for n in ('T', 'a', 'r', 'phi', 'th0f'))
+    D, z_t = ca.SX.sym('D'), ca.SX.sym('z_t')
+    p_t = ca.vertcat(D, 0, z_t)
+    R_G, p_G = kin.frame_pose(rm.TCP_FRAME)(q)
+    lin, ang = kin.frame_velocity(rm.TCP_FRAME)(q, qd)
+    e = _flight_expressions(p_G, R_G, lin, ang, phi, th0f, grasp, residual, params, p_t)
+    R, hc, g0 = params.base_radius_m, params.com_z_m, params.gravity_m_s2
+    s_e = e['vs'] * T - hc * ca.sin(a) + R * ca.cos(a)
+    z_e = e['p_cm'][2] + e['vz'] * T - 0.5 * g0 * T * T - hc * ca.cos(a) - R * ca.sin(a)
+    settle = landing.CALIBRATION['settle_offset_m']
+    vmax = np.asarray(scenario.velocity_limits, float)
+    g, lbg, ubg = [], [], []
+
+    def add(expr, lb, ub):
+        g.append(expr)
+        lbg.append(lb)
+        ubg.append(ub)
+    add(e['cross'], 0.0, 0.0)                                  # the target on the throw line
+    add(e['dist'], 0.05, ca.inf)                               # ... ahead of the release
+    add(ca.dot(ang, e['d']), 0.0, 0.0)                        # turning about the flip axis only
+    add(ang[2], 0.0, 0.0)
+    add(ca.dot(e['v_arm'], e['yb']), 0.0, 0.0)                # COM in the flip plane
+    if grasp == 'cap':
+        add(ca.dot(R_G[:, 1], e['d']), 0.0, 0.0)              # flip axis along +-y_G
+        add(R_G[2, 1], 0.0, 0.0)
+    add(a - (e['th0'] + e['w'] * T + TWO_PI), 0.0, 0.0)       # one backflip
+    add(-e['w'] * T, TWO_PI - FLIP_TOLERANCE_RAD, TWO_PI + FLIP_TOLERANCE_RAD)
+    add(z_e - z_t, 0.0, 0.0)                                   # rim on the platform plane
+    add(e['vz'] - g0 * T, -ca.inf, 0.0)                        # ... while falling
+    add(s_e + settle - e['dist'], -platform_half, platform_half)
+    vx_l = ca.fmin(ca.fmax(e['vs'], WINDOW_GRID[0][0]), WINDOW_GRID[0][-1])
+    vz_l = ca.fmin(ca.fmax(e['vz'] - g0 * T, WINDOW_GRID[1][0]), WINDOW_GRID[1][-1])
+    w_l = ca.fmin(ca.fmax(e['w'], WINDOW_GRID[2][0]), WINDOW_GRID[2][-1])
+    f_lo, f_hi = window_interpolants(scenario)
+    feat = ca.vertcat(vx_l, vz_l, w_l)
+    add(a - f_lo(feat), 0.0, ca.inf)                           # inside the stable window
+    add(f_hi(feat) - a, 0.0, ca.inf)
+    for i in range(7):
+        add(qd[i] / vmax[i] - r, -ca.inf, 0.0)
+        add(qd[i] / vmax[i] + r, 0.0, ca.inf)
+    x = ca.vertcat(q, qd, T, a, r, phi, th0f)
+    f = r + 1e-4 * ca.sumsqr(qd / vmax) / 7.0
+    nlp = {'x': x, 'p': ca.vertcat(D, z_t), 'f': f, 'g': ca.vertcat(*g)}
+    solver = ca.nlpsol('frontier_' + grasp, 'ipopt', nlp,
+                       {'ipopt.print_level': 0, 'print_time': False, 'ipopt.sb': 'yes',
+                        'ipopt.tol': 1e-8, 'ipopt.max_iter': 300})
+    th_lo, th_hi = (0.0, 0.0) if grasp == 'cap' else (-math.pi / 2 - 0.5, math.pi / 2 + 0.5)
+    lbx = np.concatenate([model.lowerPositionLimit, -3 * vmax, [0.15, -0.4, 0.0, -1.2, th_lo]])
+    ubx = np.concatenate([model.upperPositionLimit, 3 * vmax, [2.5, 1.2, 3.0, 1.2, th_hi]])
+    _SOLVERS[key] = (solver, lbx, ubx, np.array(lbg, float), np.array(ubg, float), model)
+    return _SOLVERS[key]
+
+
+def _key(scenario, grasp, residual):
+    b = scenario.bottle
+    half = 0.5 * min(scenario.target_platform.size_xyz[:2]) - b.body_radius_m
+    return (scenario.robot.key(), grasp, scenario.bottle.key(), tuple(float(v) for v in residual),
+            scenario.sim.gravity_m_s2, (b.mass_kg, tuple(b.inertia_com_kg_m2), b.com_z_m, b.body_radius_m),
+            half)
+
+
+def default_residual():
+    """The release residual of the packaged planner.yaml (along, up, flip) in
+    m/s, m/s, rad/s: how the simulated bottle leaves the pads."""
+    from bottleflip_planner.planner_config import default_planner_config
+    return tuple(float(v) for v in default_planner_config().release_residual.as_vector())
+
+
+def seeds(scenario, n_random: int, rng) -> list:
+    """Start configurations: the reach library (and mirrors) turned to
+    azimuth 0 and n_random uniform ones inside the position limits."""
+    model = rm.pinocchio_model(scenario)
+    out = []
+    for qs in THROW_SEED_LIBRARY:
+        out.append(np.array(qs, float))
+        out.append(np.array(qs, float) * MIRROR)
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    out.extend(rng.uniform(0.9 * lo, 0.9 * hi) for _ in range(n_random))
+    return out
+
+
+def min_velocity_ratio(scenario, distance_m: float, height_m: float, grasp: str = 'cap',
+                       residual=None, n_random: int = 12, warm: list | None = None,
+                       seed: int = 0) -> BoundResult:
+    """The least joint-velocity ratio of any one-backflip release landing a
+    target at distance_m (from the base axis, azimuth 0: the bound is azimuth
+    independent, see the module docstring) on a platform top at height_m, with
+    grasp 'cap' or 'free'. residual: (along m/s, up m/s, flip rad/s) added to
+    the held state (None: planner.yaml's). warm: extra start points (full
+    decision vectors, e.g. a neighbour's BoundResult.info['x'])."""
+    if grasp not in GRASPS:
+        raise ValueError(f"grasp must be one of {GRASPS}, got {grasp!r}")
+    res = default_residual() if residual is None else tuple(float(v) for v in residual)
+    key = _key(scenario, grasp, res)
+    solver, lbx, ubx, lbg, ubg, model = _solver(scenario, key)
+    vmax = np.asarray(scenario.velocity_limits, float)
+    rng = np.random.default_rng(seed)
+    a_mid = math.radians(20.0)
+    starts = list(warm or [])
+    for qs in seeds(scenario, n_random, rng):
+        qd0 = rng.uniform(-0.7, 0.7, 7) * vmax
+        starts.append(np.concatenate([qs, qd0, [0.7, a_mid, 1.0, 0.0, 0.3]]))
+    best, n_ok = None, 0
+    for x0 in starts:
+        x0 = np.clip(np.asarray(x0, float), lbx, ubx)
+        sol = solver(x0=x0, p=[distance_m, height_m], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if not solver.stats()['success']:
+            continue
+        x = np.asarray(sol['x']).ravel()
+        n_ok += 1
+        if best is None or x[16] < best[16]:
+            best = x
+    if best is None:
+        return BoundResult(math.inf, False, info={'starts': len(starts), 'converged': 0})
+    q, qd = best[:7], best[7:14]
+    ratio = float(np.max(np.abs(qd) / vmax))
+    ev = evaluate(scenario, q, qd, best[14], best[15], distance_m, 0.0, height_m, grasp, res,
+                  th0_free=best[18], phi=best[17])
+    win = exact_window(scenario, ev['vs'], ev['vz'] - scenario.sim.gravity_m_s2 * best[14], ev['w'])
+    # how far (rad) the optimum's landing angle lies outside the exact window (<= 0: inside)
+    outside = math.inf if win is None else max(win[0] - best[15], best[15] - win[1])
+    return BoundResult(ratio, ratio <= 1.0 + 1e-6, q, qd, float(best[14]), float(best[15]),
+                       float(ev['th0']), info={'x': best.tolist(), 'starts': len(starts),
+                                               'converged': n_ok, 'residual': res,
+                                               'max_violation': ev['max_violation'],
+                                               'exact_window_deg': None if win is None else
+                                               [math.degrees(v) for v in win],
+                                               'window_excess_deg': math.degrees(outside),
+                                               'vs': ev['vs'], 'vz': ev['vz'], 'w': ev['w'],
+                                               'phi': float(best[17])})
+
+
+def evaluate(scenario, q, qd, T, a, distance_m, azimuth_rad, height_m, grasp='cap', residual=(0.0, 0.0, 0.0),
+             th0_free=0.0, phi=None, window=None) -> dict:
+    """The constraints of the bound evaluated in plain numpy (Pinocchio FK) for
+    one candidate at a target at any azimuth: the throw direction is taken
+    from the released COM to the target. Returns the flight quantities and
+    'max_violation' (m, rad or 1; 0 = feasible), used by the tests to check
+    that a solution turned or mirrored stays one, and that a planner's release
+    is a point of the relaxation. phi: the throw direction's angle (rad, W;
+    None: from the COM towards the target, iterated for 'free')."""
+    import pinocchio as pin
+    params = BottleParams.from_scenario(scenario)
+    model = rm.pinocchio_model(scenario)
+    data = model.createData()
+    fid = model.getFrameId(rm.TCP_FRAME)
+    q, qd = np.asarray(q, float), np.asarray(qd, float)
+    pin.forwardKinematics(model, data, q, qd)
+    pin.updateFramePlacements(model, data)
+    X = data.oMf[fid]
+    V = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    R_G, p_G, lin, ang = X.rotation, X.translation, V.linear, V.angular
+    p_t = np.array([distance_m * math.cos(azimuth_rad), distance_m * math.sin(azimuth_rad), height_m])
+    Lg = P_GB_Z_M - params.com_z_m
+    ez = np.array([0.0, 0.0, 1.0])
+    # direction from the COM to the target: for 'free' the COM depends on d (fixed point)
+    zb = -R_G[:, 2]
+    d = np.array([math.cos(azimuth_rad), math.sin(azimuth_rad), 0.0]) if phi is None else \
+        np.array([math.cos(phi), math.sin(phi), 0.0])
+    for _ in range(50):
+        if grasp == 'free':
+            zb = math.sin(th0_free) * d + math.cos(th0_free) * ez
+        p_cm = p_G - Lg * zb
+        h = (p_t - p_cm)[:2]
+        if phi is not None:
+            break
+        d_new = np.array([h[0], h[1], 0.0]) / max(np.linalg.norm(h), 1e-12)
+        if np.linalg.norm(d_new - d) < 1e-13:
+            break
+        d = d_new
+    yb = np.cross(ez, d)
+    v_arm = lin + np.cross(ang, p_cm - p_G)
+    vs = float(v_arm @ d) + residual[0]
+    vz = float(v_arm[2]) + residual[1]
+    w = float(ang @ yb) + residual[2]
+    th0 = math.atan2(float(zb @ d), float(zb[2]))
+    dist = float(h @ d[:2])
+    R, hc, g0 = params.base_radius_m, params.com_z_m, params.gravity_m_s2
+    s_e = vs * T - hc * math.sin(a) + R * math.cos(a)
+    z_e = p_cm[2] + vz * T - 0.5 * g0 * T * T - hc * math.cos(a) - R * math.sin(a)
+    half = 0.5 * min(scenario.target_platform.size_xyz[:2]) - params.base_radius_m
+    win = exact_window(scenario, vs, vz - g0 * T, w) if window is None else window
+    win = NO_WINDOW if win is None else win
+    lo_q, hi_q = model.lowerPositionLimit, model.upperPositionLimit
+    viol = {
+        'throw_line': abs(float(h[0] * d[1] - h[1] * d[0])) + max(0.0, 0.05 - dist),
+        'planar_w': max(abs(float(ang @ d)), abs(float(ang[2]))),
+        'planar_v': abs(float(v_arm @ yb)),
+        'flip_axis': (max(abs(float(R_G[:, 1] @ d)), abs(float(R_G[2, 1]))) if grasp == 'cap' else 0.0),
+        'landing_angle': abs(a - (th0 + w * T + TWO_PI)),
+        'flip_count': max(0.0, abs(-w * T - TWO_PI) - FLIP_TOLERANCE_RAD),
+        'height': abs(z_e - height_m),
+        'falling': max(0.0, vz - g0 * T),
+        'distance': max(0.0, abs(s_e + landing.CALIBRATION['settle_offset_m'] - dist) - half),
+        'window': max(0.0, win[0] - WINDOW_SLACK_RAD - a, a - win[1] - WINDOW_SLACK_RAD),
+        'joint_limits': float(max(0.0, np.max(lo_q - q), np.max(q - hi_q))),
+    }
+    vmax = np.asarray(scenario.velocity_limits, float)
+    return dict(vs=vs, vz=vz, w=w, th0=th0, dist=dist, p_cm=p_cm, d=d, violations=viol,
+                max_violation=max(viol.values()), ratio=float(np.max(np.abs(qd) / vmax)))
+
+
+def rotate_solution(q, qd, azimuth_rad: float, phi: float = 0.0):
+    """A solution at azimuth 0 (throw direction phi, rad) turned to
+    azimuth_rad: joint 1 turned by the azimuth, mirrored first (joints 1, 3,
+    5, 7 and their rates negated, phi -> -phi) when that keeps joint 1 nearer
+    its centre. Returns (q, qd, phi)."""
+    q, qd = np.asarray(q, float), np.asarray(qd, float)
+    cands = [(q.copy(), qd.copy(), phi), (q * MIRROR, qd * MIRROR, -phi)]
+    out = []
+    for qq, qqd, ph in cands:
+        qq = qq.copy()
+        qq[0] += azimuth_rad
+        out.append((abs(qq[0]), qq, qqd, ph + azimuth_rad))
+    out.sort(key=lambda c: c[0])
+    return out[0][1], out[0][2], out[0][3]
+
+
+def speed_certificate(scenario, distance_m: float, height_m: float) -> dict:
+    """A closed-form certificate that no throw reaches the target: the COM
+    speed any configuration can give is at most sum_i qd_max_i * rho_i
+    (rho_i: an upper bound on the distance from joint i's axis to the COM,
+    the sum of the link offsets after it plus the TCP-COM lever); the release
+    COM is at most `reach` from the base axis and `z_max` high. The farthest
+    drag-free landing at height_m from there is reach + the ballistic range
+    of that speed. Returns dict(v_max_m_s, range_m, impossible)."""
+    import pinocchio as pin
+    model = rm.pinocchio_model(scenario)
+    params = BottleParams.from_scenario(scenario)
+    fid = model.getFrameId(rm.TCP_FRAME)
+    # chain offsets: joint placements after joint i and the TCP frame offset
+    offs = [float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(1, model.njoints)]
+    tcp = float(np.linalg.norm(model.frames[fid].placement.translation))
+    lever = P_GB_Z_M - params.com_z_m
+    rho = [sum(offs[i + 1:]) + tcp + lever for i in range(7)]
+    vmax = np.asarray(scenario.velocity_limits, float)
+    v = float(np.sum(vmax * np.asarray(rho)))
+    reach = sum(offs[1:]) + tcp + lever
+    z_max = offs[0] + reach
+    g = params.gravity_m_s2
+    h = z_max - height_m
+    best = 0.0
+    for th in np.linspace(0.0, math.pi / 2, 901):
+        vx, vz = v * math.cos(th), v * math.sin(th)
+        t = (vz + math.sqrt(vz * vz + 2 * g * max(h, 0.0))) / g
+        best = max(best, vx * t)
+    rng = reach + best
+    del pin
+    return dict(v_max_m_s=v, range_m=rng, impossible=distance_m > rng)
+
+
+__all__ = ['BoundResult', 'GRASPS', 'min_velocity_ratio', 'evaluate', 'rotate_solution',
+           'window_table', 'window_for', 'window_interpolants', 'exact_window', 'speed_certificate', 'default_residual', 'seeds']

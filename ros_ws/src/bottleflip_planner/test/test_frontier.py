@@ -1,0 +1,108 @@
+"""The physical frontier bound (release/frontier.py) on cases with a known
+answer: a release the planner produces is a point of the relaxation (so the
+bound is never below the planner), a target beyond the ballistic range of the
+arm's fastest COM speed is impossible, the bound grows with distance past its
+easiest distance, it holds at every azimuth by the scene's symmetry, the free
+grasp relaxes the cap grasp, and the iiwa 14's known gaps."""
+import math
+
+import numpy as np
+import pytest
+
+from bottleflip_core.scenario import load_scenario
+from bottleflip_planner.planner_config import default_planner_config
+from bottleflip_planner.planner_services import release_stage
+from bottleflip_planner.release import frontier as F
+
+SC = load_scenario()
+CFG = default_planner_config()
+RES = tuple(CFG.release_residual.as_vector())
+# constraints checked in plain numpy (FK) to this tolerance (m, rad, m/s)
+TOL = 1e-5
+
+
+def _violations(ev, skip=('window',)):
+    return {k: v for k, v in ev['violations'].items() if k not in skip}
+
+
+def test_a_planner_release_is_a_point_of_the_relaxation():
+    """The planner's release (iiwa 7, 2.2 m, azimuth 8 deg, z 0) satisfies every
+    constraint of the bound at its own azimuth, and the bound's least ratio
+    there is no higher than the planner's joint-velocity ratio."""
+    p = np.array([2.2, 0.3, 0.0])
+    rs = release_stage(SC, CFG, p, 1, use_envelope=False)
+    q, qd = rs.meta['q_release'], rs.meta['qd_release']
+    d = math.hypot(p[0], p[1])
+    az = math.atan2(p[1], p[0])
+    ev = F.evaluate(SC, q, qd, rs.flight_time, 0.0, d, az, 0.0, 'cap', RES)
+    a = ev['th0'] + ev['w'] * rs.flight_time + 2 * math.pi          # the landing angle of that flight
+    ev = F.evaluate(SC, q, qd, rs.flight_time, a, d, az, 0.0, 'cap', RES)
+    bad = {k: v for k, v in ev['violations'].items() if v > 1e-4}
+    assert not bad, bad
+    bound = F.min_velocity_ratio(SC, d, 0.0, 'cap', n_random=6)
+    assert bound.possible
+    assert bound.ratio <= rs.meta['joint_velocity_ratio'] + 1e-4, (bound.ratio, rs.meta['joint_velocity_ratio'])
+
+
+def test_beyond_the_ballistic_range_of_the_fastest_com_speed_is_impossible():
+    """With the iiwa 7's velocity limits scaled to 20 % the closed-form speed
+    certificate rules out 3 m at z 0; the bound's search finds no release
+    within the limits there either (and one at 1.2 m with the full limits)."""
+    prof = SC.robot.profiles['iiwa7']
+    slow = prof.replace(velocity_limits_deg_s=[0.2 * v for v in prof.velocity_limits_deg_s])
+    sc = SC.replace(robot=SC.robot.replace(profiles={**SC.robot.profiles, 'iiwa7': slow}))
+    cert = F.speed_certificate(sc, 3.0, 0.0)
+    assert cert['impossible'], cert
+    r = F.min_velocity_ratio(sc, 3.0, 0.0, 'cap', n_random=4)
+    assert not r.possible and r.ratio > 1.0
+    # the certificate is a true upper bound: it never calls a reachable target impossible
+    assert not F.speed_certificate(SC, 4.0, 0.3)['impossible']
+
+
+def test_the_least_ratio_grows_with_distance_past_the_easiest_one():
+    ratios = []
+    warm = []
+    for d in (2.5, 3.0, 3.5, 4.0):
+        r = F.min_velocity_ratio(SC, d, 0.0, 'cap', n_random=6, warm=warm)
+        warm = [r.info['x']]
+        ratios.append(r.ratio)
+    assert all(b >= a - 1e-3 for a, b in zip(ratios, ratios[1:])), ratios
+    assert ratios[0] <= 1.0 < ratios[-1], ratios      # 2.5 m possible, 4 m not (iiwa 7, z 0)
+
+
+def test_the_bound_holds_at_every_azimuth():
+    """The optimum at azimuth 0 turned (and mirrored) by joint 1 to -90..90 deg
+    is a release of the same flight there: every constraint still holds."""
+    r = F.min_velocity_ratio(SC, 2.5, 0.0, 'cap', n_random=6)
+    assert r.possible
+    for az_deg in (-90, -45, -15, 30, 75, 90):
+        q, qd, phi = F.rotate_solution(r.q, r.qd, math.radians(az_deg), r.info['phi'])
+        assert SC.robot and abs(q[0]) <= math.radians(170.0)
+        ev = F.evaluate(SC, q, qd, r.T, r.a, 2.5, math.radians(az_deg), 0.0, 'cap', r.info['residual'], phi=phi)
+        bad = {k: v for k, v in _violations(ev).items() if v > TOL}
+        assert not bad, (az_deg, bad)
+        assert ev['ratio'] == pytest.approx(r.ratio, abs=1e-9)
+
+
+def test_the_free_grasp_relaxes_the_cap_grasp():
+    cap = F.min_velocity_ratio(SC, 2.0, 0.0, 'cap', n_random=4)
+    x = list(cap.info['x'])
+    x[18] = cap.th0                     # the cap optimum as a free-grasp start point
+    free = F.min_velocity_ratio(SC, 2.0, 0.0, 'free', n_random=4, warm=[x])
+    assert free.ratio <= cap.ratio + 1e-6
+
+
+def test_iiwa14_known_gaps():
+    """The iiwa 14 (85 deg/s shoulders, 75 deg/s elbow): no one-flip throw with
+    the cap grasp onto platforms at 0 or +0.3 m at 2 m; with a free grasp
+    orientation one exists at 2 m, z 0 (the independent estimate of issue 12)."""
+    sc = SC.with_profile('iiwa14')
+    for z in (0.0, 0.3):
+        r = F.min_velocity_ratio(sc, 2.0, z, 'cap', n_random=8)
+        assert not r.possible, (z, r.ratio)
+    assert F.min_velocity_ratio(sc, 2.0, 0.0, 'free', n_random=8).possible
+
+
+def test_unknown_grasp_is_an_error():
+    with pytest.raises(ValueError, match='grasp'):
+        F.min_velocity_ratio(SC, 2.0, 0.0, 'side')
