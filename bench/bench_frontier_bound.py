@@ -50,10 +50,12 @@ def bound_rows(sc, heights, distances, azimuths, grasps, log=print):
                 # the same solution turned to every azimuth, checked with plain FK
                 viol = {}
                 if r.q is not None:
+                    win = r.info['exact_window_deg']
+                    win = F.NO_WINDOW if win is None else tuple(math.radians(v) for v in win)
                     for az in azimuths:
                         q, qd, phi = F.rotate_solution(r.q, r.qd, math.radians(az), r.info['phi'])
                         ev = F.evaluate(sc, q, qd, r.T, r.a, D, math.radians(az), z, grasp, r.info['residual'],
-                                        th0_free=r.info['x'][18], phi=phi)
+                                        th0_free=r.info['x'][18], phi=phi, window=win)
                         viol[str(az)] = ev['max_violation']
                 row = {'profile': sc.profile_name, 'grasp': grasp, 'z_m': z, 'distance_m': D,
                        'ratio': r.ratio, 'possible': r.possible, 'T_s': r.T,

@@ -27,6 +27,7 @@ as without a table); `load_envelope` says why.
 """
 from __future__ import annotations
 
+import functools
 import glob
 import hashlib
 import json
@@ -99,8 +100,9 @@ class EnvelopeTable:
         # a corner that reached nothing failed at every distance: it widens nothing
         lo_out = min(c.lo_out for c in reached)
         hi_out = max(c.hi_out for c in reached)
-        lo = min(c.lo for c in reached)
-        hi = max(c.hi for c in reached)
+        # shown rounded inwards to 1 cm, so the distances named are reached ones
+        lo = math.ceil(min(c.lo for c in reached) * 100 - 1e-6) / 100
+        hi = math.floor(max(c.hi for c in reached) * 100 + 1e-6) / 100
         if dist <= lo_out:
             raise OutsideEnvelope(f'{where} is closer than the reachable {lo:.2f}-{hi:.2f} m there '
                                   f'({self.profile}; nearest reachable: {lo:.2f} m)', lo)
@@ -121,7 +123,8 @@ class EnvelopeTable:
         if best is None:
             return 'none at any height measured'
         h, a, c = best
-        return f'nearest: {c.lo:.2f}-{c.hi:.2f} m at height {h:.2f} m, azimuth {a:.0f} deg'
+        lo, hi = math.ceil(c.lo * 100 - 1e-6) / 100, math.floor(c.hi * 100 + 1e-6) / 100
+        return f'nearest: {lo:.2f}-{hi:.2f} m at height {h:.2f} m, azimuth {a:.0f} deg'
 
     # -- files ---------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -171,13 +174,13 @@ def _bracket(grid, x, tol=1e-9):
 RELEASE_SOURCES = ('arm_nlp.py', 'flight_nlp.py', 'flight.py', 'landing.py', 'reach.py', 'residual.py')
 
 
+@functools.lru_cache(maxsize=1)
 def source_digest() -> str:
     """Digest of the release planner's source files (a change makes tables stale)."""
     h = hashlib.sha256()
     for name in RELEASE_SOURCES:
         with open(os.path.join(_HERE, 'release', name), 'rb') as f:
             h.update(name.encode() + b'\0' + f.read())
-    h.update(open(os.path.join(_HERE, 'planner_services.py'), 'rb').read())
     return h.hexdigest()[:16]
 
 
@@ -194,15 +197,16 @@ def envelope_key(scenario, config) -> str:
 
 
 def packaged_dir() -> str:
-    """config/envelope of the package (installed share/, else the source tree)."""
+    """config/envelope of the package: beside the source tree (as
+    config_files.packaged_config_path), else the install space's share/."""
+    src = os.path.join(_HERE, '..', 'config', 'envelope')
+    if os.path.isdir(src):
+        return os.path.realpath(src)
     try:
         from ament_index_python.packages import get_package_share_directory
-        d = os.path.join(get_package_share_directory(PACKAGE), 'config', 'envelope')
-        if os.path.isdir(d):
-            return d
-    except Exception:  # noqa: BLE001 - not installed: the source tree
-        pass
-    return os.path.join(os.path.dirname(_HERE), 'config', 'envelope')
+        return os.path.join(get_package_share_directory(PACKAGE), 'config', 'envelope')
+    except Exception:  # noqa: BLE001 - ament index absent outside a ROS environment
+        return os.path.realpath(src)
 
 
 def cache_dir() -> str:

@@ -106,3 +106,15 @@ def test_iiwa14_known_gaps():
 def test_unknown_grasp_is_an_error():
     with pytest.raises(ValueError, match='grasp'):
         F.min_velocity_ratio(SC, 2.0, 0.0, 'side')
+
+
+def test_where_the_bound_rules_a_cell_out_the_release_stage_fails_too():
+    """iiwa 14, cap grasp, 2.0 m at z -0.3: the bound needs more than the
+    joint velocity limits (its best cell), and the planner's release stage
+    finds nothing there either."""
+    from bottleflip_planner.release import ReleaseInfeasible
+    sc = SC.with_profile('iiwa14')
+    r = F.min_velocity_ratio(sc, 2.0, -0.3, 'cap', n_random=8)
+    assert not r.possible and r.ratio > 1.0
+    with pytest.raises(ReleaseInfeasible):
+        release_stage(sc, CFG, np.array([2.0, 0.0, -0.3]), 1, use_envelope=False)

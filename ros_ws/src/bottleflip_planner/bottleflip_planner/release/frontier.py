@@ -55,15 +55,15 @@ from bottleflip_core import robot_model as rm
 from bottleflip_planner.kinematics import CasadiKinematics
 from bottleflip_planner.release import landing
 from bottleflip_planner.release.flight import BottleParams
+# the throw-seed configurations of the planner's reach search (joint-space
+# start points only; the search itself is this module's)
+from bottleflip_planner.release.reach import THROW_SEED_LIBRARY
 
 GRASPS = ('cap', 'free')
 TWO_PI = 2.0 * math.pi
 FLIP_TOLERANCE_RAD = math.radians(60.0)      # DESIGN.md: 360 +- 60 deg per flip
 P_GB_Z_M = 0.18                               # TCP on the bottle axis at the cap grasp
 MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
-# the throw-seed configurations of the planner's reach search (joint space
-# starts only; the search itself is this module's)
-from bottleflip_planner.release.reach import THROW_SEED_LIBRARY  # noqa: E402
 
 
 # Landing-state grid of the stable-window table (vx m/s, vz m/s at impact, w rad/s)
@@ -422,5 +422,6 @@ def speed_certificate(scenario, distance_m: float, height_m: float) -> dict:
     return dict(v_max_m_s=v, range_m=rng, impossible=distance_m > rng)
 
 
-__all__ = ['BoundResult', 'GRASPS', 'min_velocity_ratio', 'evaluate', 'rotate_solution',
+__all__ = ['BoundResult', 'GRASPS', 'min_velocity_ratio', 'evaluate', 'rotate_solution', 'NO_WINDOW', 'WINDOW_GRID',
+           'WINDOW_SLACK_RAD', 'FLIP_TOLERANCE_RAD',
            'window_table', 'window_for', 'window_interpolants', 'exact_window', 'speed_certificate', 'default_residual', 'seeds']
