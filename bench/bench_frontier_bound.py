@@ -30,6 +30,7 @@ import numpy as np
 import _paths  # noqa: F401  (workspace packages on sys.path)
 from bottleflip_core.scenario import load_scenario  # noqa: E402
 from bottleflip_planner.envelope import load_envelope  # noqa: E402
+from bottleflip_planner.envelope_build import reaches  # noqa: E402
 from bottleflip_planner.planner_config import default_planner_config  # noqa: E402
 from bottleflip_planner.release import frontier as F  # noqa: E402
 
@@ -90,11 +91,18 @@ def main():
     ap.add_argument('--grasps', nargs='+', default=list(F.GRASPS))
     ap.add_argument('--heights', nargs='+', type=float, default=[-0.3, 0.0, 0.3])
     ap.add_argument('--quick', action='store_true', help='0.5 m steps')
-    ap.add_argument('--planner', default='tables', choices=['tables', 'none'])
+    ap.add_argument('--planner', default='tables', choices=['tables', 'measure', 'none'],
+                    help="tables: the envelope tables' measured azimuths (nearest one); measure: the release "
+                         "stage solved at every grid azimuth the tables lack (where the cap-grasp bound allows "
+                         "it: ratio <= 0.97 x 1.03, else counted as not reached)")
     ap.add_argument('--reuse', action='store_true',
                     help='take the bound rows from the existing --out JSON (only the planner columns are redone)')
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'frontier_bound.json'))
+    ap.add_argument('--plot-only', action='store_true', help='re-plot the existing --out JSON')
     a = ap.parse_args()
+    if a.plot_only:
+        d = json.load(open(a.out))
+        return plot(a, d['rows'], d['summary'], d['distances_m'], a.out.replace('.json', '.png'))
     distances = [round(float(d), 2) for d in np.arange(1.0, 4.001, 0.5 if a.quick else 0.25)]
     azimuths = list(range(-90, 91, 15))
     base = load_scenario()
@@ -108,12 +116,27 @@ def main():
         else:
             prow = bound_rows(sc, a.heights, distances, azimuths, a.grasps)
         table = None
-        if a.planner == 'tables':
+        if a.planner != 'none':
             table, msg = load_envelope(sc, default_planner_config())
             print(msg)
+        limit = default_planner_config().attempts[0].release_velocity_fraction * 1.03
         for r in prow:
-            r['planner_reached_by_azimuth'] = {str(az): planner_reached(table, r['z_m'], az, r['distance_m'])
-                                               for az in azimuths} if r['grasp'] == 'cap' else None
+            if r['grasp'] != 'cap':
+                r['planner_reached_by_azimuth'] = None
+                continue
+            got = {}
+            for az in azimuths:
+                if a.planner == 'measure' and table is not None and float(az) not in table.azimuths_deg:
+                    if r['ratio'] > limit:
+                        got[str(az)] = False
+                        continue
+                    t = time.perf_counter()
+                    got[str(az)] = reaches(sc, default_planner_config(), r['distance_m'], r['z_m'], az)
+                    print(f"  planner {prof} z {r['z_m']:+.1f} az {az:+4d} D {r['distance_m']:.2f}: "
+                          f"{'ok' if got[str(az)] else '--'} ({time.perf_counter() - t:.1f} s)", flush=True)
+                else:
+                    got[str(az)] = planner_reached(table, r['z_m'], az, r['distance_m'])
+            r['planner_reached_by_azimuth'] = got
         rows.extend(prow)
         for grasp in a.grasps:
             for z in a.heights:
@@ -176,7 +199,8 @@ def plot(a, rows, summary, distances, path):
         ax.set_ylim(0.5, 1.6)
         ax.set_xlabel('target distance (m), any azimuth -90..90 deg')
         ax.set_ylabel('least joint-velocity ratio of a one-flip release')
-        ax.set_title(f'{prof}: physical bound (<= 1 possible); triangles: planner reached (az 0)')
+        ax.set_title(f'{prof}: physical bound (<= 1: possible)\ntriangles: planner release stage reached (az 0)',
+                     fontsize=10)
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
