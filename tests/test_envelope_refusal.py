@@ -1,7 +1,8 @@
 """Targets outside the planner's measured envelope, across real planner
-processes: /plan_release and /plan_throw refuse them before any release
-solve, naming the reachable interval and the nearest reachable distance at
-that azimuth and height; a target inside is still planned. (Speed is
+processes: /plan_release refuses them before any release solve, naming the
+reachable interval and the nearest reachable distance at that azimuth and
+height, /plan_throw those the physical bound rules out; a target inside is
+still planned. (Speed is
 bench/build_envelope.py's and the report's business: no timed asserts.)"""
 import math
 
@@ -33,12 +34,18 @@ def test_outside_target_refused_with_the_nearest_distance(planner):
     table, msg = load_envelope(load_scenario(), default_planner_config(), [packaged_dir()])
     assert table is not None, msg
     lo, hi = table.interval(0.0, 0.0)
-    for srv, name in ((PlanRelease, '/plan_release'), (PlanThrow, '/plan_throw')):
-        resp = planner.call(srv, name, _target(srv.Request(), 3.9, 0.0, -0.2), timeout=120)
-        assert resp.success is False
-        assert '3.90 m at azimuth 0 deg, platform height -0.20 m is beyond the reachable' in resp.message, \
-            resp.message
-        assert 'nearest reachable:' in resp.message, resp.message
+    # /plan_throw tries more release settings than the table's (its first attempt): it is refused
+    # only where the physical bound stored with the table rules a target out for every setting
+    resp = planner.call(PlanThrow, '/plan_throw', _target(PlanThrow.Request(), 3.9, 0.0, 0.2), timeout=120)
+    assert resp.success is False
+    assert '3.90 m at azimuth 0 deg, platform height 0.20 m is beyond what any one-flip release' in resp.message, \
+        resp.message
+    assert 'nearest possible:' in resp.message, resp.message
+    resp = planner.call(PlanRelease, '/plan_release', _target(PlanRelease.Request(), 3.9, 0.0, -0.2), timeout=120)
+    assert resp.success is False
+    assert '3.90 m at azimuth 0 deg, platform height -0.20 m is beyond the reachable' in resp.message, \
+        resp.message
+    assert 'nearest reachable:' in resp.message, resp.message
     # the nearest reachable distance named is one the release stage reaches: planned
     nearest = float(resp.message.split('nearest reachable:')[1].split('m')[0])
     assert hi - 0.01 <= nearest <= hi

@@ -24,9 +24,11 @@ THROW = 'bottleflip_interfaces/srv/Throw'
 def stack(ros_module):
     r = ros_module
     r.start_node('bottleflip_sim', 'bottleflip_sim', {'camera_rate_hz': 0.0, 'rate': 1.0}, name='sim')
+    # the throw's check_target asks the planner's /plan_release before the reset (issue 16)
+    r.start_node('bottleflip_planner', 'planner_node', {'use_sim_time': True, 'warm_up': False}, name='planner')
     r.start_node('bottleflip_executive', 'executive_node',
                  {'use_sim_time': True, 'perceive_attempts': 1, 'timeout_perceive_s': PERCEIVE_S}, name='executive')
-    for s in ('/sim/reset', '/sim/execute_trajectory', '/throw'):
+    for s in ('/sim/reset', '/sim/execute_trajectory', '/plan_release', '/throw'):
         r.wait_for_service(s, timeout=120)
     return r
 

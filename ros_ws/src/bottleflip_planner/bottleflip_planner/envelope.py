@@ -110,6 +110,45 @@ class EnvelopeTable:
             raise OutsideEnvelope(f'{where} is beyond the reachable {lo:.2f}-{hi:.2f} m there '
                                   f'({self.profile}; nearest reachable: {hi:.2f} m)', hi)
 
+    def check_physical(self, p_W_target, flips: int = 1) -> None:
+        """Raise OutsideEnvelope when the physical bound stored with the table
+        (meta 'bound_ratio': release/frontier.py's least joint-velocity ratio
+        per height and grid distance, cap grasp) rules the target out for
+        every release setting: at each bracketing height both grid distances
+        around it need more than meta 'bound_skip_above_ratio' of the limits.
+        The check for /plan_throw, whose later attempts may reach a little
+        beyond the first attempt's envelope (`check`)."""
+        br, limit = self.meta.get('bound_ratio'), self.meta.get('bound_skip_above_ratio')
+        if flips != 1 or not br or limit is None:
+            return
+        p = np.asarray(p_W_target, float).reshape(3)
+        dist = float(math.hypot(p[0], p[1]))
+        az = math.degrees(math.atan2(p[1], p[0]))
+        z = float(p[2])
+        ratio = {}
+        for k, v in br.items():
+            h, d = k.split('/')
+            ratio[(float(h), float(d))] = float(v)
+        heights = sorted({h for h, _ in ratio})
+        grid = sorted({d for _, d in ratio})
+        hs = _bracket(heights, z)
+        if hs is None or not grid[0] <= dist <= grid[-1]:
+            return
+        ds = _bracket(grid, dist)
+        if any(ratio[(h, d)] <= limit for h in hs for d in ds):
+            return
+        ok = sorted({d for (h, d), v in ratio.items() if h in hs and v <= limit})
+        where = f'{dist:.2f} m at azimuth {az:.0f} deg, platform height {z:.2f} m'
+        if not ok:
+            raise OutsideEnvelope(f'{where}: no one-flip release within {limit:.1%} of the {self.profile} joint '
+                                  'velocity limits exists at that height (physical bound, any arm configuration)',
+                                  None)
+        near = min(ok, key=lambda d: abs(d - dist))
+        what = 'beyond' if dist > near else 'closer than'
+        raise OutsideEnvelope(f'{where} is {what} what any one-flip release within {limit:.1%} of the '
+                              f'{self.profile} joint velocity limits reaches (physical bound: {ok[0]:.2f}-{ok[-1]:.2f} m '
+                              f'possible there; nearest possible: {near:.2f} m)', near)
+
     def interval(self, height_m: float, azimuth_deg: float):
         """(lo, hi) m reached in the cell (None, None if none), exact grid point only."""
         c = self.cells[(height_m, azimuth_deg)]

@@ -48,15 +48,21 @@ def envelope_for(scenario, config):
     return _ENVELOPES[key]
 
 
-def check_envelope(scenario, config: PlannerConfig, p_W_target, flips: int) -> None:
+def check_envelope(scenario, config: PlannerConfig, p_W_target, flips: int, physical_only: bool = False) -> None:
     """Refuse at once a target outside planner.yaml's `targets` box
-    (TargetError) or outside the measured envelope (OutsideEnvelope, naming
-    the nearest reachable distance); no-op when no table matches."""
+    (TargetError) or outside the measured envelope of the release stage
+    (OutsideEnvelope, naming the nearest reachable distance); no-op when no
+    table matches. physical_only: only what the physical bound stored with
+    the table rules out (for /plan_throw: its later attempts reach a little
+    beyond the first attempt's envelope, e.g. 1.25 m at z 0)."""
     p = np.asarray(p_W_target, float).reshape(3)
     check_target(p, config.targets)
     table, _ = envelope_for(scenario, config)
     if table is not None:
-        table.check(p, flips)
+        if physical_only:
+            table.check_physical(p, flips)
+        else:
+            table.check(p, flips)
 
 
 def check_flips(n) -> int:
@@ -105,7 +111,10 @@ def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_e
     Raises RequestError, TargetError, OutsideEnvelope or ReleaseInfeasible."""
     flips = check_flips(flips)
     if use_envelope:
-        check_envelope(scenario, config, p_W_target, flips)
+        try:
+            check_envelope(scenario, config, p_W_target, flips)
+        except TargetError as e:      # the release NLP's own answer to a target outside the box
+            raise ReleaseInfeasible(str(e)) from None
     return plan_release_arm(scenario, p_W_target, check_flips(flips),
                             options={**config.attempts[0].release_options(),
                                      'release_residual': config.release_residual,
@@ -132,7 +141,7 @@ class PlannerServices:
         """Release + swing to p_W_target (world, m) from q_start (7, rad; None =
         default start) holding the bottle with X_GB (4x4; None = the default grasp)."""
         flips = check_flips(flips)
-        check_envelope(self.scenario, self.config, p_W_target, flips)
+        check_envelope(self.scenario, self.config, p_W_target, flips, physical_only=True)
         return plan_throw(self.scenario, p_W_target, flips, self._q(q_start), self._X_GB(X_GB), self.config)
 
     def plan_release(self, p_W_target, flips: int):

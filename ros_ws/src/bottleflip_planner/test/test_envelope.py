@@ -135,3 +135,26 @@ def test_packaged_table_does_not_refuse_targets_the_release_stage_reaches():
         planned += 1
         check_envelope(SC, CFG, p, 1)       # must not raise
     assert planned >= 2
+
+
+def test_physical_check_refuses_only_what_the_stored_bound_rules_out():
+    t = _table()
+    t.meta = {'bound_skip_above_ratio': 0.999,
+              'bound_ratio': {'-0.30/3.50': 0.95, '-0.30/3.75': 1.02, '-0.30/4.00': 1.10,
+                              '+0.00/3.50': 0.99, '+0.00/3.75': 1.05, '+0.00/4.00': 1.12}}
+    t.check_physical(_p(3.6, 30, -0.1))                 # 3.5 m is possible at both heights
+    with pytest.raises(E.OutsideEnvelope) as e:
+        t.check_physical(_p(3.8, 30, -0.1))             # 3.75 and 4.0 need > 99.9 % at both
+    assert 'nearest possible: 3.50 m' in str(e.value) and e.value.nearest_m == 3.5
+    t.check_physical(_p(3.8, 30, 0.2))                  # above the bound's heights: not decided
+    t.check_physical(_p(3.8, 30, -0.1), flips=2)
+
+
+def test_plan_throw_is_refused_only_by_the_physical_bound():
+    """/plan_throw's later attempts reach beyond the first's envelope: it is
+    refused by the bound only (iiwa 7 at 1.25 m, z 0 is left to the planner)."""
+    check_envelope(SC, CFG, _p(1.25, 0, 0.0), 1, physical_only=True)
+    with pytest.raises(E.OutsideEnvelope):
+        check_envelope(SC, CFG, _p(1.25, 0, 0.0), 1)
+    with pytest.raises(E.OutsideEnvelope, match='physical bound'):
+        check_envelope(SC, CFG, _p(3.9, 0, 0.2), 1, physical_only=True)
