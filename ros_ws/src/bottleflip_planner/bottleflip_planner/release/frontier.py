@@ -397,7 +397,6 @@ def speed_certificate(scenario, distance_m: float, height_m: float) -> dict:
     COM is at most `reach` from the base axis and `z_max` high. The farthest
     drag-free landing at height_m from there is reach + the ballistic range
     of that speed. Returns dict(v_max_m_s, range_m, impossible)."""
-    import pinocchio as pin
     model = rm.pinocchio_model(scenario)
     params = BottleParams.from_scenario(scenario)
     fid = model.getFrameId(rm.TCP_FRAME)
@@ -418,7 +417,6 @@ def speed_certificate(scenario, distance_m: float, height_m: float) -> dict:
         t = (vz + math.sqrt(vz * vz + 2 * g * max(h, 0.0))) / g
         best = max(best, vx * t)
     rng = reach + best
-    del pin
     return dict(v_max_m_s=v, range_m=rng, impossible=distance_m > rng)
 
 
