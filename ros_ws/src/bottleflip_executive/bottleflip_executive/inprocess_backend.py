@@ -22,7 +22,7 @@ from bottleflip_planner.kinematics.joint_move import joint_move
 from bottleflip_planner.payload_id import (IdentificationError, PayloadEstimate, TorqueModel, hold_poses,
                                            identify)
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
-from bottleflip_planner.planner_services import RequestError, release_stage
+from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, release_stage
 from bottleflip_planner.release import ReleaseInfeasible
 from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
@@ -85,7 +85,7 @@ class InProcessBackend:
         p = self.sc.p_W_target if p_W_target is None else np.asarray(p_W_target, float)
         try:
             release_stage(self.sc, self.planner_config or default_planner_config(), p, flips)
-        except (TargetError, ReleaseInfeasible, RequestError) as e:
+        except (TargetError, OutsideEnvelope, ReleaseInfeasible, RequestError) as e:
             raise PhaseFailed('check_target', f'target refused before anything moved: {e}') from None
 
     def reset(self, request: ThrowRequest) -> dict:
