@@ -223,10 +223,20 @@ def source_digest() -> str:
     return h.hexdigest()[:16]
 
 
+def _rigid_bottle_key(bottle) -> str:
+    """The bottle's content key without its `water` section: the water model is
+    the simulator's alone (the planner plans with the bottle's rigid totals),
+    so a table holds for any water model and fill (the key of the bottle as it
+    was before the water section existed)."""
+    d = bottle.to_dict()
+    d.pop('water', None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(',', ':')).encode()).hexdigest()[:20]
+
+
 def envelope_key(scenario, config) -> str:
     """Content key of what the release stage's reach depends on (module docstring)."""
     a0 = config.attempts[0]
-    data = {'format': FORMAT, 'robot': scenario.robot.key(), 'bottle': scenario.bottle.key(),
+    data = {'format': FORMAT, 'robot': scenario.robot.key(), 'bottle': _rigid_bottle_key(scenario.bottle),
             'platform': list(scenario.target_platform.size_xyz), 'gravity': scenario.sim.gravity_m_s2,
             'release_options': {k: float(v) for k, v in sorted(a0.release_options().items())},
             'residual': [float(v) for v in config.release_residual.as_vector()],

@@ -105,6 +105,9 @@ def test_key_changes_with_what_the_reach_depends_on():
     res = replace(CFG.release_residual, dv_up_m_s=0.0)
     assert E.envelope_key(SC, replace(CFG, release_residual=res)) != k
     assert E.envelope_key(SC.replace(bottle=SC.bottle.replace(mass_kg=0.6)), CFG) != k
+    # the water model is the simulator's alone: the planner plans with the rigid totals
+    water = SC.bottle.water.replace(model='slosh', fill_fraction=0.6)
+    assert E.envelope_key(SC.replace(bottle=SC.bottle.replace(water=water)), CFG) == k
     # the box limits and the plan-time budget do not change the reach inside the box
     assert E.envelope_key(SC, CFG.with_overrides(max_target_distance_m=3.5, max_plan_time_s=5.0)) == k
 
