@@ -25,7 +25,10 @@ from supervised_stack import NODES, SupervisedStack
 
 ANSWER_BOUND_S = 5.0
 # node, the phase it is killed in, the phase the throw then fails in (the one waiting on it)
-KILLS = (('sim', 'grasp', 'grasp'), ('perception', 'check_target', 'perceive'))   # the earliest phase: the most margin
+# perception is killed in reset: perceive follows within ~0.1 s, before a restarted perception (2.5-4.5 s)
+# is back. Killed in check_target (a release solve, seconds under load) it was back in time, and the
+# throw rightly succeeded (seen in CI).
+KILLS = (('sim', 'grasp', 'grasp'), ('perception', 'reset', 'perceive'))
 
 
 @pytest.fixture(scope='module')
