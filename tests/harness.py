@@ -96,6 +96,15 @@ class RosTestEnv:
             cmd += ['-p', f'{k}:={v}']
         return self.start(name or executable, cmd, extra_env)
 
+    def start_system(self) -> None:
+        """The four nodes of a whole throw (sim, perception, planner, executive),
+        as start_all.sh runs them; the caller waits for what it needs."""
+        self.start_node('bottleflip_sim', 'bottleflip_sim', name='sim')
+        for pkg, exe, name in (('bottleflip_perception', 'perception_node', 'perception'),
+                               ('bottleflip_planner', 'planner_node', 'planner'),
+                               ('bottleflip_executive', 'executive_node', 'executive')):
+            self.start_node(pkg, exe, {'use_sim_time': True}, name=name)
+
     @staticmethod
     def find_executable(package: str, executable: str) -> str:
         for pre in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):

@@ -13,10 +13,7 @@ THROW_TIMEOUT_S = 400
 @pytest.fixture(scope='module')
 def stack(ros_module):
     r = ros_module
-    r.start_node('bottleflip_sim', 'bottleflip_sim', name='sim')
-    r.start_node('bottleflip_perception', 'perception_node', {'use_sim_time': True}, name='perception')
-    r.start_node('bottleflip_planner', 'planner_node', {'use_sim_time': True}, name='planner')
-    r.start_node('bottleflip_executive', 'executive_node', {'use_sim_time': True}, name='executive')
+    r.start_system()
     for s in ('/sim/reset', '/sim/execute_trajectory', '/plan_throw', '/plan_grasp', '/throw'):
         r.wait_for_service(s, timeout=180)
     r.wait_for_topic('/perception/detection', timeout=60)

@@ -39,10 +39,7 @@ COUNTS = {'/throw': 22, '/sim/execute_trajectory': 32, '/sim/reset': 16, '/plan_
 @pytest.fixture(scope='module')
 def stack(ros_module):
     r = ros_module
-    r.start_node('bottleflip_sim', 'bottleflip_sim', name='sim')
-    r.start_node('bottleflip_perception', 'perception_node', {'use_sim_time': True}, name='perception')
-    r.start_node('bottleflip_planner', 'planner_node', {'use_sim_time': True}, name='planner')
-    r.start_node('bottleflip_executive', 'executive_node', {'use_sim_time': True}, name='executive')
+    r.start_system()
     # Ready = our own processes say so (a service name alone could be another stack's on a colliding domain).
     ready = {'sim': 'bottleflip_sim up', 'planner': 'planner ready', 'executive': 'executive ready'}
     end = time.monotonic() + 300

@@ -702,3 +702,19 @@ def cap_detection_to_msg(det, X_W_cap=None, cov=None, stamp=None, frame_id: str 
     if X_W_cap is not None:
         m.cap = pose_cov_to_msg(X_W_cap, cov)
     return m
+
+
+def throw_report_to_response(rep, resp):
+    """Fill a Throw response from the sequencer's ThrowReport (outcome, cap,
+    planned release, phase durations); returns resp."""
+    resp.success, resp.message, resp.phase = rep.success, rep.message, rep.phase
+    if rep.outcome is not None:
+        resp.outcome = rep.outcome
+    if rep.cap is not None and rep.cap.p_W_cap is not None:
+        resp.cap_pose = position_to_pose_stamped(rep.cap.p_W_cap)
+    if rep.release_planned is not None:
+        resp.release_planned = rep.release_planned
+    resp.phase_names = list(rep.phase_durations)
+    resp.phase_durations = [float(v) for v in rep.phase_durations.values()]
+    resp.total_time = float(rep.total_time)
+    return resp

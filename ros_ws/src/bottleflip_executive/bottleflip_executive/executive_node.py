@@ -50,31 +50,30 @@ from bottleflip_core.ros_executor import SteadyMultiThreadedExecutor
 from bottleflip_executive.dependency_watch import DependencyWatch
 
 from bottleflip_planner.planner_config import default_planner_config
-from bottleflip_executive.ros_backend import RosBackend, RosInputs
+from bottleflip_executive.ros_backend import RosBackend, RosInputs, call_and_wait
 from bottleflip_executive.throw_sequence import SequenceOptions, ThrowRequest, run_throw
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Back-stops for a live node not answering (a dead one fails the phase in ~2.5 s, dependency_watch).
 TIMEOUTS_S = {'reset': 20.0, 'perceive': 15.0, 'plan': 60.0, 'grasp': 120.0, 'swing': 180.0}
 _OPTS = SequenceOptions()   # the defaults of the sequence parameters
+PARAMETERS = (   # name, default, description
+    ('scenario', '', 'scenario YAML ("" = packaged default)'),
+    ('perceive_attempts', _OPTS.perceive_attempts, 'perception tries before giving up'),
+    ('release_lead_s', -1.0, 'open command this long before the planned release, s '
+                             '(-1 = scenario gripper.release_latency_s)'),
+    ('release_open_width_m', _OPTS.release_open_width_m, 'finger opening at release, m'),
+    ('max_cap_std_m', _OPTS.max_cap_std_m, 'refuse cap estimates less certain than this, m'),
+)
 
 
 class ExecutiveNode(Node):
     def __init__(self):
         super().__init__('bottleflip_executive')
-        d = _desc
-        self.declare_parameter('scenario', '', descriptor=d('scenario YAML ("" = packaged default)'))
-        self.declare_parameter('perceive_attempts', _OPTS.perceive_attempts,
-                               descriptor=d('perception tries before giving up'))
-        self.declare_parameter('release_lead_s', -1.0,
-                               descriptor=d('open command this long before the planned release, s '
-                                            '(-1 = scenario gripper.release_latency_s)'))
-        self.declare_parameter('release_open_width_m', _OPTS.release_open_width_m,
-                               descriptor=d('finger opening at release, m'))
-        self.declare_parameter('max_cap_std_m', _OPTS.max_cap_std_m,
-                               descriptor=d('refuse cap estimates less certain than this, m'))
+        for name, default, text in PARAMETERS:
+            self.declare_parameter(name, default, descriptor=_desc(text))
         for name, default in TIMEOUTS_S.items():
-            self.declare_parameter(f'timeout_{name}_s', default, descriptor=d(f'wall-clock timeout of {name}, s'))
+            self.declare_parameter(f'timeout_{name}_s', default, descriptor=_desc(f'wall-clock timeout of {name}, s'))
 
         self.scenario = load_scenario(self.get_parameter('scenario').value or None)
         self.throw_lock = threading.Lock()
@@ -147,12 +146,13 @@ class ExecutiveNode(Node):
             self.throw_lock.release()
             self._publish_phase('idle')
 
-    def _backend(self) -> 'PublishingBackend':
+    def _backend(self) -> RosBackend:
         p = self.get_parameter
         timeouts = {k: float(p(f'timeout_{k}_s').value) for k in TIMEOUTS_S}
-        return PublishingBackend(RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts,
-                                            lambda: self.phase, owner=self.get_fully_qualified_name(),
-                                            watch=self.watch), self)
+        return RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts, lambda: self.phase,
+                          owner=self.get_fully_qualified_name(), watch=self.watch,
+                          on_target=lambda p_W: self.pub_target.publish(mc.position_to_pose_stamped(p_W)),
+                          on_plan=lambda traj, rel: (self.pub_swing.publish(traj), self.pub_release.publish(rel)))
 
     def _throw(self, req, resp, backend):
         try:   # checked before anything moves; a target left at its default = the scenario's
@@ -185,18 +185,9 @@ class ExecutiveNode(Node):
         finally:
             if req.record_dir:
                 self._publish_outcome_and_stop(rep)
-        resp.success, resp.message, resp.phase = rep.success, rep.message, rep.phase
-        if rep.outcome is not None:
-            resp.outcome = rep.outcome
-            if not req.record_dir:   # (recorded throws published it before the bag closed)
-                self.pub_outcome.publish(rep.outcome)
-        if rep.cap is not None and rep.cap.p_W_cap is not None:
-            resp.cap_pose = mc.position_to_pose_stamped(rep.cap.p_W_cap)
-        if rep.release_planned is not None:
-            resp.release_planned = rep.release_planned
-        resp.phase_names = list(rep.phase_durations)
-        resp.phase_durations = [float(v) for v in rep.phase_durations.values()]
-        resp.total_time = rep.total_time
+        mc.throw_report_to_response(rep, resp)
+        if rep.outcome is not None and not req.record_dir:   # (recorded throws published it before the bag closed)
+            self.pub_outcome.publish(rep.outcome)
         text = f'throw {"succeeded" if rep.success else "failed"} in {rep.total_time:.1f} s: {rep.message}'
         if rep.success:
             self.get_logger().info(text)
@@ -214,44 +205,12 @@ class ExecutiveNode(Node):
         else:
             self.get_logger().warn(f'recorder/stop: {text}')
 
-    def _recorder_call(self, which, request, timeout_s=10.0):
+    def _recorder_call(self, which, request):
         """(ok, path or message) of recorder/start or recorder/stop."""
         cli = self.recorder[which]
-        if not cli.wait_for_service(timeout_sec=2.0):
-            return False, (f'no recorder: {cli.srv_name} is not available (start one with scripts/start_all.sh '
-                           '--record DIR or ros2 run bottleflip_viz recorder_node)')
-        done = threading.Event()
-        fut = cli.call_async(request)
-        fut.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout_s):
-            return False, f'{cli.srv_name} did not answer within {timeout_s:g} s'
-        r = fut.result()
-        if not r.success:
-            return False, r.message
-        return True, getattr(r, 'path', r.message)
-
-
-class PublishingBackend:
-    """The RosBackend, and on the way what the viewers draw: the target of
-    the reset, the planned swing and release."""
-
-    def __init__(self, inner: RosBackend, node: ExecutiveNode):
-        self.inner, self.node = inner, node
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-    def reset(self, request):
-        out = self.inner.reset(request)
-        p = self.node.scenario.p_W_target if request.p_W_target is None else request.p_W_target
-        self.node.pub_target.publish(mc.position_to_pose_stamped(p))
-        return out
-
-    def plan_throw(self, *args):
-        plan = self.inner.plan_throw(*args)
-        self.node.pub_swing.publish(plan.resp.trajectory)
-        self.node.pub_release.publish(plan.release)
-        return plan
+        return call_and_wait(cli, request, 10.0, f'no recorder: {cli.srv_name} is not available (start one with '
+                                                 'scripts/start_all.sh --record DIR or ros2 run bottleflip_viz '
+                                                 'recorder_node)')
 
 
 def _desc(text):

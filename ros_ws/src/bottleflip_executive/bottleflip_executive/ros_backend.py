@@ -23,6 +23,22 @@ from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowR
 from bottleflip_executive.throw_steps import cap_frame_W, observation_move
 
 
+def call_and_wait(client, request, timeout_s: float, missing: str) -> tuple[bool, str]:
+    """(ok, answer's `path` or message) of one call of a service that may be
+    absent (`missing` is the text then); waits at most timeout_s for the answer."""
+    if not client.wait_for_service(timeout_sec=2.0):
+        return False, missing
+    done = threading.Event()
+    fut = client.call_async(request)
+    fut.add_done_callback(lambda _f: done.set())
+    if not done.wait(timeout_s):
+        return False, f'{client.srv_name} did not answer within {timeout_s:g} s'
+    r = fut.result()
+    if not r.success:
+        return False, r.message
+    return True, getattr(r, 'path', r.message)
+
+
 class RosInputs:
     """The latest /joint_states and /perception/detection, and waits on them
     (callbacks from the subscriptions, reads from the throw's thread)."""
@@ -114,7 +130,8 @@ class RosBackend:
 
     def __init__(self, scenario, clients: dict, inputs: RosInputs, timeouts_s: dict,
                  current_phase: Callable[[], str] = lambda: 'observe', owner: str = '',
-                 watch: DependencyWatch | None = None):
+                 watch: DependencyWatch | None = None, on_target: Callable | None = None,
+                 on_plan: Callable | None = None):
         self.sc = scenario
         self.cli = clients
         self.inputs = inputs
@@ -122,6 +139,8 @@ class RosBackend:
         self.current_phase = current_phase
         self.owner = owner
         self.watch = watch
+        # what the viewers draw: on_target(p_W, m) after the reset, on_plan(trajectory msg, release msg)
+        self.on_target, self.on_plan = on_target, on_plan
         # each dependency's loss count when this throw started: a node lost during the throw fails
         # the phase at once; one already down before is waited for (restarting), as a service is
         self._losses = {d: watch.losses(d) for d in ('sim', 'perception', 'planner')} if watch else {}
@@ -212,6 +231,8 @@ class RosBackend:
         if not resp.success:
             raise PhaseFailed('reset', f'scene reset refused: {resp.message}')
         self.inputs.wait_for_fresh_joint_state()
+        if self.on_target is not None:
+            self.on_target(p)
         return {'message': resp.message}
 
     def release_scene(self) -> bool:
@@ -287,6 +308,8 @@ class RosBackend:
         resp = self._call('plan_throw', req, self.timeout['plan'], 'plan_throw', 'throw planning')
         if not resp.success:
             raise PhaseFailed('plan_throw', resp.message)
+        if self.on_plan is not None:
+            self.on_plan(resp.trajectory, resp.release)
         return RosPlan(resp)
 
     def execute_throw(self, plan: RosPlan, gripper_events: list) -> RosExecution:

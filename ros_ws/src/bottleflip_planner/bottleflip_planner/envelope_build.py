@@ -54,22 +54,24 @@ def measure_cell(scenario, config, height_m, azimuth_deg, distances, refine_m=0.
     lo_out = max(below) if below else 0.0
     hi_out = min(above) if above else FAR_M
     if below:
-        while lo - lo_out > refine_m + 1e-9:
-            mid = round(0.5 * (lo + lo_out), 4)
-            if probe(mid):
-                lo = mid
-                ok.append(mid)
-            else:
-                lo_out = mid
+        lo, lo_out = _bisect_edge(lo, lo_out, probe, refine_m, ok)
     if above:
-        while hi_out - hi > refine_m + 1e-9:
-            mid = round(0.5 * (hi + hi_out), 4)
-            if probe(mid):
-                hi = mid
-                ok.append(mid)
-            else:
-                hi_out = mid
+        hi, hi_out = _bisect_edge(hi, hi_out, probe, refine_m, ok)
     return Cell(lo, hi, lo_out, hi_out, sorted(set(ok)))
+
+
+def _bisect_edge(inside: float, outside: float, probe, refine_m: float, reached: list) -> tuple[float, float]:
+    """Narrow the edge between a reached distance `inside` and a failed one
+    `outside` (m) to refine_m by bisection; reached distances are appended to
+    `reached`. Returns the new (inside, outside)."""
+    while abs(outside - inside) > refine_m + 1e-9:
+        mid = round(0.5 * (inside + outside), 4)
+        if probe(mid):
+            inside = mid
+            reached.append(mid)
+        else:
+            outside = mid
+    return inside, outside
 
 
 def build_envelope(scenario, config, heights_m, azimuths_deg, distances, refine_m=0.125,

@@ -47,6 +47,25 @@ from bottleflip_sim.world_randomizer import (DEFAULT_FILL_RANGE, QUANTITIES, Ran
                                              draw_world)
 
 WORLD_FRAME = 'world'
+PARAMETERS = (   # name, default, description
+    ('scenario', '', "Scenario YAML path ('' = packaged default)"),
+    ('gui', False, 'Open the PyBullet GUI'),
+    ('rate', -1.0, 'Real-time factor: 1 real time, k k-times, 0 as fast as possible, <0 scenario sim.rate'),
+    ('camera_rate_hz', -1.0, 'Camera frames per sim second (0 off, <0 scenario sim.camera_rate_hz)'),
+    ('joint_state_rate_hz', -1.0, '/joint_states per sim second (<0 scenario sim.joint_state_rate_hz)'),
+    ('clock_rate_hz', 250.0, '/clock messages per sim second'),
+    ('seed', 0, 'Seed of the first scene reset'),
+    ('depth_noise', True, 'Add the scenario depth noise to the depth image'),
+    ('scene_lease_s', DEFAULT_LEASE_S, "A throw's hold on the scene lapses this long after its owner's last call, "
+                                       'wall s'),
+    ('randomize_world_seed', -1, '>= 0: simulate the randomised world of this seed (bottle, water, frictions, '
+                                 'gripper, arm, camera mount; bottleflip_sim/world_randomizer.py) while every other '
+                                 'node keeps the nominal scenario; -1: the nominal world'),
+    ('randomize_only', '', "randomised world: comma-separated quantities to draw ('' = all): "
+                           + ', '.join(QUANTITIES)),
+    ('fill_range', list(DEFAULT_FILL_RANGE), 'randomised world: water fill fraction range [low, high]'),
+    ('water_model', 'slosh', 'randomised world: water model of the drawn fill (slosh | rigid)'),
+)
 
 
 class SimNode(Node):
@@ -54,32 +73,8 @@ class SimNode(Node):
 
     def __init__(self):
         super().__init__('bottleflip_sim')
-        d = ParameterDescriptor
-        self.declare_parameter('scenario', '', d(description="Scenario YAML path ('' = packaged default)"))
-        self.declare_parameter('gui', False, d(description='Open the PyBullet GUI'))
-        self.declare_parameter('rate', -1.0, d(description='Real-time factor: 1 real time, k k-times, '
-                                               '0 as fast as possible, <0 scenario sim.rate'))
-        self.declare_parameter('camera_rate_hz', -1.0, d(description='Camera frames per sim second '
-                                                         '(0 off, <0 scenario sim.camera_rate_hz)'))
-        self.declare_parameter('joint_state_rate_hz', -1.0, d(description='/joint_states per sim second '
-                                                              '(<0 scenario sim.joint_state_rate_hz)'))
-        self.declare_parameter('clock_rate_hz', 250.0, d(description='/clock messages per sim second'))
-        self.declare_parameter('seed', 0, d(description='Seed of the first scene reset'))
-        self.declare_parameter('depth_noise', True, d(description='Add the scenario depth noise to the depth image'))
-        self.declare_parameter('scene_lease_s', DEFAULT_LEASE_S,
-                               d(description="A throw's hold on the scene lapses this long after its owner's "
-                                             'last call, wall s'))
-        self.declare_parameter('randomize_world_seed', -1, d(
-            description='>= 0: simulate the randomised world of this seed (bottle, water, frictions, gripper, '
-                        'arm, camera mount; bottleflip_sim/world_randomizer.py) while every other node keeps '
-                        'the nominal scenario; -1: the nominal world'))
-        self.declare_parameter('randomize_only', '', d(
-            description="randomised world: comma-separated quantities to draw ('' = all): "
-                        + ', '.join(QUANTITIES)))
-        self.declare_parameter('fill_range', list(DEFAULT_FILL_RANGE), d(
-            description='randomised world: water fill fraction range [low, high]'))
-        self.declare_parameter('water_model', 'slosh', d(
-            description='randomised world: water model of the drawn fill (slosh | rigid)'))
+        for name, default, text in PARAMETERS:
+            self.declare_parameter(name, default, ParameterDescriptor(description=text))
         gp = self.get_parameter
         self.sc = load_scenario(gp('scenario').value or None)
         self.world_record = None
