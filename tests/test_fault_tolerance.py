@@ -25,9 +25,6 @@ from supervised_stack import NODES, SupervisedStack
 
 ANSWER_BOUND_S = 5.0
 # node, the phase it is killed in, the phase the throw then fails in (the one waiting on it)
-# perception is killed in reset: perceive follows within ~0.1 s, before a restarted perception (2.5-4.5 s)
-# is back. Killed in check_target (a release solve, seconds under load) it was back in time, and the
-# throw rightly succeeded (seen in CI).
 KILLS = (('sim', 'grasp', 'grasp'), ('perception', 'reset', 'perceive'))
 
 
@@ -51,7 +48,10 @@ def _assert_named_answer(res, node, phase):
     assert res.kill_to_answer_s <= ANSWER_BOUND_S, \
         f'answered {res.kill_to_answer_s:.1f} s after {node} died (bound {ANSWER_BOUND_S} s): {r.message}'
     assert r.phase == phase, f'failed in {r.phase}, not {phase}: {r.message}'
-    assert f'{node} node died during {phase}' in r.message, r.message
+    # died during the phase that waits on it, or before it and already restarted (a node lost during the
+    # throw fails it either way)
+    assert f'{node} node died during {phase}' in r.message or \
+        f'{node} node died during the throw and was restarted before {phase}' in r.message, r.message
 
 
 def test_killed_nodes_are_named_restarted_and_recovered(stack):

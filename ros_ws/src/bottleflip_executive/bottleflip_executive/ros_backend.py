@@ -144,6 +144,7 @@ class RosBackend:
         # each dependency's loss count when this throw started: a node lost during the throw fails
         # the phase at once; one already down before is waited for (restarting), as a service is
         self._losses = {d: watch.losses(d) for d in ('sim', 'perception', 'planner')} if watch else {}
+        self._deaths = {d: watch.deaths(d) for d in ('sim', 'perception', 'planner')} if watch else {}
         self._sim_deaths = None      # the simulator's deaths when this throw first used it (its scene)
 
     def _lost_in_throw(self, dep: str) -> bool:
@@ -266,6 +267,10 @@ class RosBackend:
 
     def perceive(self) -> CapEstimate:
         self._await('perception', self.timeout['perceive'], 'perceive', 'perception')
+        if self.watch is not None and self.watch.deaths('perception') > self._deaths['perception']:
+            # died after the throw started and is back already: a node lost during the throw fails it
+            raise PhaseFailed('perceive', 'perception node died during the throw and was restarted before '
+                                          'perceive (its frames of this throw are lost)')
         restarts = self.watch.restarts('perception') if self.watch is not None else 0
 
         def check():
