@@ -31,7 +31,10 @@ parameters):
 After the solve every limit is re-checked densely (every check_dt_s along
 the interpolated trajectory); violations tighten the violated limit and the
 NLP is re-solved from the previous solution (at most max_repairs times), else
-SwingInfeasible names the violated limit.
+SwingInfeasible names the violated limit. The arm after release is checked
+against the bottle's predicted flight (flight_clearance.py); a plan that
+comes within flight_clearance_margin_m of it moves on to the next release
+configuration.
 
 Frames: W world (robot base, z up), G gripper_tcp, B bottle. Units SI.
 """
@@ -49,6 +52,7 @@ from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import JointTrajectoryData
 
 from bottleflip_planner.swing.collision_model import ClearanceFunctions, build_collision_model
+from bottleflip_planner.swing.flight_clearance import FlightClearance
 from bottleflip_planner.swing.grasp_wrench import GraspCapacity, grasp_utilisation_squared, grasp_wrench_G
 from bottleflip_planner.kinematics import CasadiKinematics, bottle_payload
 from bottleflip_core.release_state import ReleaseState
@@ -105,6 +109,13 @@ class SwingOptions:
     weight_jerk: float = 1e-4
     weight_time: float = 0.5
     check_dt_s: float = 0.002
+    # After release: the arm and the opening fingers against the bottle's predicted flight
+    # (flight_clearance.py), sampled every flight_check_dt_s for flight_check_horizon_s.
+    # 0: no predicted contact (the cap's covering spheres stand 4 mm proud of the cap); the
+    # cap, still between the pads when the coast ends, is the nearest: 4.8-5.8 mm in plans.
+    flight_clearance_margin_m: float = 0.0
+    flight_check_dt_s: float = 0.005
+    flight_check_horizon_s: float = 0.3   # by then the bottle is > 0.9 m past the arm's reach
     max_repairs: int = 2
     allow_bottle_yaw_flip: bool = True  # the bottle is axisymmetric: B and B*Rz(pi) are one state
     max_iter: int = 250
@@ -179,6 +190,7 @@ class _SwingProblem:
         self.qlo = np.asarray(self.model.lowerPositionLimit, float)
         self.qhi = np.asarray(self.model.upperPositionLimit, float)
         cm = build_collision_model(scenario)
+        self.flight = FlightClearance(self.kin, cm, scenario)
         self.clear_b = ClearanceFunctions(self.kin, cm, X_GB, with_bottle=True)
         self.clear_nb = ClearanceFunctions(self.kin, cm, X_GB, with_bottle=False)
         self.n1 = opts.n_swing
@@ -473,6 +485,8 @@ def _violations(res: dict, p: _SwingProblem, o: SwingOptions) -> list:
         out.append(('grasp wrench (slip)', res['max_grasp_ratio'] * o.grasp_safety_factor - 1))
     if res['min_clearance_m'] < o.clearance_margin_m - 2e-3:
         out.append(('clearance', o.clearance_margin_m - res['min_clearance_m']))
+    if res.get('min_flight_clearance_m', np.inf) < o.flight_clearance_margin_m:
+        out.append(('flight clearance', o.flight_clearance_margin_m - res['min_flight_clearance_m']))
     return out
 
 
@@ -695,7 +709,15 @@ def _plan_swing_once(scenario, q_start: np.ndarray, release: ReleaseState, X_GB:
                                        meta={'source': 'swing.plan_swing'})
             t_rel = float(t[p.n1])
             res = dense_check(p, traj, t_rel, opts.check_dt_s)
+            res.update(p.flight(traj, t_rel, rel, opts.coast_s, opts.flight_check_dt_s,
+                                opts.flight_check_horizon_s))
             bad = _violations(res, p, opts)
+            if any(name == 'flight clearance' for name, _ in bad):
+                # The NLP does not see the flight: another release configuration may.
+                last_reason = (f"the arm after release comes within {res['min_flight_clearance_m'] * 1e3:.0f} mm "
+                               f"of the flying bottle ({res['min_flight_clearance_pair']}, "
+                               f"{res['min_flight_clearance_t_s']:.3f} s after release)")
+                break
             if not bad:
                 res.update({'ipopt_status': stats['return_status'], 'ipopt_iterations': stats['iter_count'],
                             'n_solves': n_solves, 'repairs': repair, 'bottle_yaw_flipped': bool(yaw),
