@@ -752,6 +752,7 @@ def _release_errors(p, q, qd, qdd, X_WG, v, w):
     dR = X.rotation.T @ X_WG[:3, :3]
     return {'release_pad_force_n': float(np.linalg.norm(F)), 'release_pad_torque_nm': float(np.linalg.norm(nG)),
             'release_pad_torque_G_nm': [float(v) for v in np.ravel(nG)],
+            'release_pad_force_G_n': [float(v) for v in np.ravel(F)],
             'release_position_error_m': float(np.linalg.norm(X.translation - X_WG[:3, 3])),
             'release_rotation_error_rad': float(np.linalg.norm(pin.log3(dR))),
             'release_velocity_error_m_s': float(np.linalg.norm(V.linear - v)),
