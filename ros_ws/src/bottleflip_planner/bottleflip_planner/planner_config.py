@@ -62,6 +62,9 @@ class PlannerConfig:
     max_plan_time_s: float     # wall-time budget of one /plan_throw, s
     # CPU-time budget of one IPOPT solve of the swing, s (None = SwingOptions' default)
     swing_max_cpu_time_s: float | None = None
+    # Release configuration of the swing: 'search' (global IK search, reach.py) or
+    # 'local' (the release NLP's configuration refined locally; swing_nlp.SwingOptions)
+    release_configuration: str = 'search'
     source: str = ''           # the file(s) it came from
 
     def with_overrides(self, min_target_distance_m: float | None = None,
@@ -87,7 +90,9 @@ class PlannerConfig:
 _TARGET_KEYS = {'min_distance_m': (float, True), 'max_distance_m': (float, True),
                 'max_azimuth_deg': (float, True), 'min_height_m': (float, True), 'max_height_m': (float, True)}
 _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
-_THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False)}
+_THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False),
+               'release_configuration': (str, False)}
+RELEASE_CONFIGURATIONS = ('search', 'local')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
                  'impact_bias_deg': (float, False)}
@@ -159,9 +164,13 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
     for k, v in (('max_plan_time_s', budget), ('swing_max_cpu_time_s', cpu)):
         if v is not None and not v > 0:
             raise PlannerConfigError(f'{source}: throw.{k}: must be > 0, got {v}')
+    conf = throw.get('release_configuration') or 'search'
+    if conf not in RELEASE_CONFIGURATIONS:
+        raise PlannerConfigError(f'{source}: throw.release_configuration: {conf!r} not one of '
+                                 f'{list(RELEASE_CONFIGURATIONS)}')
     return PlannerConfig(targets=limits, release_residual=residual, attempts=tuple(attempts),
                          max_plan_time_s=budget, swing_max_cpu_time_s=None if cpu is None else float(cpu),
-                         source=source)
+                         release_configuration=conf, source=source)
 
 
 def _check_mapping(d, keys: dict, prefix: str, source: str) -> None:

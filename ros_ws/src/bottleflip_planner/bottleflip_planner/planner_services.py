@@ -164,7 +164,8 @@ class PlannerServices:
         None = the first of planner.yaml `throw.attempts`)."""
         a = self.config.attempts[0] if attempt is None else attempt
         budget = {} if self.config.swing_max_cpu_time_s is None else {'max_cpu_time_s': self.config.swing_max_cpu_time_s}
-        return SwingOptions(velocity_fraction=a.swing_velocity_fraction, **budget)
+        return SwingOptions(velocity_fraction=a.swing_velocity_fraction,
+                            release_configuration_search=self.config.release_configuration == 'search', **budget)
 
     def plan_grasp(self, X_W_cap: np.ndarray, q_start=None) -> GraspPlan:
         """Approach, grasp and lift for the cap pose X_W_cap (4x4, W; position =

@@ -68,6 +68,7 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     reasons = []
     release_time = swing_time = 0.0
     swing_budget = {} if cfg.swing_max_cpu_time_s is None else {'max_cpu_time_s': cfg.swing_max_cpu_time_s}
+    swing_budget['release_configuration_search'] = cfg.release_configuration == 'search'
     for attempt in cfg.attempts:
         name = attempt.name
         if time.perf_counter() - t0 > budget:

@@ -115,6 +115,12 @@ class SwingOptions:
     release_pos_tol_m: float = 1e-4
     release_rot_tol_rad: float = 1e-3
     release_vel_tol: float = 1e-3      # m/s and rad/s
+    # False: refine the release configuration the release planner handed over
+    # (release.meta q_release / qd_release, and its elbow twin) locally
+    # (reach.release_configuration) instead of the global search
+    # (release_configuration_search: 16 random IK seeds, 0.4-0.8 s); the search runs
+    # when the meta holds no matching pair (planner.yaml throw.release_configuration).
+    release_configuration_search: bool = True
 
 
 @dataclass
@@ -424,10 +430,7 @@ def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: fl
     utilisation (until release) and clearances. Returns the worst values;
     ratios are demand / limit."""
     ts = np.unique(np.concatenate([np.arange(0.0, traj.duration + 1e-12, dt), traj.t]))
-    S = [traj.sample(float(t)) for t in ts]
-    Q = np.array([s[0] for s in S])
-    QD = np.array([s[1] for s in S])
-    QDD = np.array([s[2] for s in S])
+    Q, QD, QDD = _sample_knots(traj, ts)
     held = ts <= t_release + 1e-9
     n = len(ts)
     tau_b, tau_f, u2 = (np.asarray(a) for a in problem.check_fn.map(n)(Q.T, QD.T, QDD.T))
@@ -455,6 +458,22 @@ def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: fl
             res['min_clearance_pair'] = cf.labels[i]
             res['min_clearance_t_s'] = float(ts[sel][j])
     return res
+
+
+def _sample_knots(traj: JointTrajectoryData, ts: np.ndarray):
+    """traj.sample at every time of ts (s, sorted, within [t0, tN]) at once:
+    (Q, QD, QDD), len(ts) x 7; the same quintic Hermite, vectorised."""
+    from bottleflip_core.trajectory import quintic_hermite
+    t = traj.t
+    k = np.clip(np.searchsorted(t, ts, side='right') - 1, 0, len(t) - 2)
+    h = (t[k + 1] - t[k])[:, None]
+    s = np.clip((ts - t[k])[:, None] / h, 0.0, 1.0)
+    Q, QD, QDD = quintic_hermite(traj.q[k], traj.qd[k], traj.qdd[k], traj.q[k + 1], traj.qd[k + 1],
+                                 traj.qdd[k + 1], h, s)
+    # traj.sample holds the end point at rest, with zero acceleration, at t >= tN
+    end = ts >= t[-1]
+    Q[end], QD[end], QDD[end] = traj.q[-1], 0.0, 0.0
+    return Q, QD, QDD
 
 
 def _violations(res: dict, p: _SwingProblem, o: SwingOptions) -> list:
@@ -563,6 +582,10 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     from bottleflip_planner.release import release_configuration_search
     yaws = [0.0, np.pi] if opts.allow_bottle_yaw_flip else [0.0]
     cands = []
+    if not opts.release_configuration_search:
+        handed = _handed_over_candidates(p, q_start, release, X_GB, opts, yaws)
+        if handed and handed[0][1] <= opts.velocity_fraction:
+            return handed
     for yaw in yaws:
         rel = replace(release, X_WB=release.X_WB @ _rot_z(yaw))
         X_WG, v, w = tcp_release_target(rel, X_GB)
@@ -605,6 +628,37 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
                 cands.append((score, c[1], yaw2, rels[yaw2], X_WG, v, w, q2, c[8].copy()))
     cands.sort(key=lambda c: c[0])
     return cands
+
+
+def _handed_over_candidates(p: _SwingProblem, q_start, release, X_GB, opts, yaws):
+    """Release candidates from the release planner's own (q_release, qd_release)
+    (release.meta) for the bottle yaw it holds, refined locally, ranked as
+    _release_candidates ranks them; [] when the meta holds no matching pair."""
+    meta = release.meta if isinstance(release.meta, dict) else {}
+    q_m, qd_m = meta.get('q_release'), meta.get('qd_release')
+    if q_m is None or qd_m is None or np.shape(q_m) != (7,) or np.shape(qd_m) != (7,):
+        return []
+    q_m, qd_m = np.asarray(q_m, float), np.asarray(qd_m, float)
+    from bottleflip_planner.release.reach import release_configuration
+    out = []
+    for yaw in yaws:
+        rel = replace(release, X_WB=release.X_WB @ _rot_z(yaw))
+        X_WG, v, w = tcp_release_target(rel, X_GB)
+        if not _matches_release(p, q_m, qd_m, X_WG, v, w):
+            continue
+        # The release NLP's configuration has no room to run up and brake: refine it
+        # locally (least velocity ratio with that room), from it and from its elbow
+        # twin (the same TCP pose: joints 3 and 7 turned by pi, 4 and 6 negated), each
+        # also with the wrist turned (release_configuration).
+        twin = q_m * np.array([1, 1, 1, -1, 1, -1, 1.0])
+        for j in (2, 6):
+            twin[j] += -np.pi if twin[j] > 0 else np.pi
+        for ratio, q, qd in release_configuration(p.scenario, X_WG, v, w, [q_m, twin],
+                                                  position_margin_rad=opts.position_margin_rad + 0.03):
+            out.append((ratio + 0.1 * np.linalg.norm(q - q_start), ratio, yaw, rel, X_WG, v, w, q, qd))
+        break
+    out.sort(key=lambda c: c[0])
+    return out
 
 
 def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.ndarray | None = None,
