@@ -27,6 +27,7 @@ prediction (impact angle, flight time, tolerances).
 Usage: nice -n 10 python bench/bench_plan.py [--n 12] [--seed 2] [--tune-seed 1] [--n-tune 0]
        [--variants search,local] [--no-paper]
 Writes bench/results/plan.json and prints a table.
+Cold start (a fresh process): python bench/bench_plan.py --startup search --out bench/results/plan_startup.json
 """
 from __future__ import annotations
 
@@ -166,6 +167,37 @@ def print_table(res: dict, title: str, base: str):
     print(f'(x med, x p95: {base} time / this time)')
 
 
+def startup_run(variant: str, out_path: str):
+    """Cold start in this fresh process: the planner node's core built
+    (PlannerServices: its default start plans one grasp), the first and later
+    plan_grasp, the warm-up plan_throw (what the node does before it is ready)
+    and the same plan_throw again, warm."""
+    sc = load_scenario()
+    X_W_cap = np.eye(4)
+    X_W_cap[:3, 3] = sc.p_W_start + np.array([0.0, 0.0, sc.bottle.cap_top_z_m])
+    t0 = time.perf_counter()
+    ps = PlannerServices(sc, variant_config(variant))
+    res = {'variant': variant, 'init_s': time.perf_counter() - t0}
+    grasp = []
+    for _ in range(4):
+        t0 = time.perf_counter()
+        ps.plan_grasp(X_W_cap)
+        grasp.append(time.perf_counter() - t0)
+    res['plan_grasp_s'] = grasp
+    throws = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        ps.plan_throw(sc.p_W_target, 1)
+        throws.append(time.perf_counter() - t0)
+    res['plan_throw_default_target_s'] = throws
+    res['first_over_warm'] = {'plan_grasp': grasp[0] / float(np.median(grasp[1:])),
+                              'plan_throw': throws[0] / float(np.median(throws[1:]))}
+    print(json.dumps(res, indent=1))
+    with open(out_path, 'w') as f:
+        json.dump(res, f, indent=1)
+    print(f'wrote {out_path}')
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--n', type=int, default=12, help='held-out targets (reported)')
@@ -175,7 +207,11 @@ def main():
     ap.add_argument('--variants', default='search,local')
     ap.add_argument('--no-paper', action='store_true')
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'plan.json'))
+    ap.add_argument('--startup', metavar='VARIANT', default='',
+                    help='only the cold start of one variant in this fresh process (writes --out)')
     a = ap.parse_args()
+    if a.startup:
+        return startup_run(a.startup, a.out)
     sc = load_scenario()
     services, startup = {}, {}
     for n in a.variants.split(','):

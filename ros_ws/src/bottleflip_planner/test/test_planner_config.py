@@ -50,6 +50,7 @@ def test_packaged_settings_are_the_ones_plan_throw_used():
     (lambda r: r['release_residual'].update(dv_up_m_s=3.0), 'implausibly large'),
     (lambda r: r['throw']['attempts'][1].update(name='arm vf 0.97 flip 306'), 'unique'),
     (lambda r: r['throw'].update(swing_max_cpu_time_s=-1.0), 'throw.swing_max_cpu_time_s: must be > 0'),
+    (lambda r: r['throw'].update(release_configuration='fast'), r"throw.release_configuration: 'fast' not one of"),
 ])
 def test_bad_settings_are_refused_naming_the_key(edit, match):
     raw = copy.deepcopy(_raw())
