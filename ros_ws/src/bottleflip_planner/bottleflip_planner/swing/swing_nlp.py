@@ -115,11 +115,11 @@ class SwingOptions:
     release_pos_tol_m: float = 1e-4
     release_rot_tol_rad: float = 1e-3
     release_vel_tol: float = 1e-3      # m/s and rad/s
-    # False: refine the release configuration the release planner handed over
-    # (release.meta q_release / qd_release, and its elbow twin) locally
-    # (reach.release_configuration) instead of the global search
-    # (release_configuration_search: 16 random IK seeds, 0.4-0.8 s); the search runs
-    # when the meta holds no matching pair (planner.yaml throw.release_configuration).
+    # False: the release configuration by local refinement (reach.release_configuration)
+    # from q_start, home_q and the release planner's own (release.meta q_release, for the
+    # bottle yaw it holds) instead of the global search (release_configuration_search:
+    # 16 random IK seeds, 1-2 s); the search runs when the meta holds no matching pair or
+    # the best needs more than velocity_fraction (planner.yaml throw.release_configuration).
     release_configuration_search: bool = True
 
 
@@ -583,7 +583,7 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     yaws = [0.0, np.pi] if opts.allow_bottle_yaw_flip else [0.0]
     cands = []
     if not opts.release_configuration_search:
-        handed = _handed_over_candidates(p, q_start, release, X_GB, opts, yaws)
+        handed = _handed_over_candidates(p, q_start, release, X_GB, opts, yaws, home_q)
         if handed and handed[0][1] <= opts.velocity_fraction:
             return handed
     for yaw in yaws:
@@ -630,7 +630,7 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     return cands
 
 
-def _handed_over_candidates(p: _SwingProblem, q_start, release, X_GB, opts, yaws):
+def _handed_over_candidates(p: _SwingProblem, q_start, release, X_GB, opts, yaws, home_q):
     """Release candidates from the release planner's own (q_release, qd_release)
     (release.meta) for the bottle yaw it holds, refined locally, ranked as
     _release_candidates ranks them; [] when the meta holds no matching pair."""
@@ -646,15 +646,14 @@ def _handed_over_candidates(p: _SwingProblem, q_start, release, X_GB, opts, yaws
         X_WG, v, w = tcp_release_target(rel, X_GB)
         if not _matches_release(p, q_m, qd_m, X_WG, v, w):
             continue
-        # The release NLP's configuration has no room to run up and brake: refine it
-        # locally (least velocity ratio with that room), from it and from its elbow
-        # twin (the same TCP pose: joints 3 and 7 turned by pi, 4 and 6 negated), each
-        # also with the wrist turned (release_configuration).
-        twin = q_m * np.array([1, 1, 1, -1, 1, -1, 1.0])
-        for j in (2, 6):
-            twin[j] += -np.pi if twin[j] > 0 else np.pi
-        for ratio, q, qd in release_configuration(p.scenario, X_WG, v, w, [q_m, twin],
+        # The release NLP's configuration has no room to run up and brake: refine
+        # locally instead (least velocity ratio with that room, reach.release_configuration)
+        # from the seeds the global search finds its best from (q_start, home_q) and from
+        # the release NLP's own, each also with the wrist turned by pi.
+        for ratio, q, qd in release_configuration(p.scenario, X_WG, v, w, [q_start, home_q, q_m],
                                                   position_margin_rad=opts.position_margin_rad + 0.03):
+            if any(np.linalg.norm(q - c[7]) < 0.05 for c in out):
+                continue
             out.append((ratio + 0.1 * np.linalg.norm(q - q_start), ratio, yaw, rel, X_WG, v, w, q, qd))
         break
     out.sort(key=lambda c: c[0])
