@@ -9,7 +9,11 @@ is ready), it times:
     planner.yaml); variants are planner.yaml settings, e.g.
     `search` = throw.release_configuration: search (the global release
     configuration search before the swing NLP, the planner before issue 15),
-    `local` = the release NLP's configuration refined locally;
+    `local` = the release configuration refined locally from a few seeds,
+    `local_heights` = local, and a platform height new to the release NLP
+    warm-started from the nearest solved height (throw.release_warm_start_other_heights;
+    the release NLP's warm-start library is per option set, so it is not shared
+    with the other variants);
   - the paper's T=500 forward-Euler release formulation (rimless wheel,
     bench/tools/paper_baselines.py): release state only, no arm, no swing.
 Targets are drawn from the planner's envelope (iiwa 7, cap grasp:
@@ -66,7 +70,9 @@ def variant_config(name: str):
     cfg = default_planner_config()
     if name in ('search', 'local'):
         return replace(cfg, release_configuration=name)
-    raise SystemExit(f'unknown variant {name!r} (known: search, local)')
+    if name == 'local_heights':
+        return replace(cfg, release_configuration='local', release_warm_start_other_heights=True)
+    raise SystemExit(f'unknown variant {name!r} (known: search, local, local_heights)')
 
 
 def plan_row(ps: PlannerServices, target) -> dict:

@@ -65,7 +65,19 @@ class PlannerConfig:
     # Release configuration of the swing: 'search' (global IK search, reach.py) or
     # 'local' (the release NLP's configuration refined locally; swing_nlp.SwingOptions)
     release_configuration: str = 'search'
+    # A platform height new to the release NLP: warm-started from the nearest solved
+    # height (True) or from canonical targets solved there first (False; arm_nlp.py)
+    release_warm_start_other_heights: bool = False
     source: str = ''           # the file(s) it came from
+
+    def release_call_options(self, attempt) -> dict:
+        """Options of release.arm_nlp.plan_release_arm for `attempt` (a ThrowAttempt):
+        its release options, the residual, the target limits, the warm-start setting."""
+        out = {**attempt.release_options(), 'release_residual': self.release_residual,
+               'target_limits': self.targets}
+        if self.release_warm_start_other_heights:
+            out['warm_start_other_heights'] = True
+        return out
 
     def with_overrides(self, min_target_distance_m: float | None = None,
                        max_target_distance_m: float | None = None,
@@ -91,7 +103,7 @@ _TARGET_KEYS = {'min_distance_m': (float, True), 'max_distance_m': (float, True)
                 'max_azimuth_deg': (float, True), 'min_height_m': (float, True), 'max_height_m': (float, True)}
 _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
 _THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False),
-               'release_configuration': (str, False)}
+               'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False)}
 RELEASE_CONFIGURATIONS = ('search', 'local')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
@@ -170,7 +182,9 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                                  f'{list(RELEASE_CONFIGURATIONS)}')
     return PlannerConfig(targets=limits, release_residual=residual, attempts=tuple(attempts),
                          max_plan_time_s=budget, swing_max_cpu_time_s=None if cpu is None else float(cpu),
-                         release_configuration=conf, source=source)
+                         release_configuration=conf,
+                         release_warm_start_other_heights=bool(throw.get('release_warm_start_other_heights') or False),
+                         source=source)
 
 
 def _check_mapping(d, keys: dict, prefix: str, source: str) -> None:

@@ -116,9 +116,7 @@ def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_e
         except TargetError as e:      # the release NLP's own answer to a target outside the box
             raise ReleaseInfeasible(str(e)) from None
     return plan_release_arm(scenario, p_W_target, check_flips(flips),
-                            options={**config.attempts[0].release_options(),
-                                     'release_residual': config.release_residual,
-                                     'target_limits': config.targets})
+                            options=config.release_call_options(config.attempts[0]))
 
 
 class PlannerServices:

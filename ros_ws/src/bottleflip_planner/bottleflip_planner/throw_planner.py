@@ -76,9 +76,7 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
             break
         t1 = time.perf_counter()
         try:
-            rs = plan_release_arm(scenario, p, flips, options={**attempt.release_options(),
-                                                                'release_residual': cfg.release_residual,
-                                                                'target_limits': cfg.targets})
+            rs = plan_release_arm(scenario, p, flips, options=cfg.release_call_options(attempt))
         except ReleaseInfeasible as e:
             release_time += time.perf_counter() - t1
             reasons.append(f'{name}: release {e}')

@@ -84,3 +84,23 @@ def test_vectorised_sampling_equals_trajectory_sample():
     for i, tt in enumerate(ts):
         a, b, c = traj.sample(float(tt))
         assert np.abs(Q[i] - a).max() < 1e-12 and np.abs(QD[i] - b).max() < 1e-9 and np.abs(QDD[i] - c).max() < 1e-7
+
+
+def test_new_height_warm_started_from_the_nearest_one_plans_a_valid_release():
+    """throw.release_warm_start_other_heights: a platform height new to the
+    release NLP starts from the nearest solved height's solutions; the release
+    still reaches the target within the joint velocity fraction, and its free
+    flight puts the COM at the platform height after flight_time."""
+    cfg = replace(CFG, release_warm_start_other_heights=True)
+    opts = cfg.release_call_options(cfg.attempts[0])
+    assert opts['warm_start_other_heights'] is True
+    assert 'warm_start_other_heights' not in CFG.release_call_options(CFG.attempts[0])
+    plan_release_arm(SC, np.array([2.0, 0.0, 0.0]), 1, options=opts)
+    for tgt in ([2.2, 0.4, -0.17], [1.6, -1.0, -0.28], [3.0, 0.2, -0.05]):
+        rs = plan_release_arm(SC, np.array(tgt), 1, options=opts)
+        assert np.linalg.norm(np.asarray(rs.landing_point) - tgt) < 1e-3
+        assert rs.meta['joint_velocity_ratio'] <= cfg.attempts[0].release_velocity_fraction + 1e-6
+        T = rs.flight_time
+        z_cm = rs.p_WBcm[2] + rs.v_WBcm[2] * T - 0.5 * SC.sim.gravity_m_s2 * T * T
+        # the COM at impact sits between 0 and the bottle's half diagonal above the platform
+        assert tgt[2] < z_cm < tgt[2] + 0.2

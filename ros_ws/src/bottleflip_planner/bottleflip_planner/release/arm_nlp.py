@@ -156,6 +156,11 @@ ARM_DEFAULTS = {
     # over-rotated tail, so the aim sits 1.5 deg towards the under-rotated edge
     # (bench/results/landing_window_arm.json: where the campaign's bottles stood).
     'impact_bias_rad': math.radians(1.5),
+    # A platform height new to the process: start from the solutions of the nearest
+    # height already solved (their heights differ, their releases barely) instead of
+    # first solving the warmup_distances_m targets there (1.7-3.3 s, docs/ARCHITECTURE.md
+    # "Planning time"); the canonical targets still run when no height is solved yet.
+    'warm_start_other_heights': False,
 }
 _SOLVERS: dict = {}
 
@@ -195,6 +200,10 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
             _SOLVERS[key] = _build(scenario, params, opts, fit, yaw_sign)
         entry = _SOLVERS[key]
         lib = entry['warm'].setdefault((flips, round(p_t[2], 2)), [])
+        if not lib and opts['warm_start_other_heights']:
+            others = [(abs(k[1] - p_t[2]), v) for k, v in entry['warm'].items() if k[0] == flips and v]
+            if others:
+                lib.extend(min(others, key=lambda o: o[0])[1][-16:])
         if not lib:
             # first use at this height: solve a few canonical targets (azimuth 0)
             # so later targets start from a turned neighbour (see _solve_one)

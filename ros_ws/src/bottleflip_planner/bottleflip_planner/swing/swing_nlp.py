@@ -580,15 +580,27 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     bottle yaws if allowed) with the least joint-velocity ratio, ranked by
     that ratio (plus a small preference for configurations near q_start)."""
     from bottleflip_planner.release import release_configuration_search
+    from bottleflip_planner.release.reach import release_configuration
     yaws = [0.0, np.pi] if opts.allow_bottle_yaw_flip else [0.0]
     cands = []
-    if not opts.release_configuration_search:
-        handed = _handed_over_candidates(p, q_start, release, X_GB, opts, yaws, home_q)
-        if handed and handed[0][1] <= opts.velocity_fraction:
-            return handed
+    local_yaw = None if opts.release_configuration_search else _handed_over_yaw(p, release, X_GB, yaws)
     for yaw in yaws:
+        if local_yaw is not None and yaw != local_yaw:
+            continue            # the other yaw's candidates are the twins below
         rel = replace(release, X_WB=release.X_WB @ _rot_z(yaw))
         X_WG, v, w = tcp_release_target(rel, X_GB)
+        if local_yaw is not None:
+            # Local: the release NLP's configuration has no room to run up and brake;
+            # refine (least velocity ratio with that room) from the seeds the global
+            # search finds its best from (q_start, home_q) and from the NLP's own, each
+            # also with the wrist turned (reach.release_configuration).
+            found = release_configuration(p.scenario, X_WG, v, w,
+                                          [q_start, home_q, np.asarray(release.meta['q_release'], float)],
+                                          position_margin_rad=opts.position_margin_rad + 0.03)
+            for ratio, q, qd in found:
+                if not any(np.linalg.norm(q - c[7]) < 0.05 for c in cands):
+                    cands.append((ratio + 0.1 * np.linalg.norm(q - q_start), ratio, yaw, rel, X_WG, v, w, q, qd))
+            continue
         seeds = [q_start, home_q]
         # A release planner that modelled the arm hands over its configuration (meta).
         for key in ('q_release', 'q'):
@@ -627,37 +639,24 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
                 score = c[1] + 0.1 * np.linalg.norm(q2 - q_start)
                 cands.append((score, c[1], yaw2, rels[yaw2], X_WG, v, w, q2, c[8].copy()))
     cands.sort(key=lambda c: c[0])
+    if local_yaw is not None and (not cands or cands[0][1] > opts.velocity_fraction):
+        return _release_candidates(p, q_start, release, X_GB, replace(opts, release_configuration_search=True),
+                                   home_q)
     return cands
 
 
-def _handed_over_candidates(p: _SwingProblem, q_start, release, X_GB, opts, yaws, home_q):
-    """Release candidates from the release planner's own (q_release, qd_release)
-    (release.meta) for the bottle yaw it holds, refined locally, ranked as
-    _release_candidates ranks them; [] when the meta holds no matching pair."""
+def _handed_over_yaw(p: _SwingProblem, release, X_GB, yaws):
+    """The bottle yaw (of `yaws`, rad) for which the release planner's own
+    (q_release, qd_release) in release.meta holds the release; None if none does."""
     meta = release.meta if isinstance(release.meta, dict) else {}
     q_m, qd_m = meta.get('q_release'), meta.get('qd_release')
     if q_m is None or qd_m is None or np.shape(q_m) != (7,) or np.shape(qd_m) != (7,):
-        return []
-    q_m, qd_m = np.asarray(q_m, float), np.asarray(qd_m, float)
-    from bottleflip_planner.release.reach import release_configuration
-    out = []
+        return None
     for yaw in yaws:
-        rel = replace(release, X_WB=release.X_WB @ _rot_z(yaw))
-        X_WG, v, w = tcp_release_target(rel, X_GB)
-        if not _matches_release(p, q_m, qd_m, X_WG, v, w):
-            continue
-        # The release NLP's configuration has no room to run up and brake: refine
-        # locally instead (least velocity ratio with that room, reach.release_configuration)
-        # from the seeds the global search finds its best from (q_start, home_q) and from
-        # the release NLP's own, each also with the wrist turned by pi.
-        for ratio, q, qd in release_configuration(p.scenario, X_WG, v, w, [q_start, home_q, q_m],
-                                                  position_margin_rad=opts.position_margin_rad + 0.03):
-            if any(np.linalg.norm(q - c[7]) < 0.05 for c in out):
-                continue
-            out.append((ratio + 0.1 * np.linalg.norm(q - q_start), ratio, yaw, rel, X_WG, v, w, q, qd))
-        break
-    out.sort(key=lambda c: c[0])
-    return out
+        X_WG, v, w = tcp_release_target(replace(release, X_WB=release.X_WB @ _rot_z(yaw)), X_GB)
+        if _matches_release(p, np.asarray(q_m, float), np.asarray(qd_m, float), X_WG, v, w):
+            return yaw
+    return None
 
 
 def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.ndarray | None = None,
