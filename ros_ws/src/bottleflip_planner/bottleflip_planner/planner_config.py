@@ -62,7 +62,22 @@ class PlannerConfig:
     max_plan_time_s: float     # wall-time budget of one /plan_throw, s
     # CPU-time budget of one IPOPT solve of the swing, s (None = SwingOptions' default)
     swing_max_cpu_time_s: float | None = None
+    # Release configuration of the swing: 'search' (global IK search, reach.py) or
+    # 'local' (the release NLP's configuration refined locally; swing_nlp.SwingOptions)
+    release_configuration: str = 'search'
+    # A platform height new to the release NLP: warm-started from the nearest solved
+    # height (True) or from canonical targets solved there first (False; arm_nlp.py)
+    release_warm_start_other_heights: bool = False
     source: str = ''           # the file(s) it came from
+
+    def release_call_options(self, attempt) -> dict:
+        """Options of release.arm_nlp.plan_release_arm for `attempt` (a ThrowAttempt):
+        its release options, the residual, the target limits, the warm-start setting."""
+        out = {**attempt.release_options(), 'release_residual': self.release_residual,
+               'target_limits': self.targets}
+        if self.release_warm_start_other_heights:
+            out['warm_start_other_heights'] = True
+        return out
 
     def with_overrides(self, min_target_distance_m: float | None = None,
                        max_target_distance_m: float | None = None,
@@ -87,7 +102,9 @@ class PlannerConfig:
 _TARGET_KEYS = {'min_distance_m': (float, True), 'max_distance_m': (float, True),
                 'max_azimuth_deg': (float, True), 'min_height_m': (float, True), 'max_height_m': (float, True)}
 _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
-_THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False)}
+_THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False),
+               'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False)}
+RELEASE_CONFIGURATIONS = ('search', 'local')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
                  'impact_bias_deg': (float, False)}
@@ -159,8 +176,14 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
     for k, v in (('max_plan_time_s', budget), ('swing_max_cpu_time_s', cpu)):
         if v is not None and not v > 0:
             raise PlannerConfigError(f'{source}: throw.{k}: must be > 0, got {v}')
+    conf = throw.get('release_configuration') or 'search'
+    if conf not in RELEASE_CONFIGURATIONS:
+        raise PlannerConfigError(f'{source}: throw.release_configuration: {conf!r} not one of '
+                                 f'{list(RELEASE_CONFIGURATIONS)}')
     return PlannerConfig(targets=limits, release_residual=residual, attempts=tuple(attempts),
                          max_plan_time_s=budget, swing_max_cpu_time_s=None if cpu is None else float(cpu),
+                         release_configuration=conf,
+                         release_warm_start_other_heights=bool(throw.get('release_warm_start_other_heights') or False),
                          source=source)
 
 

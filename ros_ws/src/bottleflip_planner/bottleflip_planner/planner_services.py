@@ -116,9 +116,7 @@ def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_e
         except TargetError as e:      # the release NLP's own answer to a target outside the box
             raise ReleaseInfeasible(str(e)) from None
     return plan_release_arm(scenario, p_W_target, check_flips(flips),
-                            options={**config.attempts[0].release_options(),
-                                     'release_residual': config.release_residual,
-                                     'target_limits': config.targets})
+                            options=config.release_call_options(config.attempts[0]))
 
 
 class PlannerServices:
@@ -164,7 +162,8 @@ class PlannerServices:
         None = the first of planner.yaml `throw.attempts`)."""
         a = self.config.attempts[0] if attempt is None else attempt
         budget = {} if self.config.swing_max_cpu_time_s is None else {'max_cpu_time_s': self.config.swing_max_cpu_time_s}
-        return SwingOptions(velocity_fraction=a.swing_velocity_fraction, **budget)
+        return SwingOptions(velocity_fraction=a.swing_velocity_fraction,
+                            release_configuration_search=self.config.release_configuration == 'search', **budget)
 
     def plan_grasp(self, X_W_cap: np.ndarray, q_start=None) -> GraspPlan:
         """Approach, grasp and lift for the cap pose X_W_cap (4x4, W; position =

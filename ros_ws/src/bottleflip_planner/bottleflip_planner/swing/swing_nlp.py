@@ -126,6 +126,12 @@ class SwingOptions:
     release_pos_tol_m: float = 1e-4
     release_rot_tol_rad: float = 1e-3
     release_vel_tol: float = 1e-3      # m/s and rad/s
+    # False: the release configuration by local refinement (reach.release_configuration)
+    # from q_start, home_q and the release planner's own (release.meta q_release, for the
+    # bottle yaw it holds) instead of the global search (release_configuration_search:
+    # 16 random IK seeds, 1-2 s); the search runs when the meta holds no matching pair or
+    # the best needs more than velocity_fraction (planner.yaml throw.release_configuration).
+    release_configuration_search: bool = True
 
 
 @dataclass
@@ -436,10 +442,7 @@ def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: fl
     utilisation (until release) and clearances. Returns the worst values;
     ratios are demand / limit."""
     ts = np.unique(np.concatenate([np.arange(0.0, traj.duration + 1e-12, dt), traj.t]))
-    S = [traj.sample(float(t)) for t in ts]
-    Q = np.array([s[0] for s in S])
-    QD = np.array([s[1] for s in S])
-    QDD = np.array([s[2] for s in S])
+    Q, QD, QDD = _sample_knots(traj, ts)
     held = ts <= t_release + 1e-9
     n = len(ts)
     tau_b, tau_f, u2 = (np.asarray(a) for a in problem.check_fn.map(n)(Q.T, QD.T, QDD.T))
@@ -467,6 +470,22 @@ def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: fl
             res['min_clearance_pair'] = cf.labels[i]
             res['min_clearance_t_s'] = float(ts[sel][j])
     return res
+
+
+def _sample_knots(traj: JointTrajectoryData, ts: np.ndarray):
+    """traj.sample at every time of ts (s, sorted, within [t0, tN]) at once:
+    (Q, QD, QDD), len(ts) x 7; the same quintic Hermite, vectorised."""
+    from bottleflip_core.trajectory import quintic_hermite
+    t = traj.t
+    k = np.clip(np.searchsorted(t, ts, side='right') - 1, 0, len(t) - 2)
+    h = (t[k + 1] - t[k])[:, None]
+    s = np.clip((ts - t[k])[:, None] / h, 0.0, 1.0)
+    Q, QD, QDD = quintic_hermite(traj.q[k], traj.qd[k], traj.qdd[k], traj.q[k + 1], traj.qd[k + 1],
+                                 traj.qdd[k + 1], h, s)
+    # traj.sample holds the end point at rest, with zero acceleration, at t >= tN
+    end = ts >= t[-1]
+    Q[end], QD[end], QDD[end] = traj.q[-1], 0.0, 0.0
+    return Q, QD, QDD
 
 
 def _violations(res: dict, p: _SwingProblem, o: SwingOptions) -> list:
@@ -575,11 +594,27 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     bottle yaws if allowed) with the least joint-velocity ratio, ranked by
     that ratio (plus a small preference for configurations near q_start)."""
     from bottleflip_planner.release import release_configuration_search
+    from bottleflip_planner.release.reach import release_configuration
     yaws = [0.0, np.pi] if opts.allow_bottle_yaw_flip else [0.0]
     cands = []
+    local_yaw = None if opts.release_configuration_search else _handed_over_yaw(p, release, X_GB, yaws)
     for yaw in yaws:
+        if local_yaw is not None and yaw != local_yaw:
+            continue            # the other yaw's candidates are the twins below
         rel = replace(release, X_WB=release.X_WB @ _rot_z(yaw))
         X_WG, v, w = tcp_release_target(rel, X_GB)
+        if local_yaw is not None:
+            # Local: the release NLP's configuration has no room to run up and brake;
+            # refine (least velocity ratio with that room) from the seeds the global
+            # search finds its best from (q_start, home_q) and from the NLP's own, each
+            # also with the wrist turned (reach.release_configuration).
+            found = release_configuration(p.scenario, X_WG, v, w,
+                                          [q_start, home_q, np.asarray(release.meta['q_release'], float)],
+                                          position_margin_rad=opts.position_margin_rad + 0.03)
+            for ratio, q, qd in found:
+                if not any(np.linalg.norm(q - c[7]) < 0.05 for c in cands):
+                    cands.append((ratio + 0.1 * np.linalg.norm(q - q_start), ratio, yaw, rel, X_WG, v, w, q, qd))
+            continue
         seeds = [q_start, home_q]
         # A release planner that modelled the arm hands over its configuration (meta).
         for key in ('q_release', 'q'):
@@ -618,7 +653,24 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
                 score = c[1] + 0.1 * np.linalg.norm(q2 - q_start)
                 cands.append((score, c[1], yaw2, rels[yaw2], X_WG, v, w, q2, c[8].copy()))
     cands.sort(key=lambda c: c[0])
+    if local_yaw is not None and (not cands or cands[0][1] > opts.velocity_fraction):
+        return _release_candidates(p, q_start, release, X_GB, replace(opts, release_configuration_search=True),
+                                   home_q)
     return cands
+
+
+def _handed_over_yaw(p: _SwingProblem, release, X_GB, yaws):
+    """The bottle yaw (of `yaws`, rad) for which the release planner's own
+    (q_release, qd_release) in release.meta holds the release; None if none does."""
+    meta = release.meta if isinstance(release.meta, dict) else {}
+    q_m, qd_m = meta.get('q_release'), meta.get('qd_release')
+    if q_m is None or qd_m is None or np.shape(q_m) != (7,) or np.shape(qd_m) != (7,):
+        return None
+    for yaw in yaws:
+        X_WG, v, w = tcp_release_target(replace(release, X_WB=release.X_WB @ _rot_z(yaw)), X_GB)
+        if _matches_release(p, np.asarray(q_m, float), np.asarray(qd_m, float), X_WG, v, w):
+            return yaw
+    return None
 
 
 def plan_swing(scenario, q_start: np.ndarray, release: ReleaseState, X_GB: np.ndarray | None = None,
