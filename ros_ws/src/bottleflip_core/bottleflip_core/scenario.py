@@ -3,7 +3,7 @@
 `load_scenario()` reads config/default_scenario.yaml, merges a user's partial
 file and an overrides mapping over it, and builds a frozen `Scenario` of one
 dataclass per section (robot, gripper, bottle, start/target platform, floor,
-camera, sim, success). Every value has ONE default: its line in
+camera, scene_camera, sim, success). Every value has ONE default: its line in
 default_scenario.yaml (which also says why it has that value); the classes
 here declare names, types and units but repeat no value. An unknown key, a
 missing key or a wrong type is a `ScenarioError` naming the dotted path
@@ -429,6 +429,49 @@ class CameraSpec(_Section):
     depth_noise: DepthNoiseSpec
 
 
+SCENE_CAMERA_PARENTS = ('target_platform', 'world')
+
+
+@_section
+class SceneCameraSpec(_Section):
+    """The fixed scene RGB-D camera over the target area: optical frame S (z
+    forward, x right, y down) at xyz looking at look_at_xyz (m), both in the
+    `parent` frame (target_platform: world-aligned, at the target platform's
+    top centre; world: the world frame); pinhole intrinsics in pixels; frames
+    streamed at rate_hz (per sim second) while no trajectory runs."""
+
+    parent: str                        # target_platform | world
+    xyz: tuple[float, ...] = _vector(3)
+    look_at_xyz: tuple[float, ...] = _vector(3)
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    near_m: float
+    far_m: float
+    depth_noise: DepthNoiseSpec
+    rate_hz: float
+
+    def _check(self) -> None:
+        if self.parent not in SCENE_CAMERA_PARENTS:
+            raise ScenarioError.at('parent', f"unknown parent '{self.parent}' "
+                                             f"(known: {', '.join(SCENE_CAMERA_PARENTS)})")
+        for name in ('width', 'height', 'fx', 'fy', 'near_m'):
+            self._positive(name)
+        if not self.far_m > self.near_m:
+            raise ScenarioError.at('far_m', f'must be > near_m ({self.near_m}), got {self.far_m!r}')
+        if np.linalg.norm(np.subtract(self.look_at_xyz, self.xyz)) < 1e-3:
+            raise ScenarioError.at('look_at_xyz', 'must differ from xyz')
+        d = np.subtract(self.look_at_xyz, self.xyz)
+        if np.linalg.norm(d[:2]) < 1e-6 * np.linalg.norm(d):
+            raise ScenarioError.at('look_at_xyz', 'straight down from xyz: the image rows have no direction '
+                                                  '(offset look_at_xyz horizontally by a millimetre or more)')
+        if self.rate_hz < 0:
+            raise ScenarioError.at('rate_hz', f'must be >= 0 (0 = off), got {self.rate_hz!r}')
+
+
 @_section
 class SimSpec(_Section):
     """Simulation rates (per simulated second), real-time factor, rest detection."""
@@ -481,6 +524,7 @@ class Scenario(_Section):
     target_platform: PlatformSpec
     floor: FloorSpec
     camera: CameraSpec
+    scene_camera: SceneCameraSpec
     sim: SimSpec
     success: SuccessSpec
 

@@ -121,6 +121,35 @@ camera:                     # wrist RGB-D camera, fixed to the gripper body
     sigma_quad_per_m: 0.0015
     dropout_fraction: 0.01   # pixels set to NaN (invalid) at random
 
+scene_camera:               # fixed RGB-D camera over the target area (issue 14: learning from misses)
+  # Mounted on a stand over the target platform: `parent` target_platform means
+  # xyz / look_at_xyz are in a world-aligned frame at the target platform's top
+  # centre (the camera moves with the target, as if the stand were carried along);
+  # `world` means world coordinates. The optical frame looks from xyz at
+  # look_at_xyz with its image rows along world -z (no roll). From 0.55 m
+  # beside and 0.95 m above the platform it sees the bottle's top and one side
+  # (so its tilt is observable) and the floor out to ~0.5 m around the platform.
+  parent: target_platform   # target_platform | world
+  xyz: [0.0, -0.55, 0.95]
+  look_at_xyz: [0.0, 0.0, 0.0]
+  width: 480
+  height: 360
+  fx: 400.0
+  fy: 400.0
+  cx: 239.5
+  cy: 179.5
+  near_m: 0.1
+  far_m: 4.0
+  depth_noise:
+    enabled: true
+    sigma_base_m: 0.0005
+    sigma_quad_per_m: 0.0015
+    dropout_fraction: 0.01
+  # Rendering (TinyRenderer, CPU) costs ~50 ms a frame: the sim node streams it at
+  # this rate only while no trajectory runs (0: off), renders once after each
+  # throw has settled, and on request (scene_camera/render).
+  rate_hz: 0.5
+
 sim:
   physics_rate_hz: 1000
   control_rate_hz: 1000

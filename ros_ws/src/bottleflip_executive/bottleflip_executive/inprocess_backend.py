@@ -4,14 +4,22 @@ runs the same sequencer through ROS services.
 
 Perception here sees exactly what the perception node sees: a rendered depth
 image and the camera pose from the arm's joint angles by forward kinematics,
-never the simulator's bottle pose.
+never the simulator's bottle pose. The same holds for the scene camera over
+the target (`observe_landing`): a rendered depth image and the camera's pose
+from the scenario. A `ThrowCorrection` (throw_learning.py) set on
+`correction` enters the plan as the aim point and the release residual's
+flip rate (`planning_inputs`).
 """
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.camera_pose import CameraPoseFromJoints
 from bottleflip_perception.cap_detector import detect_cap, load_detector_params
+from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
+from bottleflip_core.scene_camera import scene_camera_model, scene_camera_pose
 from bottleflip_core.robot_model import pinocchio_model
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario
 from bottleflip_sim.world import World
@@ -26,6 +34,7 @@ from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, r
 from bottleflip_planner.release import ReleaseInfeasible
 from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
+from bottleflip_executive.throw_learning import ThrowCorrection, aim_point
 from bottleflip_executive.throw_steps import observation_move
 
 # With the fingers closed on nothing the pads meet at the centre line; on the
@@ -58,6 +67,9 @@ class InProcessBackend:
         self.det_params = load_detector_params()
         self.planner_config = planner_config   # None: the packaged planner.yaml
         self.last = {}   # per-throw records for campaigns: grasp plan, executions, detection
+        # The correction learned from earlier landings (throw_learning.py); zero: the model alone.
+        self.correction = ThrowCorrection()
+        self.scene_camera = scene_camera_model(scenario)
 
     def use_world(self, world_seed: int | None, spec=None) -> dict | None:
         """Simulate randomised world `world_seed` (world_randomizer.draw_world
@@ -183,10 +195,24 @@ class InProcessBackend:
         return self.sc.with_overrides({'bottle': {'mass_kg': round(est.mass_kg, 4),
                                                   'com_z_m': round(est.com_z_B_m, 5)}})
 
+    def planning_inputs(self, p_W_target):
+        """(aim point (world, m), PlannerConfig) a throw to p_W_target is
+        planned with: the target and the packaged settings, changed by
+        `correction` (aim shift in the throw frame, release residual flip rate)."""
+        cfg = self.planner_config or default_planner_config()
+        c = self.correction
+        if c.dw_flip_rad_s:
+            res = cfg.release_residual
+            cfg = dataclasses.replace(cfg, release_residual=dataclasses.replace(
+                res, dw_flip_rad_s=res.dw_flip_rad_s + c.dw_flip_rad_s))
+        return aim_point(p_W_target, c), cfg
+
     def plan_throw(self, p_W_target, flips, q_start, X_GB):
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
+        p_aim, cfg = self.planning_inputs(p)
+        self.last['p_W_aim'] = p_aim
         try:
-            plan = plan_throw(self.plan_scenario(), p, flips, q_start, X_GB, self.planner_config)
+            plan = plan_throw(self.plan_scenario(), p_aim, flips, q_start, X_GB, cfg)
         except (TargetError, ThrowInfeasible) as e:
             raise PhaseFailed('plan_throw', str(e)) from None
         self.last['throw_plan'] = plan
@@ -200,3 +226,15 @@ class InProcessBackend:
             raise PhaseFailed('swing', f'swing execution failed: {r.message}')
         return r
 
+    def observe_landing(self, p_W_target=None) -> LandedBottle:
+        """Render the scene camera over the target platform at p_W_target
+        (world, m; None = the scene's current target) and find the landed
+        bottle in its depth image (perception landed_bottle; the camera pose
+        comes from the scenario, the bottle pose from the image alone)."""
+        p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
+        _rgb, depth, _X_WS_sim = self.world.render_scene_camera()   # the sim's pose is not used
+        X_WS = scene_camera_pose(self.sc, p)
+        landed = observe_landed_bottle(depth, self.scene_camera, X_WS, LandingScene.from_scenario(self.sc, p),
+                                       self.shape)
+        self.last['landed'] = landed
+        return landed

@@ -6,7 +6,13 @@ Topics: /clock, /joint_states (7 arm + 2 finger joints),
 /camera/color/image_raw (rgb8), /camera/depth/image_raw (32FC1, m),
 /camera/camera_info (frame camera_optical, K/P of the render),
 /sim/bottle_pose (ground truth, evaluation only), /sim/throw_outcome.
-Services: /sim/execute_trajectory, /sim/reset. Service callbacks run in a
+The fixed scene camera over the target (scenario `scene_camera`, issue 14):
+/scene_camera/color/image_raw, /scene_camera/depth/image_raw,
+/scene_camera/camera_info (frame scene_camera_optical) and its pose
+/scene_camera/pose (PoseStamped in world: there is no tf here), streamed at
+scene_camera_rate_hz while no trajectory runs, once after each throw has
+settled, and on request (/scene_camera/render, std_srvs/Trigger).
+Services: /sim/execute_trajectory, /sim/reset, /scene_camera/render. Service callbacks run in a
 reentrant group on a multi-threaded executor and wait for the physics
 thread, so a long execute never stops /clock and /joint_states. Scene
 ownership (scene_owner.py): a call with an `owner` claims the free scene; while
@@ -24,10 +30,12 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from bottleflip_core.ros_executor import SteadyMultiThreadedExecutor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import LivelinessPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import (DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from std_msgs.msg import Empty
+from std_srvs.srv import Trigger
 from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -40,6 +48,7 @@ from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_core.robot_model import CAMERA_FRAME
 from bottleflip_core.rotations import X_from
 from bottleflip_core.scenario import ScenarioError, load_scenario
+from bottleflip_core.scene_camera import SCENE_CAMERA_FRAME
 from bottleflip_sim.scene_owner import DEFAULT_LEASE_S, JobAborted, SceneBusy
 from bottleflip_sim.sim_server import SimServer, stream_periods
 from bottleflip_sim.world import WorldError
@@ -52,6 +61,8 @@ PARAMETERS = (   # name, default, description
     ('gui', False, 'Open the PyBullet GUI'),
     ('rate', -1.0, 'Real-time factor: 1 real time, k k-times, 0 as fast as possible, <0 scenario sim.rate'),
     ('camera_rate_hz', -1.0, 'Camera frames per sim second (0 off, <0 scenario sim.camera_rate_hz)'),
+    ('scene_camera_rate_hz', -1.0, 'Scene camera frames per sim second while no trajectory runs (0: only after '
+                                   'throws and on request, <0 scenario scene_camera.rate_hz)'),
     ('joint_state_rate_hz', -1.0, '/joint_states per sim second (<0 scenario sim.joint_state_rate_hz)'),
     ('clock_rate_hz', 250.0, '/clock messages per sim second'),
     ('seed', 0, 'Seed of the first scene reset'),
@@ -90,7 +101,8 @@ class SimNode(Node):
         rate = float(gp('rate').value)
         rate = float(self.sc.sim.rate) if rate < 0 else rate
         periods = stream_periods(self.sc.sim, float(gp('clock_rate_hz').value),
-                                 float(gp('joint_state_rate_hz').value), float(gp('camera_rate_hz').value))
+                                 float(gp('joint_state_rate_hz').value), float(gp('camera_rate_hz').value),
+                                 self._scene_rate(float(gp('scene_camera_rate_hz').value)))
         self.depth_noise = bool(gp('depth_noise').value)
 
         reliable = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -100,6 +112,13 @@ class SimNode(Node):
         self.pub_depth = self.create_publisher(Image, 'camera/depth/image_raw', qos_profile_sensor_data)
         self.pub_info = self.create_publisher(CameraInfo, 'camera/camera_info', qos_profile_sensor_data)
         self.pub_pose = self.create_publisher(PoseStamped, 'sim/bottle_pose', qos_profile_sensor_data)
+        # The scene camera: rare frames, kept for a late subscriber (reliable, transient local).
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_scene_rgb = self.create_publisher(Image, 'scene_camera/color/image_raw', latched)
+        self.pub_scene_depth = self.create_publisher(Image, 'scene_camera/depth/image_raw', latched)
+        self.pub_scene_info = self.create_publisher(CameraInfo, 'scene_camera/camera_info', latched)
+        self.pub_scene_pose = self.create_publisher(PoseStamped, 'scene_camera/pose', latched)
         self.pub_outcome = self.create_publisher(ThrowOutcome, 'sim/throw_outcome', 10)
         self.server = SimServer(self.sc, periods, self._publish, gui=bool(gp('gui').value), rate=rate,
                                 seed=int(gp('seed').value), on_job_error=self.get_logger().error,
@@ -108,6 +127,7 @@ class SimNode(Node):
         group = ReentrantCallbackGroup()
         self.create_service(ExecuteTrajectory, 'sim/execute_trajectory', self._on_execute, callback_group=group)
         self.create_service(ResetScene, 'sim/reset', self._on_reset, callback_group=group)
+        self.create_service(Trigger, 'scene_camera/render', self._on_render_scene, callback_group=group)
         # Liveliness only, never published: the executive notices within ~1 s when this node dies
         # (bottleflip_core/liveliness.py). Created last: alive means started and serving.
         self.create_publisher(Empty, ALIVE_TOPICS['sim'], QoSProfile(
@@ -118,6 +138,9 @@ class SimNode(Node):
         self.get_logger().info(f'bottleflip_sim up: profile {self.sc.profile_name}, rate {rate or "max"}, '
                                f'camera {1 / cam if cam else 0:.1f} Hz, seed {int(gp("seed").value)}, '
                                f'world {world}, water {water.model} (fill {water.fill_fraction:.2f})')
+
+    def _scene_rate(self, rate_hz: float) -> float:
+        return float(self.sc.scene_camera.rate_hz) if rate_hz < 0 else rate_hz
 
     def _on_step_error(self, exc: Exception) -> None:
         if rclpy.ok():   # else: the context is gone (Ctrl-C), nothing to report
@@ -139,6 +162,13 @@ class SimNode(Node):
             self.pub_rgb.publish(mc.rgb_to_image(rgb, stamp, CAMERA_FRAME))
             self.pub_depth.publish(mc.depth_to_image(depth, stamp, CAMERA_FRAME))
             self.pub_info.publish(mc.camera_model_to_info(world.camera_model, stamp, CAMERA_FRAME))
+        elif stream == 'scene_camera_now' or (stream == 'scene_camera' and any(
+                pub.get_subscription_count() for pub in (self.pub_scene_rgb, self.pub_scene_depth))):
+            rgb, depth, X_WS = world.render_scene_camera(noise=self.depth_noise)
+            self.pub_scene_pose.publish(mc.X_to_pose_stamped(X_WS, stamp, WORLD_FRAME))
+            self.pub_scene_info.publish(mc.camera_model_to_info(world.scene_camera_model, stamp, SCENE_CAMERA_FRAME))
+            self.pub_scene_rgb.publish(mc.rgb_to_image(rgb, stamp, SCENE_CAMERA_FRAME))
+            self.pub_scene_depth.publish(mc.depth_to_image(depth, stamp, SCENE_CAMERA_FRAME))
 
     # ---- services --------------------------------------------------------------------------------
     def _on_execute(self, req, resp):
@@ -177,6 +207,15 @@ class SimNode(Node):
         else:
             log.info(f'motion done in {res.duration:.2f} s sim, max tracking error '
                      f'{res.max_tracking_error * 1e3:.2f} mrad')
+        return resp
+
+    def _on_render_scene(self, req, resp):
+        try:
+            t = self.server.render_scene_camera()
+        except Exception as exc:  # noqa: BLE001 - the service answers, the node keeps serving
+            resp.success, resp.message = False, f'scene camera render failed: {exc}'
+            return resp
+        resp.success, resp.message = True, f'scene camera frame published at sim time {t:.3f} s'
         return resp
 
     def _on_reset(self, req, resp):

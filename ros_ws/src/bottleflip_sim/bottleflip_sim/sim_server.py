@@ -6,8 +6,10 @@ idle with rate 0 it paces at real time to spare the CPU) and runs queued
 jobs (execute, reset) between steps; callers on other threads (the node's
 service callbacks) queue a job and wait for its result, so a long execute
 never stops the streams. After every physics step `StreamSchedule` says
-which periodic streams (clock, joint states, bottle pose, camera) are due,
-on sim time. `SimServer` puts these together for the node: the node
+which periodic streams (clock, joint states, bottle pose, camera, scene
+camera) are due, on sim time; the scene camera (over the target, issue 14)
+is skipped while a trajectory runs (rendering is CPU and would slow the
+throw) and is rendered once when a throw has settled, and on request. `SimServer` puts these together for the node: the node
 converts messages and publishes, nothing else. It also keeps the scene's
 owner (scene_owner.py: one throw at a time; a reset or trajectory of anyone
 else is refused while a throw owns the scene, or, with abort, stops it).
@@ -31,7 +33,7 @@ from bottleflip_sim.world import ExecutionResult, World, WorldError
 # How long a caller waits for the physics thread before giving up (wall s).
 JOB_TIMEOUT_S = 600.0
 # The streams, in the order they are published within one step.
-STREAMS = ('clock', 'joint_states', 'bottle_pose', 'camera')
+STREAMS = ('clock', 'joint_states', 'bottle_pose', 'camera', 'scene_camera')
 
 
 def period_s(rate_hz: float) -> float:
@@ -40,14 +42,16 @@ def period_s(rate_hz: float) -> float:
 
 
 def stream_periods(sim, clock_rate_hz: float, joint_state_rate_hz: float = -1.0,
-                   camera_rate_hz: float = -1.0) -> dict:
+                   camera_rate_hz: float = -1.0, scene_camera_rate_hz: float = 0.0) -> dict:
     """{stream: period s (0 = off)} of STREAMS. sim: the scenario's SimSpec,
     whose rates a rate < 0 stands for (joint states, camera); the bottle pose
-    always has the scenario's rate."""
+    always has the scenario's rate; scene_camera_rate_hz: the scene camera's
+    (0 = only after throws and on request)."""
     js = sim.joint_state_rate_hz if joint_state_rate_hz < 0 else joint_state_rate_hz
     cam = sim.camera_rate_hz if camera_rate_hz < 0 else camera_rate_hz
     return {'clock': period_s(float(clock_rate_hz)), 'joint_states': period_s(float(js)),
-            'bottle_pose': period_s(float(sim.bottle_pose_rate_hz)), 'camera': period_s(float(cam))}
+            'bottle_pose': period_s(float(sim.bottle_pose_rate_hz)), 'camera': period_s(float(cam)),
+            'scene_camera': period_s(max(float(scene_camera_rate_hz), 0.0))}
 
 
 class StreamSchedule:
@@ -177,6 +181,7 @@ class SimServer:
         self.owners = SceneOwnership(lease_s)
         self._job_owner = None       # owner of the execution running on the physics thread
         self._stop_reason = None     # set: the running execution stops at its next step
+        self._executing = False      # a trajectory runs: the scene camera stream waits
         self.world = World(world_scenario or scenario, gui=gui, rate=self.rate, seed=seed,
                            model_scenario=scenario)
         self.schedule = StreamSchedule(periods)
@@ -190,6 +195,8 @@ class SimServer:
         if not self.physics.running:
             return
         for stream in self.schedule.due(world.t):
+            if stream == 'scene_camera' and self._executing:
+                continue
             self.publish(stream, world)
         reason = self._stop_reason
         if reason is not None and self._job_owner is not None:
@@ -204,10 +211,15 @@ class SimServer:
 
         def job():
             self._job_owner, self._stop_reason = owner, None
+            self._executing = True
             try:
-                return self.world.execute(traj, events, bool(is_throw), flips)
+                res = self.world.execute(traj, events, bool(is_throw), flips)
             finally:
                 self._job_owner = None
+                self._executing = False
+            if res.outcome is not None:
+                self.publish('scene_camera', self.world)    # the settled landing, once
+            return res
         try:
             return self.physics.run(job)
         finally:
@@ -231,6 +243,15 @@ class SimServer:
         finally:
             self.owners.end(owner)
         return {**info, 'aborted': taken_from}
+
+    def render_scene_camera(self) -> float:
+        """Render and publish one scene-camera frame now (on the physics
+        thread, between steps; publish() gets the stream 'scene_camera_now',
+        to render whether or not anybody listens); returns its sim time, s."""
+        def job():
+            self.publish('scene_camera_now', self.world)
+            return self.world.t
+        return self.physics.run(job)
 
     def release(self, owner: str) -> str:
         """The owner gives the scene back (scene_owner); raises SceneBusy."""

@@ -26,6 +26,7 @@ import pybullet as p
 from bottleflip_core.camera_model import CameraModel
 from bottleflip_core.robot_model import CAMERA_FRAME
 from bottleflip_core.scenario import Scenario
+from bottleflip_core.scene_camera import scene_camera_model, scene_camera_pose
 from bottleflip_core.trajectory import JointTrajectoryData, TrajectoryError
 from bottleflip_sim import bodies
 from bottleflip_sim.camera import render
@@ -67,6 +68,7 @@ class World(Scene):
         self._wall0 = None
         self._sim0 = 0.0
         self._camera_model = None
+        self._scene_camera_model = None
         self.reset(seed=seed)
 
     def reset(self, bottle_pose=None, randomize: bool = False, target_xyz=None,
@@ -76,6 +78,9 @@ class World(Scene):
         throw's outcome."""
         info = super().reset(bottle_pose=bottle_pose, randomize=randomize, target_xyz=target_xyz, seed=seed)
         self._last_outcome = None
+        # The scene camera's noise has its own generator, so rendering it
+        # leaves the wrist camera's noise sequence (the scene's rng) as it was.
+        self._scene_camera_rng = np.random.default_rng([int(info['seed']), 14])
         self._tau_queue = []
         self.tau_applied = np.zeros(7)
         # Torque sensor noise: its own generator (the scene's rng keeps the camera noise's sequence).
@@ -262,3 +267,26 @@ class World(Scene):
         use_noise = model.noise_enabled if noise is None else bool(noise)
         rgb, depth = render(self.client, X_WC, model, rng=self.rng, noise=use_noise)
         return rgb, depth, X_WC
+
+    # ---- scene camera (fixed over the target area) ------------------------------------
+    @property
+    def scene_camera_model(self) -> CameraModel:
+        """CameraModel of the fixed scene camera (scenario `scene_camera`)."""
+        if self._scene_camera_model is None:
+            self._scene_camera_model = scene_camera_model(self.sc)
+        return self._scene_camera_model
+
+    @property
+    def X_W_scene_camera(self) -> np.ndarray:
+        """Pose of the scene camera's optical frame (4x4, world) over the current target."""
+        return scene_camera_pose(self.sc, self.target_center)
+
+    def render_scene_camera(self, noise: bool | None = None):
+        """Render the scene camera (~50 ms of CPU at 480x360; no physics step).
+        Returns (rgb uint8 HxWx3, depth float32 HxW m along optical z, NaN
+        invalid, X_WS 4x4). noise: None = scene_camera.depth_noise.enabled."""
+        X_WS = self.X_W_scene_camera
+        model = self.scene_camera_model
+        use_noise = model.noise_enabled if noise is None else bool(noise)
+        rgb, depth = render(self.client, X_WS, model, rng=self._scene_camera_rng, noise=use_noise)
+        return rgb, depth, X_WS

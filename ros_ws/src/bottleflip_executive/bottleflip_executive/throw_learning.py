@@ -1,0 +1,247 @@
+"""Learning from misses: a throw correction estimated from what the scene
+camera saw after each throw (issue 14).
+
+The planner plans with a model of the bottle and of the release (the release
+residual, calibrated once on the nominal bottle). A bottle that is not the
+model lands off the aim point and turns too little or too much. After each
+throw the scene camera's view of the landed bottle (bottleflip_perception
+landed_bottle: its base position, upright / tilted / fallen, the way it fell)
+updates a `ThrowCorrection` that the next plan is made with, through two small
+inputs the planner already has:
+
+- the **aim**: the target handed to the planner is the real target minus the
+  estimated landing bias, in the throw frame (d: horizontal unit vector from
+  the robot base to the target, l = z x d): `aim_along_m`, `aim_lateral_m`.
+  Each axis is a scalar recursive least-squares estimate (with forgetting
+  `forgetting`) of b in  landing - aim = b + noise, so the aim used for a
+  throw is accounted for;
+- the **spin**: `dw_flip_rad_s` is added to the release residual's
+  dw_flip_rad_s (the planner commands the arm `planned - residual` and plans
+  the flight with it, release/residual.py). A fallen bottle says only the
+  sign of its flip error: with the top-down cap grasp every throw is a
+  backflip that stands when it meets the platform short of upright; one that
+  turned too little falls on with its cap along the throw (+d), one that
+  turned too much falls back towards the robot (-d) (checked against the
+  simulator's impact angle in bench/results/learning/, scoring only). An
+  under-rotated throw lowers the residual (the arm spins the bottle more), an
+  over-rotated one raises it, by a step that halves at every change of sign
+  (bracketing the right value) and never falls below `min_flip_step_rad_s`.
+
+Bounded so that one bad observation cannot throw it off: an observation
+whose landing is not found, or lies more than `gate_m` from the aim, or
+whose innovation exceeds `gate_sigmas` standard deviations, changes nothing
+(counted as rejected); each update moves the aim by at most
+`max_aim_step_m` and the spin by one step; the totals are clamped to
+`max_aim_m` and `max_flip_rad_s`. A fall direction across the throw (|cos| <
+`fall_axis_min_cos`) or a landing off the platform gives no flip update.
+
+Ground truth never enters: `update` takes the perception result
+(LandedBottle) and the aim point the throw was planned for. State is a plain
+dict, persisted as JSON (`save` / `load`), reset on request (`reset`).
+No ROS import. Units: m, rad/s; frames: world W (z up).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+STATE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ThrowCorrection:
+    """What the planner is told on top of its model: aim shift (m, throw
+    frame) and a change of the release residual's flip rate (rad/s)."""
+
+    aim_along_m: float = 0.0
+    aim_lateral_m: float = 0.0
+    dw_flip_rad_s: float = 0.0
+
+    def is_zero(self) -> bool:
+        return not (self.aim_along_m or self.aim_lateral_m or self.dw_flip_rad_s)
+
+
+@dataclass(frozen=True)
+class LearningParams:
+    """Settings of the estimator (units in the names)."""
+
+    prior_aim_std_m: float = 0.10        # prior sd of the landing bias per axis
+    landing_noise_std_m: float = 0.035   # throw-to-throw scatter of the landing (R)
+    forgetting: float = 0.9              # RLS forgetting factor per throw (1: none)
+    gate_m: float = 0.5                  # landing farther than this from the aim: ignored
+    gate_sigmas: float = 4.0             # innovation gate
+    max_aim_step_m: float = 0.05         # largest aim change per throw
+    max_aim_m: float = 0.25              # largest total aim shift
+    flip_step0_rad_s: float = 0.12       # first spin step (~6 deg of impact angle)
+    min_flip_step_rad_s: float = 0.03
+    max_flip_rad_s: float = 0.45         # largest total residual change
+    fall_axis_min_cos: float = 0.5       # fall direction within 60 deg of +-d to count
+
+
+def throw_frame_W(p_W_target) -> tuple[np.ndarray, np.ndarray]:
+    """(d, l): unit horizontal direction from the robot base (world origin) to
+    the target, and l = z x d (world). Raises ValueError for a target above the base."""
+    p = np.asarray(p_W_target, float)
+    d = np.array([p[0], p[1], 0.0])
+    n = np.linalg.norm(d)
+    if n < 1e-6:
+        raise ValueError('throw frame: target straight above the robot base')
+    d /= n
+    return d, np.cross([0.0, 0.0, 1.0], d)
+
+
+def aim_point(p_W_target, correction: ThrowCorrection) -> np.ndarray:
+    """The point to plan for (world, m): the target shifted against the
+    estimated landing bias (correction.aim_* are what is added to the target)."""
+    p = np.asarray(p_W_target, float)
+    if correction.aim_along_m == 0.0 and correction.aim_lateral_m == 0.0:
+        return p.copy()
+    d, l = throw_frame_W(p)
+    return p + correction.aim_along_m * d + correction.aim_lateral_m * l
+
+
+def flip_error_sign(landed, d_W: np.ndarray, params: LearningParams) -> int:
+    """-1 under-rotated, +1 over-rotated, 0 unknown (upright, across the
+    throw, not found, off the platform) from a LandedBottle and the throw direction d_W."""
+    if landed is None or not landed.found or landed.status == 'upright' or landed.fall_direction_W is None:
+        return 0
+    if not landed.on_platform and not _near_platform(landed):
+        return 0
+    c = float(np.dot(landed.fall_direction_W, d_W))
+    if abs(c) < params.fall_axis_min_cos:
+        return 0
+    return -1 if c > 0 else 1
+
+
+def _near_platform(landed) -> bool:
+    # Fell from the platform top (its support is the top, partly over the edge).
+    return bool(landed.extra.get('on_platform_top', False))
+
+
+@dataclass
+class ThrowLearner:
+    """The estimator (see the module docstring). `correction` is what the
+    next throw is planned with; `update(...)` after each throw."""
+
+    params: LearningParams = field(default_factory=LearningParams)
+    state: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.state:
+            self.reset()
+
+    # -- state ---------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to no correction and the prior uncertainty."""
+        p = self.params
+        self.state = {'version': STATE_VERSION, 'bias_m': [0.0, 0.0], 'bias_var_m2': [p.prior_aim_std_m ** 2] * 2,
+                      'dw_flip_rad_s': 0.0, 'flip_step_rad_s': p.flip_step0_rad_s, 'last_flip_sign': 0,
+                      'updates': 0, 'rejected': 0, 'history': []}
+
+    @property
+    def correction(self) -> ThrowCorrection:
+        b = self.state['bias_m']
+        return ThrowCorrection(aim_along_m=-float(b[0]), aim_lateral_m=-float(b[1]),
+                               dw_flip_rad_s=float(self.state['dw_flip_rad_s']))
+
+    def save(self, path: str) -> None:
+        """Write the state as JSON (atomically: a temporary file renamed)."""
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        tmp = f'{path}.tmp'
+        with open(tmp, 'w') as f:
+            json.dump({'params': asdict(self.params), 'state': self.state}, f, indent=1)
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str, params: LearningParams | None = None) -> 'ThrowLearner':
+        """The learner saved at `path`; a fresh one if there is no file.
+        Raises ValueError for a file that is not a learner state."""
+        if not os.path.exists(path):
+            return cls(params or LearningParams())
+        try:
+            with open(path) as f:
+                data = json.load(f)
+            state = data['state']
+            if state.get('version') != STATE_VERSION:
+                raise ValueError(f"state version {state.get('version')!r}, expected {STATE_VERSION}")
+            for k in ('bias_m', 'bias_var_m2', 'dw_flip_rad_s', 'flip_step_rad_s'):
+                v = np.asarray(state[k], float)
+                if not np.all(np.isfinite(v)):
+                    raise ValueError(f'{k} is not finite')
+        except (OSError, KeyError, TypeError, json.JSONDecodeError) as e:
+            raise ValueError(f'{path}: not a throw-learning state file ({type(e).__name__}: {e})') from None
+        return cls(params or LearningParams(**data.get('params', {})), state)
+
+    # -- the update ----------------------------------------------------------
+    def update(self, landed, p_W_target, p_W_aim) -> dict:
+        """Update from one throw: `landed` the scene camera's LandedBottle
+        (or None: nothing seen), p_W_target the real target and p_W_aim the
+        point the throw was planned for (world, m). Returns what was done
+        (also appended to the state's history)."""
+        prm, st = self.params, self.state
+        d, l = throw_frame_W(p_W_target)
+        rec = {'status': getattr(landed, 'status', 'none'), 'aim': 'no landing seen', 'flip': 'no change'}
+        if landed is not None and landed.found:
+            e = np.asarray(landed.p_W_base, float)[:2] - np.asarray(p_W_aim, float)[:2]
+            y = np.array([e @ d[:2], e @ l[:2]])          # landing - aim, throw frame
+            rec['landing_minus_aim_m'] = y.tolist()
+            rec['landing_error_m'] = float(np.linalg.norm(np.asarray(landed.p_W_base)[:2]
+                                                          - np.asarray(p_W_target, float)[:2]))
+            if np.linalg.norm(y) > prm.gate_m:
+                rec['aim'] = f'rejected: landed {np.linalg.norm(y):.2f} m from the aim (gate {prm.gate_m} m)'
+                st['rejected'] += 1
+            else:
+                b = np.asarray(st['bias_m'], float)
+                P = np.asarray(st['bias_var_m2'], float)
+                R = prm.landing_noise_std_m ** 2 + float(landed.position_std_m) ** 2
+                innov = y - b
+                if np.any(np.abs(innov) > prm.gate_sigmas * np.sqrt(P + R)):
+                    rec['aim'] = (f'rejected: innovation {np.round(innov, 3).tolist()} m beyond '
+                                  f'{prm.gate_sigmas} sd')
+                    st['rejected'] += 1
+                else:
+                    K = P / (P + R)
+                    step = np.clip(K * innov, -prm.max_aim_step_m, prm.max_aim_step_m)
+                    b = np.clip(b + step, -prm.max_aim_m, prm.max_aim_m)
+                    P = (1.0 - K) * P / prm.forgetting
+                    P = np.minimum(P, prm.prior_aim_std_m ** 2)
+                    st['bias_m'], st['bias_var_m2'] = b.tolist(), P.tolist()
+                    rec['aim'] = f'bias {np.round(b, 3).tolist()} m (step {np.round(step, 3).tolist()})'
+            sign = flip_error_sign(landed, d, prm)
+            rec['flip_sign'] = sign
+            if sign:
+                last = st['last_flip_sign']
+                if last and sign != last:
+                    st['flip_step_rad_s'] = max(0.5 * st['flip_step_rad_s'], prm.min_flip_step_rad_s)
+                # under-rotated (-1): the bottle spins less than planned -> lower the residual.
+                w = st['dw_flip_rad_s'] + sign * st['flip_step_rad_s']
+                st['dw_flip_rad_s'] = float(np.clip(w, -prm.max_flip_rad_s, prm.max_flip_rad_s))
+                st['last_flip_sign'] = sign
+                rec['flip'] = (f"{'under' if sign < 0 else 'over'}-rotated: residual change "
+                               f"{st['dw_flip_rad_s']:+.3f} rad/s")
+        else:
+            st['rejected'] += 1
+        st['updates'] += 1
+        c = self.correction
+        rec['correction'] = asdict(c)
+        st['history'] = (st['history'] + [rec])[-50:]
+        return rec
+
+
+def correction_from_dict(data: dict) -> ThrowCorrection:
+    """A ThrowCorrection from a mapping; ValueError naming a bad field."""
+    out = {}
+    for k in ('aim_along_m', 'aim_lateral_m', 'dw_flip_rad_s'):
+        v = data.get(k, 0.0)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f'throw correction {k}: must be a finite number, got {v!r}')
+        out[k] = float(v)
+    return ThrowCorrection(**out)
+
+
+__all__ = ['ThrowCorrection', 'LearningParams', 'ThrowLearner', 'aim_point', 'flip_error_sign',
+           'throw_frame_W', 'correction_from_dict']
