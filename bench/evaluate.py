@@ -8,6 +8,7 @@
     python bench/evaluate.py --n 200 --out results/campaign200 --report
     python bench/evaluate.py --n 200 --randomize-world --throws-per-world 10       # 20 randomised worlds
     python bench/evaluate.py --n 200 --randomize-world --randomize-only fill --fill-range 0.3 0.7
+    python bench/evaluate.py --n 100 --randomize-world --throws-per-world 10 --learn   # learn from misses
 
 Every throw's record (scenario, plan, actual release, outcome, timings) is
 written as JSON lines and CSV under --out, with summary.json; --report builds
@@ -69,7 +70,8 @@ def run_inprocess(args, tasks):
     setup = engines.make_setup(args.profile, args.scenario, args.video_dir,
                                nice=0 if args.scheduler else 5,   # never renice a user's cluster
                                planner_config_path=args.planner_config, viewer_port=args.viewer,
-                               randomize=args.randomize_spec, identify_payload=args.identify_payload)
+                               randomize=args.randomize_spec, identify_payload=args.identify_payload,
+                               learn=args.learn, learn_state_dir=os.path.join(args.out, 'learning_state'))
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
@@ -78,6 +80,8 @@ def run_inprocess(args, tasks):
         records.append(rec)
         progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
 
+    if args.learn:
+        return engines.run_pool_by_world(tasks, setup, args.workers, on_record)
     if args.engine == 'dask':
         return engines.run_dask(tasks, setup, on_record, scheduler=args.scheduler, workers=args.workers,
                                 max_retries=args.retries)
@@ -189,6 +193,10 @@ def main(argv=None):
     ap.add_argument('--identify-payload', action='store_true',
                     help='in-process: after the lift, identify the bottle mass and COM height from the joint '
                          'torque sensors in three wrist orientations and plan the throw with them')
+    ap.add_argument('--learn', action='store_true',
+                    help='learn from misses: after each throw the scene camera sees the landing and the '
+                         'throw correction (aim, spin) of that world is updated (a fresh learner per world; '
+                         'the throws of a world run in order on one worker; state in OUT/learning_state/)')
     ap.add_argument('--randomize-only', nargs='+', default=[], metavar='QUANTITY',
                     help='--randomize-world: draw only these quantities (the rest nominal): '
                          'mass com inertia fill pad_friction platform_friction restitution '
@@ -211,6 +219,8 @@ def main(argv=None):
         ap.error('--identify-payload runs in-process throws')
     if args.planner_config and args.mode != 'inprocess':
         ap.error('--planner-config applies to in-process throws (start the planner node with planner_config)')
+    if args.learn and (args.mode != 'inprocess' or args.engine != 'pool'):
+        ap.error('--learn runs in-process throws on the pool engine (--mode inprocess --engine pool)')
     if args.retries < 0:
         ap.error('--retries must be >= 0')
     args.randomize_spec = None
@@ -243,6 +253,7 @@ def main(argv=None):
         summary['randomize_world'] = dict(args.randomize_spec, throws_per_world=args.throws_per_world,
                                           worlds=sorted({t.world_seed for t in tasks}))
         summary['per_world'] = campaign.per_world_summary(records)
+    summary['learning'] = dict(campaign.learning_summary(records), enabled=bool(args.learn))
     if args.identify_payload:
         summary['payload_identification'] = campaign.identification_summary(records)
     summary.update(mode=args.mode, engine=args.engine, scheduler=args.scheduler or None,

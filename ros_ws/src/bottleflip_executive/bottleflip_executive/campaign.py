@@ -236,6 +236,58 @@ def per_world_summary(records: list) -> list:
     return [worlds[k] for k in sorted(worlds)]
 
 
+def throw_order(records: list) -> dict:
+    """{record index: 0-based position of the throw within its world} (the
+    nominal world counts as one world)."""
+    by_world: dict = {}
+    for r in records:
+        by_world.setdefault((r.get('world') or {}).get('seed'), []).append(r['index'])
+    return {i: k for idx in by_world.values() for k, i in enumerate(sorted(idx))}
+
+
+def learning_summary(records: list, late_from: int = 5) -> dict:
+    """The learning curve: per throw position within its world (0-based),
+    throws, successes and the median true landing error (scoring); success
+    over positions >= late_from (throws 6-10 of 10 for late_from 5); how the
+    scene camera's verdicts agree with the truth; the true impact angle (deg,
+    + over-rotated) of the throws the camera called under- / over-rotated."""
+    order = throw_order(records)
+    curve: dict = {}
+    for r in records:
+        k = order[r['index']]
+        e = curve.setdefault(k, {'position': k, 'throws': 0, 'successes': 0, 'landing_errors_m': []})
+        e['throws'] += 1
+        e['successes'] += bool(r.get('success'))
+        le = (r.get('outcome') or {}).get('landing_error')
+        if le is not None:
+            e['landing_errors_m'].append(le)
+    rows = []
+    for k in sorted(curve):
+        e = curve[k]
+        le = e.pop('landing_errors_m')
+        e['landing_error_m_median'] = float(np.median(le)) if le else None
+        rows.append(e)
+    late = [r for r in records if order[r['index']] >= late_from]
+    seen = [r for r in records if r.get('landed_seen')]
+    agree = sum(r['landed_seen']['status'] == 'upright' and bool(r['outcome'].get('upright'))
+                or r['landed_seen']['status'] != 'upright' and not r['outcome'].get('upright') for r in seen)
+    impact = {}
+    for sign, name in ((-1, 'under'), (1, 'over')):
+        a = [math.degrees(r['outcome']['impact_angle']) for r in seen
+             if r['landed_seen'].get('flip_sign') == sign and r['outcome'].get('impact_angle') is not None]
+        impact[name] = {'n': len(a), 'impact_angle_deg_median': float(np.median(a)) if a else None,
+                        'impact_angle_deg_range': [float(min(a)), float(max(a))] if a else None}
+    pe = [r['landed_seen']['position_error_vs_truth_m'] for r in seen
+          if r['landed_seen'].get('position_error_vs_truth_m') is not None]
+    return {'curve': rows, 'late_from_position': late_from, 'late_throws': len(late),
+            'late_successes': sum(bool(r.get('success')) for r in late),
+            'late_success_rate': (sum(bool(r.get('success')) for r in late) / len(late)) if late else None,
+            'landings_seen': len(seen), 'upright_verdict_agrees': agree,
+            'seen_position_error_m_median': float(np.median(pe)) if pe else None,
+            'seen_position_error_m_p95': float(np.percentile(pe, 95)) if pe else None,
+            'true_impact_angle_by_seen_flip_sign': impact}
+
+
 def identification_summary(records: list) -> dict:
     """Payload identification errors (estimate - world truth) over the records
     that have one: mass (kg) and COM height (m), median |error|, p95 |error|, mean."""

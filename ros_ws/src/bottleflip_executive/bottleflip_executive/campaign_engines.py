@@ -79,6 +79,10 @@ class WorkerSetup:
     viewer_port: int = 0     # > 0: the browser view of this process's throws on 127.0.0.1:port (serial runs)
     randomize: dict = field(default_factory=dict)   # world_randomizer.RandomizeSpec.to_dict() of seeded tasks
     identify_payload: bool = False   # identify the held bottle from joint torques, plan with it
+    # Learn from misses (throw_learning.py): one learner per world (reset when the
+    # world changes), its state saved under learn_state_dir after every throw.
+    learn: bool = False
+    learn_state_dir: str = ''
 
     def key(self) -> str:
         return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides, self.identify_payload],
@@ -96,7 +100,7 @@ def _read_mapping(path: str, error) -> dict:
 
 def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', nice: int = 0,
                planner_config_path: str = '', viewer_port: int = 0, randomize: dict | None = None,
-               identify_payload: bool = False) -> WorkerSetup:
+               identify_payload: bool = False, learn: bool = False, learn_state_dir: str = '') -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -114,7 +118,8 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
         randomize = RandomizeSpec.from_dict(randomize).to_dict()     # checked here, before any worker starts
     setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
                         planner_overrides=planner, viewer_port=int(viewer_port), randomize=randomize or {},
-                        identify_payload=bool(identify_payload))
+                        identify_payload=bool(identify_payload), learn=bool(learn),
+                        learn_state_dir=learn_state_dir)
     load_setup_scenario(setup)
     return setup
 
@@ -175,14 +180,61 @@ def worker_view(setup: WorkerSetup, backend):
     return view
 
 
+def world_learner(backend, world_seed, setup: WorkerSetup):
+    """The backend's ThrowLearner for `world_seed`: a fresh one when the
+    world changed (a world is one bottle: what was learned on another does
+    not carry over), kept on the backend otherwise."""
+    from bottleflip_executive.throw_learning import ThrowLearner
+    held = getattr(backend, 'learner', None)
+    if held is None or held[0] != world_seed:
+        backend.learner = (world_seed, ThrowLearner())
+    return backend.learner[1]
+
+
+def learner_state_path(setup: WorkerSetup, world_seed) -> str:
+    name = 'nominal' if world_seed is None else f'world_{world_seed}'
+    return os.path.join(setup.learn_state_dir, f'{name}.json')
+
+
+def observe_and_learn(backend, rec: dict, learner, target, setup: WorkerSetup, world_seed) -> None:
+    """After a throw that released the bottle: the scene camera's view of the
+    landing (perception only) into the record, compared with the simulator's
+    final pose (scoring only), and the learner's update from the view."""
+    if backend.last.get('throw_execution') is None or rec.get('outcome') is None:
+        return
+    p_target = backend.world.target_center.copy() if target is None else np.asarray(target, float)
+    landed = backend.observe_landing(p_target)
+    obs = {'status': landed.status, 'message': landed.message}
+    if landed.found:
+        obs.update(p_W_base=[float(x) for x in landed.p_W_base], tilt_rad=float(landed.tilt_rad),
+                   on_platform=bool(landed.on_platform), position_std_m=landed.position_std_m,
+                   fall_direction_W=None if landed.fall_direction_W is None else
+                   [float(x) for x in landed.fall_direction_W])
+        true_p = rec['outcome'].get('final_p_WB')
+        if true_p is not None:      # scoring only: the learner never sees it
+            obs['position_error_vs_truth_m'] = float(np.linalg.norm(np.asarray(true_p[:2]) - landed.p_W_base[:2]))
+    from bottleflip_executive.throw_learning import LearningParams, flip_error_sign, throw_frame_W
+    obs['flip_sign'] = flip_error_sign(landed, throw_frame_W(p_target)[0],
+                                       learner.params if learner is not None else LearningParams())
+    rec['landed_seen'] = obs
+    if learner is not None:
+        upd = learner.update(landed, p_target, backend.last.get('p_W_aim', p_target))
+        rec['learning'] = upd
+        if setup.learn_state_dir:
+            learner.save(learner_state_path(setup, world_seed))
+
+
 def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
     """Run one throw on this worker's warm backend; returns its record."""
+    from bottleflip_core.throw_correction import ThrowCorrection
     backend = worker_backend(setup)
     view = worker_view(setup, backend)
     world_rec = None
     if task.world_seed is not None or backend.world_seed is not None:
         from bottleflip_sim.world_randomizer import RandomizeSpec
         world_rec = backend.use_world(task.world_seed, RandomizeSpec.from_dict(setup.randomize))
+    learner = world_learner(backend, task.world_seed, setup) if setup.learn else None
+    backend.correction = learner.correction if learner is not None else ThrowCorrection()
     recorder = None
     if task.video:
         from bottleflip_sim.spectator import SpectatorRecorder
@@ -197,6 +249,14 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
             rec = campaign.run_one(view.observe(backend), task.index, task.seed, target, randomize=True,
                                    on_phase=view.set_phase)
             view.set_outcome(rec['success'], rec['message'])
+        rec['correction'] = backend.correction.as_dict()
+        aim = backend.last.get('p_W_aim')
+        if aim is not None:
+            rec['aim_point'] = [float(x) for x in aim]
+        out = backend.world.last_outcome
+        if out is not None and rec.get('outcome') is not None:   # scoring only
+            rec['outcome']['impact_angle'] = float(out.impact_angle) if math.isfinite(out.impact_angle) else None
+        observe_and_learn(backend, rec, learner, target, setup, task.world_seed)
         rec['cpu_time_s'] = time.process_time() - cpu0    # this worker process's CPU time for the throw
         if world_rec is not None:
             rec['world'] = world_rec       # the randomised world's truth (evaluation only)
@@ -268,6 +328,45 @@ def run_serial(tasks: Iterable[ThrowTask], setup: WorkerSetup, on_record: OnReco
 
 def _pool_task(args):
     return run_throw_task(*args)
+
+
+def _world_task(args):
+    tasks, setup = args
+    return [run_throw_task(t, setup) for t in tasks]
+
+
+def run_pool_by_world(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: int,
+                      on_record: OnRecord | None = None) -> list:
+    """Like run_pool, but the throws of one world run in order on one worker
+    (learning: each throw is planned with what the earlier ones taught)."""
+    import multiprocessing as mp
+    groups: dict = {}
+    for t in tasks:
+        groups.setdefault(t.world_seed, []).append(t)
+    jobs = [(sorted(g, key=lambda t: t.index), setup) for g in groups.values()]
+    records = []
+    if workers <= 1:
+        for job in jobs:
+            for rec in _world_task(job):
+                records.append(rec)
+                if on_record:
+                    on_record(rec)
+        return sorted(records, key=lambda r: r['index'])
+    pool = mp.get_context('spawn').Pool(workers)
+    try:
+        for recs in pool.imap_unordered(_world_task, jobs):
+            for rec in recs:
+                records.append(rec)
+                if on_record:
+                    on_record(rec)
+        pool.close()
+    except KeyboardInterrupt:
+        import sys
+        sys.stderr.write(f'\ninterrupted: keeping the {len(records)} finished throws\n')
+        pool.terminate()
+    finally:
+        pool.join()
+    return sorted(records, key=lambda r: r['index'])
 
 
 def run_pool(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: int,

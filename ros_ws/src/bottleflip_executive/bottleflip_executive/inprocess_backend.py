@@ -20,6 +20,7 @@ from bottleflip_perception.camera_pose import CameraPoseFromJoints
 from bottleflip_perception.cap_detector import detect_cap, load_detector_params
 from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
 from bottleflip_core.scene_camera import scene_camera_model, scene_camera_pose
+from bottleflip_core.throw_correction import ThrowCorrection, aim_point
 from bottleflip_core.robot_model import pinocchio_model
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario
 from bottleflip_sim.world import World
@@ -34,7 +35,6 @@ from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, r
 from bottleflip_planner.release import ReleaseInfeasible
 from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
-from bottleflip_executive.throw_learning import ThrowCorrection, aim_point
 from bottleflip_executive.throw_steps import observation_move
 
 # With the fingers closed on nothing the pads meet at the centre line; on the

@@ -49,20 +49,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from bottleflip_core.throw_correction import ThrowCorrection, aim_point, throw_frame_W
+
 STATE_VERSION = 1
-
-
-@dataclass(frozen=True)
-class ThrowCorrection:
-    """What the planner is told on top of its model: aim shift (m, throw
-    frame) and a change of the release residual's flip rate (rad/s)."""
-
-    aim_along_m: float = 0.0
-    aim_lateral_m: float = 0.0
-    dw_flip_rad_s: float = 0.0
-
-    def is_zero(self) -> bool:
-        return not (self.aim_along_m or self.aim_lateral_m or self.dw_flip_rad_s)
 
 
 @dataclass(frozen=True)
@@ -71,6 +60,8 @@ class LearningParams:
 
     prior_aim_std_m: float = 0.10        # prior sd of the landing bias per axis
     landing_noise_std_m: float = 0.035   # throw-to-throw scatter of the landing (R)
+    off_platform_noise_std_m: float = 0.15   # added to R for a bottle at rest off the platform top
+                                             # (it bounced or rolled there from where it landed)
     forgetting: float = 0.9              # RLS forgetting factor per throw (1: none)
     gate_m: float = 0.5                  # landing farther than this from the aim: ignored
     gate_sigmas: float = 4.0             # innovation gate
@@ -80,28 +71,6 @@ class LearningParams:
     min_flip_step_rad_s: float = 0.03
     max_flip_rad_s: float = 0.45         # largest total residual change
     fall_axis_min_cos: float = 0.5       # fall direction within 60 deg of +-d to count
-
-
-def throw_frame_W(p_W_target) -> tuple[np.ndarray, np.ndarray]:
-    """(d, l): unit horizontal direction from the robot base (world origin) to
-    the target, and l = z x d (world). Raises ValueError for a target above the base."""
-    p = np.asarray(p_W_target, float)
-    d = np.array([p[0], p[1], 0.0])
-    n = np.linalg.norm(d)
-    if n < 1e-6:
-        raise ValueError('throw frame: target straight above the robot base')
-    d /= n
-    return d, np.cross([0.0, 0.0, 1.0], d)
-
-
-def aim_point(p_W_target, correction: ThrowCorrection) -> np.ndarray:
-    """The point to plan for (world, m): the target shifted against the
-    estimated landing bias (correction.aim_* are what is added to the target)."""
-    p = np.asarray(p_W_target, float)
-    if correction.aim_along_m == 0.0 and correction.aim_lateral_m == 0.0:
-        return p.copy()
-    d, l = throw_frame_W(p)
-    return p + correction.aim_along_m * d + correction.aim_lateral_m * l
 
 
 def flip_error_sign(landed, d_W: np.ndarray, params: LearningParams) -> int:
@@ -198,6 +167,8 @@ class ThrowLearner:
                 b = np.asarray(st['bias_m'], float)
                 P = np.asarray(st['bias_var_m2'], float)
                 R = prm.landing_noise_std_m ** 2 + float(landed.position_std_m) ** 2
+                if not landed.extra.get('on_platform_top', landed.on_platform):
+                    R += prm.off_platform_noise_std_m ** 2
                 innov = y - b
                 if np.any(np.abs(innov) > prm.gate_sigmas * np.sqrt(P + R)):
                     rec['aim'] = (f'rejected: innovation {np.round(innov, 3).tolist()} m beyond '
@@ -232,16 +203,5 @@ class ThrowLearner:
         return rec
 
 
-def correction_from_dict(data: dict) -> ThrowCorrection:
-    """A ThrowCorrection from a mapping; ValueError naming a bad field."""
-    out = {}
-    for k in ('aim_along_m', 'aim_lateral_m', 'dw_flip_rad_s'):
-        v = data.get(k, 0.0)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ValueError(f'throw correction {k}: must be a finite number, got {v!r}')
-        out[k] = float(v)
-    return ThrowCorrection(**out)
-
-
 __all__ = ['ThrowCorrection', 'LearningParams', 'ThrowLearner', 'aim_point', 'flip_error_sign',
-           'throw_frame_W', 'correction_from_dict']
+           'throw_frame_W']

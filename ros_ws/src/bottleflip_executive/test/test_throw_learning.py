@@ -1,0 +1,125 @@
+"""The throw-correction estimator (throw_learning.py) on synthetic landings:
+it finds a constant landing bias, one wild observation cannot move it far,
+the spin steps bracket the right residual, state persists and resets."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from bottleflip_executive.throw_learning import (LearningParams, ThrowCorrection, ThrowLearner, aim_point,
+                                                 flip_error_sign, throw_frame_W)
+from bottleflip_perception.landed_bottle import LandedBottle
+
+TARGET = np.array([2.0, 0.5, 0.0])
+
+
+def seen(p_W, status='upright', fall=None, on=True, std=0.004):
+    return LandedBottle(status, 'synthetic', p_W_base=np.asarray(p_W, float), axis_W=np.array([0, 0, 1.0]),
+                        tilt_rad=0.0 if status == 'upright' else 1.5, on_platform=on,
+                        fall_direction_W=None if fall is None else np.asarray(fall, float),
+                        cov_p_W=np.eye(3) * std ** 2, extra={'on_platform_top': on})
+
+
+def test_aim_learns_a_constant_landing_bias_in_the_throw_frame():
+    rng = np.random.default_rng(0)
+    d, l = throw_frame_W(TARGET)
+    bias = 0.09 * d - 0.04 * l           # this bottle flies 9 cm long and 4 cm to the right
+    learner = ThrowLearner()
+    errs = []
+    for _ in range(8):
+        aim = aim_point(TARGET, learner.correction)
+        landing = aim + bias + np.r_[rng.normal(0, 0.02, 2), 0.0]
+        learner.update(seen(landing), TARGET, aim)
+        errs.append(np.linalg.norm((aim_point(TARGET, learner.correction) + bias - TARGET)[:2]))
+    c = learner.correction
+    assert c.aim_along_m == pytest.approx(-0.09, abs=0.025)
+    assert c.aim_lateral_m == pytest.approx(0.04, abs=0.025)
+    assert errs[-1] < 0.03 < 0.09          # expected landing error after learning, m
+
+
+def test_one_wild_observation_moves_the_aim_by_at_most_one_clamped_step():
+    p = LearningParams()
+    learner = ThrowLearner(p)
+    for _ in range(6):
+        learner.update(seen(TARGET + [0.01, 0, 0]), TARGET, TARGET)
+    before = learner.correction
+    # a mis-detection 0.4 m away (inside the 0.5 m gate): gated by the innovation test
+    learner.update(seen(TARGET + [0.4, 0.0, 0.0]), TARGET, TARGET)
+    after = learner.correction
+    assert abs(after.aim_along_m - before.aim_along_m) <= p.max_aim_step_m + 1e-12
+    assert learner.state['rejected'] >= 1
+    # beyond the gate: nothing changes at all
+    learner.update(seen(TARGET + [3.0, 0.0, 0.0]), TARGET, TARGET)
+    assert learner.correction == after
+    # not found: nothing changes either
+    learner.update(LandedBottle('not_found', 'nothing'), TARGET, TARGET)
+    assert learner.correction == after
+
+
+def test_flip_sign_from_the_fall_direction():
+    p = LearningParams()
+    d, l = throw_frame_W(TARGET)
+    assert flip_error_sign(seen(TARGET, 'fallen', fall=d), d, p) == -1       # fell on along the throw: under
+    assert flip_error_sign(seen(TARGET, 'fallen', fall=-d), d, p) == 1       # fell back: over-rotated
+    assert flip_error_sign(seen(TARGET, 'fallen', fall=l), d, p) == 0        # across: no information
+    assert flip_error_sign(seen(TARGET, 'upright'), d, p) == 0
+    assert flip_error_sign(seen(TARGET + [0, 0, -0.75], 'fallen', fall=d, on=False), d, p) == 0   # on the floor
+
+
+def test_spin_steps_bracket_the_residual_that_stands():
+    """A 1-D world: the throw stands when |w_err| < 0.06 rad/s, where w_err =
+    true offset (+0.27) + the learned residual change; the learner sees only
+    the fall direction."""
+    p = LearningParams()
+    d, _ = throw_frame_W(TARGET)
+    learner = ThrowLearner(p)
+    w_true = 0.27            # the bottle spins 0.27 rad/s less than the model: residual must drop
+    stood = []
+    for _ in range(10):
+        err = -w_true - learner.correction.dw_flip_rad_s       # > 0: over-rotated
+        if abs(err) < 0.06:
+            obs = seen(TARGET, 'upright')
+            stood.append(True)
+        else:
+            obs = seen(TARGET, 'fallen', fall=-d if err > 0 else d)
+            stood.append(False)
+        learner.update(obs, TARGET, TARGET)
+    assert learner.correction.dw_flip_rad_s == pytest.approx(-0.27, abs=0.07)
+    assert all(stood[-3:])
+    assert abs(learner.correction.dw_flip_rad_s) <= p.max_flip_rad_s
+
+
+def test_spin_change_is_clamped():
+    p = LearningParams()
+    d, _ = throw_frame_W(TARGET)
+    learner = ThrowLearner(p)
+    for _ in range(20):    # always under-rotated: the residual walks down to its bound, not beyond
+        learner.update(seen(TARGET, 'fallen', fall=d), TARGET, TARGET)
+    assert learner.correction.dw_flip_rad_s == pytest.approx(-p.max_flip_rad_s)
+
+
+def test_state_persists_and_resets(tmp_path):
+    learner = ThrowLearner()
+    learner.update(seen(TARGET + [0.05, 0, 0]), TARGET, TARGET)
+    path = str(tmp_path / 'state' / 'learner.json')
+    learner.save(path)
+    back = ThrowLearner.load(path)
+    assert back.correction == learner.correction and back.state['updates'] == 1
+    back.reset()
+    assert back.correction == ThrowCorrection() and back.state['updates'] == 0
+    assert ThrowLearner.load(str(tmp_path / 'none.json')).correction.is_zero()
+    bad = tmp_path / 'bad.json'
+    bad.write_text(json.dumps({'state': {'version': 1, 'bias_m': [math.inf, 0]}}))
+    with pytest.raises(ValueError, match='not a throw-learning state file|not finite'):
+        ThrowLearner.load(str(bad))
+    bad.write_text('{')
+    with pytest.raises(ValueError, match='not a throw-learning state file'):
+        ThrowLearner.load(str(bad))
+
+
+def test_aim_point_shifts_in_the_throw_frame():
+    d, l = throw_frame_W(TARGET)
+    p = aim_point(TARGET, ThrowCorrection(aim_along_m=-0.1, aim_lateral_m=0.05))
+    assert np.allclose(p - TARGET, -0.1 * d + 0.05 * l)
+    assert np.allclose(aim_point(TARGET, ThrowCorrection()), TARGET)

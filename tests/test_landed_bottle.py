@@ -1,0 +1,52 @@
+"""Landed-bottle perception from the scene camera against ground truth, on
+100 landings made by physics (bench/tools/landings.py: upright and lying on
+the platform, dropped at its edge, upright and lying on the floor around
+it), rendered with depth noise. No ROS: the simulator and the perception
+module in one process; the perception sees the depth image, the camera's
+scenario pose and the known scene, never the bottle pose.
+
+Bounds (measured with bench/bench_landed_bottle.py, bench/results/landed_bottle.json):
+see the asserts; each is a stated bound on a measured quantity."""
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'bench'))
+from bench_landed_bottle import run, summarize  # noqa: E402  (bench/, shares the scoring)
+
+
+@pytest.fixture(scope='module')
+def landings():
+    rows = run(100, seed=7)
+    return rows, summarize(rows)
+
+
+def test_on_platform_landings_are_found_and_judged(landings):
+    rows, s = landings
+    on = [r for r in rows if r['kind'] in ('upright_on', 'fallen_on')]
+    assert len(on) == 40
+    # every landing on the platform top is found, its upright / fallen verdict right
+    assert sum(r['status'] == r['true_status'] for r in on) == len(on)
+    assert all(r['on_platform'] == r['true_on_platform'] for r in on)
+    pe = np.array([r['position_error_m'] for r in on])
+    te = np.array([r['tilt_error_deg'] for r in on])
+    assert np.percentile(pe, 95) < 0.006 and pe.max() < 0.012      # base centre, m
+    assert np.percentile(te, 95) < 2.0 and te.max() < 4.0          # tilt, deg
+    fe = [r['fall_direction_error_deg'] for r in on if 'fall_direction_error_deg' in r]
+    assert len(fe) >= 15 and max(fe) < 10.0                         # the way it fell, deg
+
+
+def test_all_landings_upright_verdict_and_uncertainty(landings):
+    rows, s = landings
+    a = s['all']
+    assert a['n'] == 100
+    # a bottle hidden behind the platform from the camera is 'not_found', never a wrong pose
+    assert a['found'] >= 85
+    found = [r for r in rows if 'position_error_m' in r]
+    assert sum(r['status'] == r['true_status'] for r in found) >= 0.97 * len(found)
+    assert sum((r['status'] == 'upright') == (r['true_status'] == 'upright') for r in rows) >= 97
+    assert sum(r.get('on_platform', False) == r['true_on_platform'] for r in rows) >= 97
+    # the reported position sd covers the error: >= 90 % within 3 sd
+    assert a['within_3sd'] >= 0.9
