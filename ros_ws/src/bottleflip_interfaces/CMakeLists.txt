@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ReleaseState.msg"
   "msg/ThrowOutcome.msg"
   "msg/CapDetection.msg"
+  "msg/ThrowCorrection.msg"
   "srv/PlanThrow.srv"
   "srv/PlanRelease.srv"
   "srv/PlanSwing.srv"

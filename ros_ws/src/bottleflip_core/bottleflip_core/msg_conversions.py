@@ -718,3 +718,26 @@ def throw_report_to_response(rep, resp):
     resp.phase_durations = [float(v) for v in rep.phase_durations.values()]
     resp.total_time = float(rep.total_time)
     return resp
+
+
+# ---- throw correction (issue 14) ------------------------------------------------
+class ThrowCorrectionError(ValueError):
+    """A throw correction that cannot be used; the message names the field."""
+
+
+def throw_correction_to_msg(c):
+    """bottleflip_core.throw_correction.ThrowCorrection -> bottleflip_interfaces/ThrowCorrection."""
+    from bottleflip_interfaces.msg import ThrowCorrection
+    return ThrowCorrection(aim_along_m=float(c.aim_along_m), aim_lateral_m=float(c.aim_lateral_m),
+                           dw_flip_rad_s=float(c.dw_flip_rad_s))
+
+
+def msg_to_throw_correction(m, field: str = 'correction'):
+    """bottleflip_interfaces/ThrowCorrection -> ThrowCorrection; ValueError
+    naming the field when a value is not finite or beyond its limit."""
+    from bottleflip_core.throw_correction import ThrowCorrection
+    try:
+        return ThrowCorrection(aim_along_m=float(m.aim_along_m), aim_lateral_m=float(m.aim_lateral_m),
+                               dw_flip_rad_s=float(m.dw_flip_rad_s))
+    except ValueError as e:
+        raise ThrowCorrectionError(f'{field}: {e}') from None

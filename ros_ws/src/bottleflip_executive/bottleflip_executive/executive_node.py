@@ -14,6 +14,16 @@ for the viewers (bottleflip_viz) also the throw's target platform
 /executive/planned_release), all latched. A /throw with record_dir is
 recorded as a bag by the recorder node (recorder/start, recorder/stop).
 
+Learning from misses (issue 14; parameter `learn`): after each throw that
+released the bottle the scene camera over the target is rendered
+(/scene_camera/render), the landed bottle found in its depth image, and the
+throw correction (throw_learning.py: aim and release-residual flip rate)
+updated from that view alone; the next /plan_throw carries it. The
+learner's state is kept in `learning_state_file` (JSON, loaded at start-up),
+published on /executive/throw_correction (latched) and reset by
+/executive/reset_learning (std_srvs/Trigger). The correction is held for one
+bottle: reset it when the bottle changes.
+
 One throw at a time: a /throw while one runs is answered at once with
 success=false, phase "busy" and what runs (no queue); the running throw owns
 the simulator's scene under this node's name (bottleflip_sim/scene_owner.py)
@@ -28,7 +38,7 @@ import rclpy
 from bottleflip_core import msg_conversions as mc
 from bottleflip_core.request_limits import check_throw_request
 from bottleflip_core.scenario import load_scenario
-from bottleflip_interfaces.msg import CapDetection, ThrowOutcome
+from bottleflip_interfaces.msg import CapDetection, ThrowCorrection, ThrowOutcome
 from bottleflip_interfaces.msg import ReleaseState
 from bottleflip_interfaces.srv import (ExecuteTrajectory, PlanGrasp, PlanRelease, PlanThrow, ResetScene,
                                        StartRecording, Throw)
@@ -40,7 +50,7 @@ from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import (DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Empty, String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -51,7 +61,8 @@ from bottleflip_executive.dependency_watch import DependencyWatch
 
 from bottleflip_planner.planner_config import default_planner_config
 from bottleflip_executive.ros_backend import RosBackend, RosInputs, call_and_wait
-from bottleflip_executive.throw_sequence import SequenceOptions, ThrowRequest, run_throw
+from bottleflip_executive.throw_learning import ThrowLearner
+from bottleflip_executive.throw_sequence import PhaseFailed, SequenceOptions, ThrowRequest, run_throw
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Back-stops for a live node not answering (a dead one fails the phase in ~2.5 s, dependency_watch).
@@ -64,6 +75,10 @@ PARAMETERS = (   # name, default, description
                              '(-1 = scenario gripper.release_latency_s)'),
     ('release_open_width_m', _OPTS.release_open_width_m, 'finger opening at release, m'),
     ('max_cap_std_m', _OPTS.max_cap_std_m, 'refuse cap estimates less certain than this, m'),
+    ('learn', False, 'learn from misses: after each throw the scene camera sees the landing and the throw '
+                     'correction (aim, spin) for the next throw is updated'),
+    ('learning_state_file', '', 'JSON file the learned correction is kept in and loaded from at start-up '
+                                '("" = not persisted)'),
 )
 
 
@@ -108,10 +123,64 @@ class ExecutiveNode(Node):
             events = SubscriptionEventCallbacks(liveliness=lambda info, d=dep: self._on_liveliness(d, info))
             self.create_subscription(Empty, topic, lambda _m: None, alive_qos, event_callbacks=events,
                                      callback_group=cb)
+        # Learning from misses: the scene camera's frames, the learner, its topic and reset.
+        self.clients_by_step['scene_render'] = client(Trigger, 'scene_camera/render')
+        for kind, typ, topic in (('depth', Image, 'scene_camera/depth/image_raw'),
+                                 ('info', CameraInfo, 'scene_camera/camera_info'),
+                                 ('pose', PoseStamped, 'scene_camera/pose')):
+            self.create_subscription(typ, topic, lambda m, k=kind: self.inputs.on_scene(k, m), LATCHED,
+                                     callback_group=cb)
+        self.learn = bool(self.get_parameter('learn').value)
+        self.learning_file = str(self.get_parameter('learning_state_file').value)
+        try:
+            self.learner = ThrowLearner.load(self.learning_file) if self.learning_file else ThrowLearner()
+        except ValueError as e:
+            raise SystemExit(f'bottleflip_executive: learning_state_file: {e}') from None
+        self.pub_correction = self.create_publisher(ThrowCorrection, 'executive/throw_correction', LATCHED)
+        self.create_service(Trigger, 'executive/reset_learning', self.on_reset_learning, callback_group=cb)
+        self._publish_correction()
         # Reentrant: a second /throw is answered "busy" at once instead of waiting in the group.
         self.create_service(Throw, 'throw', self.on_throw, callback_group=ReentrantCallbackGroup())
         self._publish_phase('idle')
         self.get_logger().info('executive ready: call /throw (bottleflip_interfaces/srv/Throw)')
+
+    def _publish_correction(self):
+        self.pub_correction.publish(mc.throw_correction_to_msg(self.learner.correction))
+
+    def on_reset_learning(self, req, resp):
+        if not self.throw_lock.acquire(blocking=False):
+            resp.success, resp.message = False, 'busy: a throw is running; reset the learning when it has ended'
+            return resp
+        try:
+            self.learner.reset()
+            if self.learning_file:
+                self.learner.save(self.learning_file)
+            self._publish_correction()
+        finally:
+            self.throw_lock.release()
+        resp.success = True
+        resp.message = 'throw correction reset to zero' + (f' ({self.learning_file})' if self.learning_file else '')
+        self.get_logger().info(resp.message)
+        return resp
+
+    def _learn_from(self, backend, target, rep):
+        """After a throw that released the bottle: the scene camera's view of
+        the landing updates the correction (never the simulator's truth)."""
+        if not self.learn or rep is None or rep.outcome is None or rep.release_planned is None:
+            return
+        log = self.get_logger()
+        p_target = self.scenario.p_W_target if target is None else target
+        p_aim = backend.last_aim if backend.last_aim is not None else p_target
+        try:
+            landed = backend.observe_landing(p_target)
+        except PhaseFailed as e:
+            log.warn(f'learning: no view of the landing, correction kept: {e.reason}')
+            return
+        upd = self.learner.update(landed, p_target, p_aim)
+        if self.learning_file:
+            self.learner.save(self.learning_file)
+        self._publish_correction()
+        log.info(f'learning: saw {landed.message}; aim {upd["aim"]}; flip {upd["flip"]}')
 
     def _on_liveliness(self, dep, info):
         change = self.watch.on_liveliness(dep, info.alive_count, info.not_alive_count, info.not_alive_count_change)
@@ -149,10 +218,13 @@ class ExecutiveNode(Node):
     def _backend(self) -> RosBackend:
         p = self.get_parameter
         timeouts = {k: float(p(f'timeout_{k}_s').value) for k in TIMEOUTS_S}
-        return RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts, lambda: self.phase,
-                          owner=self.get_fully_qualified_name(), watch=self.watch,
-                          on_target=lambda p_W: self.pub_target.publish(mc.position_to_pose_stamped(p_W)),
-                          on_plan=lambda traj, rel: (self.pub_swing.publish(traj), self.pub_release.publish(rel)))
+        backend = RosBackend(self.scenario, self.clients_by_step, self.inputs, timeouts, lambda: self.phase,
+                             owner=self.get_fully_qualified_name(), watch=self.watch,
+                             on_target=lambda p_W: self.pub_target.publish(mc.position_to_pose_stamped(p_W)),
+                             on_plan=lambda traj, rel: (self.pub_swing.publish(traj), self.pub_release.publish(rel)))
+        if self.learn:
+            backend.correction = self.learner.correction
+        return backend
 
     def _throw(self, req, resp, backend):
         try:   # checked before anything moves; a target left at its default = the scenario's
@@ -185,6 +257,7 @@ class ExecutiveNode(Node):
         finally:
             if req.record_dir:
                 self._publish_outcome_and_stop(rep)
+        self._learn_from(backend, target, rep)
         mc.throw_report_to_response(rep, resp)
         if rep.outcome is not None and not req.record_dir:   # (recorded throws published it before the bag closed)
             self.pub_outcome.publish(rep.outcome)

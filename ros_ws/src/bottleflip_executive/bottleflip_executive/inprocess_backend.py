@@ -12,15 +12,13 @@ flip rate (`planning_inputs`).
 """
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.camera_pose import CameraPoseFromJoints
 from bottleflip_perception.cap_detector import detect_cap, load_detector_params
 from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
 from bottleflip_core.scene_camera import scene_camera_model, scene_camera_pose
-from bottleflip_core.throw_correction import ThrowCorrection, aim_point
+from bottleflip_core.throw_correction import ThrowCorrection
 from bottleflip_core.robot_model import pinocchio_model
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario
 from bottleflip_sim.world import World
@@ -33,7 +31,7 @@ from bottleflip_planner.payload_id import (IdentificationError, PayloadEstimate,
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
 from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, release_stage
 from bottleflip_planner.release import ReleaseInfeasible
-from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
+from bottleflip_planner.throw_planner import ThrowInfeasible, corrected_inputs, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
 from bottleflip_executive.throw_steps import observation_move
 
@@ -197,15 +195,9 @@ class InProcessBackend:
 
     def planning_inputs(self, p_W_target):
         """(aim point (world, m), PlannerConfig) a throw to p_W_target is
-        planned with: the target and the packaged settings, changed by
-        `correction` (aim shift in the throw frame, release residual flip rate)."""
-        cfg = self.planner_config or default_planner_config()
-        c = self.correction
-        if c.dw_flip_rad_s:
-            res = cfg.release_residual
-            cfg = dataclasses.replace(cfg, release_residual=dataclasses.replace(
-                res, dw_flip_rad_s=res.dw_flip_rad_s + c.dw_flip_rad_s))
-        return aim_point(p_W_target, c), cfg
+        planned with: `correction` applied as the planner node applies a
+        /plan_throw request's (throw_planner.corrected_inputs)."""
+        return corrected_inputs(p_W_target, self.planner_config, self.correction)
 
     def plan_throw(self, p_W_target, flips, q_start, X_GB):
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)

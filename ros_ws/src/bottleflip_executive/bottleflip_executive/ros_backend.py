@@ -1,8 +1,12 @@
 """The throw state machine's ROS backend: each step through the other nodes.
 
-Service clients for /sim/reset, /sim/execute_trajectory, /plan_grasp and
-/plan_throw (created by the executive node), and the latest /joint_states
-and /perception/detection (`RosInputs`, fed by the node's subscriptions).
+Service clients for /sim/reset, /sim/execute_trajectory, /plan_grasp,
+/plan_throw and /scene_camera/render (created by the executive node), and
+the latest /joint_states, /perception/detection and scene-camera frame
+(`RosInputs`, fed by the node's subscriptions). A learned `correction`
+(bottleflip_core/throw_correction.py) goes with each /plan_throw;
+`observe_landing` renders the scene camera and finds the landed bottle in
+its depth image (bottleflip_perception.landed_bottle).
 The logic of the steps is shared with the in-process backend
 (throw_sequence, throw_steps); this module only turns it into requests and
 answers. It imports no ROS package: requests are built from the clients'
@@ -17,6 +21,11 @@ from typing import Callable
 
 import numpy as np
 from bottleflip_core import msg_conversions as mc
+
+from bottleflip_core.scene_camera import scene_camera_model
+from bottleflip_core.throw_correction import ThrowCorrection, aim_point
+from bottleflip_perception.bottle_fit import BottleShape
+from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
 
 from bottleflip_executive.dependency_watch import DependencyWatch
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
@@ -49,6 +58,30 @@ class RosInputs:
         self._det_cond = threading.Condition()
         self.detection = None
         self.observe_since = None    # sim time (s) the arm came to rest at the observation pose
+        self._scene_cond = threading.Condition()
+        self.scene = {}              # the latest scene camera 'depth', 'info', 'pose' messages
+
+    def on_scene(self, kind: str, msg):
+        """A scene camera message: kind 'depth', 'info' or 'pose'."""
+        with self._scene_cond:
+            self.scene[kind] = msg
+            self._scene_cond.notify_all()
+
+    def wait_for_scene_frame(self, since_s: float, timeout_s: float):
+        """(depth, info, pose) messages of one scene-camera frame (equal
+        stamps) taken at sim time >= since_s, or None after timeout_s (wall)."""
+        end = time.monotonic() + timeout_s
+        with self._scene_cond:
+            while True:
+                got = [self.scene.get(k) for k in ('depth', 'info', 'pose')]
+                if all(m is not None for m in got):
+                    stamps = {mc.stamp_to_sec(m.header.stamp) for m in got}
+                    if len(stamps) == 1 and stamps.pop() >= since_s - 1e-9:
+                        return tuple(got)
+                left = end - time.monotonic()
+                if left <= 0:
+                    return None
+                self._scene_cond.wait(min(left, 0.2))
 
     def on_joint_state(self, msg):
         self.joint_state = msg
@@ -125,7 +158,7 @@ class RosBackend:
 
     # the node behind each client
     DEPENDS = {'reset': 'sim', 'execute': 'sim', 'plan_release': 'planner', 'plan_grasp': 'planner',
-               'plan_throw': 'planner'}
+               'plan_throw': 'planner', 'scene_render': 'sim'}
     POLL_S = 0.1    # how often a waiting step looks at the dependencies, s
 
     def __init__(self, scenario, clients: dict, inputs: RosInputs, timeouts_s: dict,
@@ -146,6 +179,9 @@ class RosBackend:
         self._losses = {d: watch.losses(d) for d in ('sim', 'perception', 'planner')} if watch else {}
         self._deaths = {d: watch.deaths(d) for d in ('sim', 'perception', 'planner')} if watch else {}
         self._sim_deaths = None      # the simulator's deaths when this throw first used it (its scene)
+        self.correction = ThrowCorrection()   # learned correction sent with /plan_throw
+        self.last_aim = None                  # the aim point the last /plan_throw planned for (world, m)
+        self.shape = BottleShape.from_scenario(scenario)
 
     def _lost_in_throw(self, dep: str) -> bool:
         return self.watch.losses(dep) > self._losses.get(dep, 0)
@@ -310,6 +346,8 @@ class RosBackend:
                             start=mc.q_to_joint_state(q_start))
         if X_GB is not None:
             req.bottle_in_gripper, req.use_bottle_in_gripper = mc.X_to_pose(X_GB), True
+        req.correction = mc.throw_correction_to_msg(self.correction)
+        self.last_aim = aim_point(p, self.correction)
         resp = self._call('plan_throw', req, self.timeout['plan'], 'plan_throw', 'throw planning')
         if not resp.success:
             raise PhaseFailed('plan_throw', resp.message)
@@ -323,3 +361,26 @@ class RosBackend:
         if not r.success and not r.outcome.failure_reason:
             raise PhaseFailed('swing', f'swing execution failed: {r.message}')
         return RosExecution(r, r.outcome)
+
+    def observe_landing(self, p_W_target=None) -> LandedBottle:
+        """After a throw: ask the simulator for a scene-camera frame
+        (/scene_camera/render), take the depth image, camera info and camera
+        pose of that frame and find the landed bottle in the image. Raises
+        PhaseFailed('observe_landing') when no frame comes."""
+        p = self.sc.p_W_target if p_W_target is None else np.asarray(p_W_target, float)
+        since = self.inputs.sim_now()
+        r = self._call('scene_render', self._request('scene_render'), self.timeout['reset'], 'observe_landing',
+                       'scene camera render')
+        if not r.success:
+            raise PhaseFailed('observe_landing', f'scene camera: {r.message}')
+        frame = self.inputs.wait_for_scene_frame(since, self.timeout['perceive'])
+        if frame is None:
+            raise PhaseFailed('observe_landing', f'no scene camera frame within {self.timeout["perceive"]:.0f} s')
+        depth_msg, info, pose = frame
+        try:
+            model = mc.camera_info_to_model(info, like=scene_camera_model(self.sc))
+            X_WS = mc.pose_stamped_to_X(pose, '/scene_camera/pose')
+            depth = mc.image_to_depth(depth_msg)
+        except ValueError as e:
+            raise PhaseFailed('observe_landing', f'scene camera frame: {e}') from None
+        return observe_landed_bottle(depth, model, X_WS, LandingScene.from_scenario(self.sc, p), self.shape)

@@ -43,7 +43,6 @@ No ROS import. Units: m, rad/s; frames: world W (z up).
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import asdict, dataclass, field
 

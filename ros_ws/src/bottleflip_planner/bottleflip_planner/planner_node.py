@@ -30,7 +30,7 @@ from bottleflip_planner.planner_config import load_planner_config
 from bottleflip_planner.planner_services import REFUSALS, PlannerServices, describe_throw
 
 # Message conversions that refuse a field (their message names it).
-_BAD_FIELDS = (mc.PoseError, mc.JointStateError)
+_BAD_FIELDS = (mc.PoseError, mc.JointStateError, mc.ThrowCorrectionError)
 
 
 def _grasp_in(req):
@@ -99,7 +99,8 @@ class PlannerNode(Node):
     def on_plan_throw(self, req, resp):
         def run():
             plan = self.core.plan_throw(mc.target_from_msg(req.target), req.flips,
-                                        mc.joint_state_to_q(req.start), _grasp_in(req))
+                                        mc.joint_state_to_q(req.start), _grasp_in(req),
+                                        mc.msg_to_throw_correction(req.correction))
             resp.release_solve_time = plan.info['release_solve_time']
             resp.swing_solve_time = plan.info['swing_solve_time']
             resp.release = mc.release_to_msg(plan.release)

@@ -23,7 +23,8 @@ from bottleflip_planner.grasp import GraspInfeasible, GraspPlan, plan_grasp
 from bottleflip_planner.planner_config import PlannerConfig
 from bottleflip_planner.release import ReleaseInfeasible, plan_release_arm
 from bottleflip_planner.swing import SwingInfeasible, SwingOptions, default_X_GB
-from bottleflip_planner.throw_planner import ThrowInfeasible, ThrowPlan, plan_swing_for_release, plan_throw
+from bottleflip_planner.throw_planner import (ThrowInfeasible, ThrowPlan, corrected_inputs, plan_swing_for_release,
+                                              plan_throw)
 
 MAX_FLIPS = request_limits.MAX_FLIPS
 
@@ -137,12 +138,14 @@ class PlannerServices:
         self.plan_throw(self.scenario.p_W_target, 1)
         return time.perf_counter() - t0
 
-    def plan_throw(self, p_W_target, flips: int, q_start=None, X_GB=None) -> ThrowPlan:
+    def plan_throw(self, p_W_target, flips: int, q_start=None, X_GB=None, correction=None) -> ThrowPlan:
         """Release + swing to p_W_target (world, m) from q_start (7, rad; None =
-        default start) holding the bottle with X_GB (4x4; None = the default grasp)."""
+        default start) holding the bottle with X_GB (4x4; None = the default grasp);
+        correction: a learned ThrowCorrection (aim and release residual), None = none."""
         flips = check_flips(flips)
-        check_envelope(self.scenario, self.config, p_W_target, flips, physical_only=True)
-        return plan_throw(self.scenario, p_W_target, flips, self._q(q_start), self._X_GB(X_GB), self.config)
+        p_aim, cfg = corrected_inputs(p_W_target, self.config, correction)
+        check_envelope(self.scenario, self.config, p_aim, flips, physical_only=True)
+        return plan_throw(self.scenario, p_aim, flips, self._q(q_start), self._X_GB(X_GB), cfg)
 
     def plan_release(self, p_W_target, flips: int):
         """Stage 1 of plan_throw alone: the arm-aware release state (ReleaseState,

@@ -17,7 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import dataclasses
+
 from bottleflip_core.targets import TargetError, check_target
+from bottleflip_core.throw_correction import ThrowCorrection, aim_point
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
 from bottleflip_planner.release import ReleaseInfeasible, ReleaseResidual, commanded_release, plan_release_arm
 from bottleflip_planner.swing import SwingInfeasible, SwingOptions, plan_swing
@@ -49,6 +52,23 @@ def plan_swing_for_release(scenario, q_start, release, X_GB=None, residual: Rele
     if residual is None:
         residual = default_planner_config().release_residual
     return plan_swing(scenario, q_start, commanded_release(release, residual), X_GB, options)
+
+
+def corrected_inputs(p_W_target, config: PlannerConfig | None, correction: ThrowCorrection | None):
+    """(aim point (world, m), PlannerConfig) of a throw to p_W_target planned
+    with a learned `correction` (bottleflip_core/throw_correction.py; None or
+    zero = the target and the settings as they are): the aim shifted in the
+    throw frame, the release residual's flip rate changed. The release and
+    swing optimisations are untouched: they get another target and residual."""
+    cfg = config or default_planner_config()
+    p = np.asarray(p_W_target, float)
+    if correction is None or correction.is_zero():
+        return p.copy(), cfg
+    if correction.dw_flip_rad_s:
+        res = cfg.release_residual
+        cfg = dataclasses.replace(cfg, release_residual=dataclasses.replace(
+            res, dw_flip_rad_s=res.dw_flip_rad_s + correction.dw_flip_rad_s))
+    return aim_point(p, correction), cfg
 
 
 def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: PlannerConfig | None = None,
@@ -101,4 +121,4 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
 
 
-__all__ = ['plan_throw', 'plan_swing_for_release', 'ThrowPlan', 'ThrowInfeasible', 'TargetError']
+__all__ = ['plan_throw', 'plan_swing_for_release', 'corrected_inputs', 'ThrowPlan', 'ThrowInfeasible', 'TargetError']

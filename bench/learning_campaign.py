@@ -1,0 +1,208 @@
+#!/usr/bin/env python3
+"""Campaign: learning from misses against no learning, on the same
+randomised worlds, targets and seeds (issue 14).
+
+For each world (one bottle: randomised world seed 1000 * seed + i, as
+bench/evaluate.py --randomize-world numbers them) the same throws run twice
+in this one process, on one warm backend: first without learning, then with
+a fresh learner (bottleflip_executive/throw_learning.py) that after each
+throw updates the aim and the spin from the scene camera's view of the
+landing (perception only; the simulator's truth only scores). Records are
+appended world by world (an interrupted campaign keeps its finished worlds),
+to OUT/records_nolearn.jsonl and OUT/records_learn.jsonl; --report (also
+after the run) writes OUT/summary.json, OUT/learning_curve.png and
+OUT/report.md.
+
+    nice -n 10 python bench/learning_campaign.py --worlds 6 --throws-per-world 10 --seed 41 \
+        --water-model rigid --out bench/results/learning/rigid
+    python bench/learning_campaign.py --report --out bench/results/learning/rigid
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+import _paths  # noqa: E402,F401
+
+import numpy as np  # noqa: E402
+
+from bottleflip_executive import campaign  # noqa: E402
+from bottleflip_executive import campaign_engines as engines  # noqa: E402
+
+MODES = ('nolearn', 'learn')
+
+
+def read(out: str, mode: str) -> list:
+    path = os.path.join(out, f'records_{mode}.jsonl')
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def run(args) -> None:
+    import evaluate
+    from bottleflip_sim.world_randomizer import RandomizeSpec
+    spec = RandomizeSpec(water_model=args.water_model,
+                         **({'fill_range': tuple(args.fill_range)} if args.fill_range else {}))
+    region = dict(campaign.DEFAULT_TARGET_REGION)
+    tasks = evaluate.make_tasks(args.worlds * args.throws_per_world, args.seed, region, set(),
+                                args.throws_per_world)
+    os.makedirs(args.out, exist_ok=True)
+    setups = {m: engines.make_setup(randomize=spec.to_dict(), learn=(m == 'learn'),
+                                    learn_state_dir=os.path.join(args.out, 'learning_state'))
+              for m in MODES}
+    done = {m: {r['index'] for r in read(args.out, m)} for m in MODES}
+    by_world: dict = {}
+    for t in tasks:
+        by_world.setdefault(t.world_seed, []).append(t)
+    t0 = time.time()
+    for w, wt in by_world.items():
+        for m in MODES:
+            todo = [t for t in wt if t.index not in done[m]]
+            if not todo:
+                continue
+            if m == 'learn':
+                backend = engines.worker_backend(setups[m])
+                backend.learner = None           # a fresh learner for this world
+            with open(os.path.join(args.out, f'records_{m}.jsonl'), 'a') as f:
+                for t in todo:
+                    rec = engines.run_throw_task(t, setups[m])
+                    f.write(json.dumps(rec, default=campaign_default) + '\n')
+                    f.flush()
+                    print(f'[{time.time() - t0:6.0f} s] world {w} {m:<7} throw {t.index}: '
+                          f"{'SUCCESS' if rec['success'] else rec.get('failure_reason')} "
+                          f"seen {rec.get('landed_seen', {}).get('status', '-')} "
+                          f"corr {json.dumps(rec.get('correction'))}", flush=True)
+    with open(os.path.join(args.out, 'command.txt'), 'w') as f:
+        f.write(' '.join(['python', 'bench/learning_campaign.py'] + sys.argv[1:]) + '\n')
+
+
+def campaign_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return str(o)
+
+
+def report(out: str, late_from: int) -> dict:
+    recs = {m: read(out, m) for m in MODES}
+    worlds = sorted({(r.get('world') or {}).get('seed') for m in MODES for r in recs[m]}, key=str)
+    # only worlds both modes finished compare
+    complete = [w for w in worlds if all(
+        len([r for r in recs[m] if (r.get('world') or {}).get('seed') == w]) > late_from for m in MODES)]
+    sel = {m: [r for r in recs[m] if (r.get('world') or {}).get('seed') in complete] for m in MODES}
+    summary = {'worlds': complete, 'late_from_position': late_from}
+    for m in MODES:
+        s = campaign.learning_summary(sel[m], late_from)
+        s['throws'] = len(sel[m])
+        s['successes'] = sum(bool(r['success']) for r in sel[m])
+        s['failure_reasons'] = {}
+        for r in sel[m]:
+            if not r['success']:
+                k = r.get('failure_reason') or r.get('phase')
+                s['failure_reasons'][k] = s['failure_reasons'].get(k, 0) + 1
+        s['per_world'] = []
+        order = campaign.throw_order(sel[m])
+        for w in complete:
+            rw = [r for r in sel[m] if (r.get('world') or {}).get('seed') == w]
+            s['per_world'].append({'world': w, 'throws': len(rw), 'successes': sum(bool(r['success']) for r in rw),
+                                   'late_successes': sum(bool(r['success']) for r in rw if order[r['index']] >= late_from),
+                                   'late_throws': sum(order[r['index']] >= late_from for r in rw),
+                                   'outcomes': ''.join('S' if r['success'] else (r.get('failure_reason') or '?')[0]
+                                                       for r in sorted(rw, key=lambda r: r['index'])),
+                                   'final_correction': sorted(rw, key=lambda r: r['index'])[-1].get('correction')})
+        summary[m] = s
+    with open(os.path.join(out, 'summary.json'), 'w') as f:
+        json.dump(summary, f, indent=1)
+    plot(out, summary)
+    write_md(out, summary)
+    return summary
+
+
+def plot(out: str, summary: dict) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
+    for m, style in (('nolearn', 'o--'), ('learn', 's-')):
+        c = summary[m]['curve']
+        k = [e['position'] + 1 for e in c]
+        ax[0].plot(k, [e['successes'] / e['throws'] for e in c], style, label=m)
+        ax[1].plot(k, [1e3 * (e['landing_error_m_median'] or float('nan')) for e in c], style, label=m)
+    ax[0].set_xlabel('throw in its world')
+    ax[0].set_ylabel('success rate over worlds')
+    ax[0].set_ylim(-0.05, 1.05)
+    ax[1].set_xlabel('throw in its world')
+    ax[1].set_ylabel('median landing error (mm, truth)')
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend()
+    fig.suptitle(f"{len(summary['worlds'])} randomised worlds: learning vs no learning (same throws)")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, 'learning_curve.png'), dpi=110)
+    plt.close(fig)
+
+
+def write_md(out: str, s: dict) -> None:
+    lf = s['late_from_position']
+    lines = [f"# Learning from misses: {len(s['worlds'])} randomised worlds", '',
+             f"Worlds (seeds): {', '.join(str(w) for w in s['worlds'])}. Command: see command.txt.", '',
+             '![learning curve](learning_curve.png)', '',
+             f'| | throws | successes | throws {lf + 1}-.. of each world | landing seen | upright verdict = truth |',
+             '|---|---|---|---|---|---|']
+    for m in MODES:
+        x = s[m]
+        lines.append(f"| {m} | {x['throws']} | {x['successes']} | {x['late_successes']}/{x['late_throws']} | "
+                     f"{x['landings_seen']} | {x['upright_verdict_agrees']} |")
+    lines += ['', '| throw in world | ' + ' | '.join(str(e['position'] + 1) for e in s['learn']['curve']) + ' |',
+              '|---' * (len(s['learn']['curve']) + 1) + '|']
+    for m in MODES:
+        lines.append(f'| {m} success | ' + ' | '.join(f"{e['successes']}/{e['throws']}" for e in s[m]['curve']) + ' |')
+        lines.append(f'| {m} landing error mm | ' + ' | '.join(
+            '-' if e['landing_error_m_median'] is None else f"{1e3 * e['landing_error_m_median']:.0f}"
+            for e in s[m]['curve']) + ' |')
+    lines += ['', '| world | no learning | learning | final correction (learning) |', '|---|---|---|---|']
+    for a, b in zip(s['nolearn']['per_world'], s['learn']['per_world']):
+        c = b['final_correction'] or {}
+        lines.append(f"| {a['world']} | {a['outcomes']} | {b['outcomes']} | aim {c.get('aim_along_m', 0):+.3f} / "
+                     f"{c.get('aim_lateral_m', 0):+.3f} m, spin {c.get('dw_flip_rad_s', 0):+.2f} rad/s |")
+    lines += ['', 'Outcome letters: S success, f fell_over, m missed_platform, other: first letter of the reason.',
+              '', 'True impact angle (deg, + over-rotated; scoring only) of the landings the scene camera '
+              'called under- / over-rotated from the way they fell:', '']
+    for m in MODES:
+        lines.append(f"- {m}: {json.dumps(s[m]['true_impact_angle_by_seen_flip_sign'])}")
+    lines += ['', f"Scene camera base position vs truth: median "
+              f"{1e3 * (s['learn']['seen_position_error_m_median'] or float('nan')):.1f} mm, p95 "
+              f"{1e3 * (s['learn']['seen_position_error_m_p95'] or float('nan')):.1f} mm (learning run)."]
+    with open(os.path.join(out, 'report.md'), 'w') as f:
+        f.write('\n'.join(lines) + '\n')
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--worlds', type=int, default=6)
+    ap.add_argument('--throws-per-world', type=int, default=10)
+    ap.add_argument('--seed', type=int, default=41)
+    ap.add_argument('--water-model', choices=['rigid', 'slosh'], default='rigid')
+    ap.add_argument('--fill-range', type=float, nargs=2, default=None)
+    ap.add_argument('--late-from', type=int, default=5, help='0-based throw position from which "late" counts')
+    ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'learning', 'rigid'))
+    ap.add_argument('--report', action='store_true', help='only rebuild summary, plot and report from the records')
+    args = ap.parse_args(argv)
+    if not args.report:
+        run(args)
+    s = report(args.out, args.late_from)
+    for m in MODES:
+        x = s[m]
+        print(f"{m:<8} throws {x['throws']:>4} success {x['successes']:>4}  late {x['late_successes']}/{x['late_throws']}")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
