@@ -208,6 +208,8 @@ def observe_and_learn(backend, rec: dict, learner, target, setup: WorkerSetup, w
     if landed.found:
         obs.update(p_W_base=[float(x) for x in landed.p_W_base], tilt_rad=float(landed.tilt_rad),
                    on_platform=bool(landed.on_platform), position_std_m=landed.position_std_m,
+                   on_platform_top=bool(landed.extra.get('on_platform_top')),
+                   outside_edge_m=float(landed.extra.get('outside_edge_m', float('nan'))),
                    fall_direction_W=None if landed.fall_direction_W is None else
                    [float(x) for x in landed.fall_direction_W])
         true_p = rec['outcome'].get('final_p_WB')

@@ -27,13 +27,23 @@ inputs the planner already has:
   over-rotated one raises it, by a step that halves at every change of sign
   (bracketing the right value) and never falls below `min_flip_step_rad_s`.
 
+Where the bottle rests says where it landed only if it rests on the
+platform top, or clearly beyond it: a bottle that hit the platform and fell
+off (seen in randomised world 41000: over-rotated ones bounced back towards
+the robot and rested 0.23-0.26 m beyond the platform edge) lies within
+`fell_off_band_m` of the edge. So: on the platform top, the aim learns from the base
+position and the spin from the fall direction; on the floor within the band,
+only the spin learns (from the way it fell, as on the platform); on the floor
+beyond the band, only the aim learns (with the extra noise
+`off_platform_noise_std_m`: it may have rolled).
+
 Bounded so that one bad observation cannot throw it off: an observation
 whose landing is not found, or lies more than `gate_m` from the aim, or
 whose innovation exceeds `gate_sigmas` standard deviations, changes nothing
 (counted as rejected); each update moves the aim by at most
 `max_aim_step_m` and the spin by one step; the totals are clamped to
 `max_aim_m` and `max_flip_rad_s`. A fall direction across the throw (|cos| <
-`fall_axis_min_cos`) or a landing off the platform gives no flip update.
+`fall_axis_min_cos`) gives no flip update.
 
 Ground truth never enters: `update` takes the perception result
 (LandedBottle) and the aim point the throw was planned for. State is a plain
@@ -59,8 +69,8 @@ class LearningParams:
 
     prior_aim_std_m: float = 0.10        # prior sd of the landing bias per axis
     landing_noise_std_m: float = 0.035   # throw-to-throw scatter of the landing (R)
-    off_platform_noise_std_m: float = 0.15   # added to R for a bottle at rest off the platform top
-                                             # (it bounced or rolled there from where it landed)
+    off_platform_noise_std_m: float = 0.15   # added to R for a bottle at rest on the floor beyond the band
+    fell_off_band_m: float = 0.35        # on the floor this close to the platform edge: it fell off the platform
     forgetting: float = 0.9              # RLS forgetting factor per throw (1: none)
     gate_m: float = 0.5                  # landing farther than this from the aim: ignored
     gate_sigmas: float = 4.0             # innovation gate
@@ -77,7 +87,7 @@ def flip_error_sign(landed, d_W: np.ndarray, params: LearningParams) -> int:
     throw, not found, off the platform) from a LandedBottle and the throw direction d_W."""
     if landed is None or not landed.found or landed.status == 'upright' or landed.fall_direction_W is None:
         return 0
-    if not landed.on_platform and not _near_platform(landed):
+    if not _on_top(landed) and not fell_off(landed, params):
         return 0
     c = float(np.dot(landed.fall_direction_W, d_W))
     if abs(c) < params.fall_axis_min_cos:
@@ -85,9 +95,14 @@ def flip_error_sign(landed, d_W: np.ndarray, params: LearningParams) -> int:
     return -1 if c > 0 else 1
 
 
-def _near_platform(landed) -> bool:
-    # Fell from the platform top (its support is the top, partly over the edge).
-    return bool(landed.extra.get('on_platform_top', False))
+def _on_top(landed) -> bool:
+    # resting on the platform top (maybe partly over its edge)
+    return bool(landed.extra.get('on_platform_top', landed.on_platform))
+
+
+def fell_off(landed, params: LearningParams) -> bool:
+    """On the floor close to the platform: it reached the platform and fell off."""
+    return (not _on_top(landed)) and float(landed.extra.get('outside_edge_m', np.inf)) <= params.fell_off_band_m
 
 
 @dataclass
@@ -159,14 +174,16 @@ class ThrowLearner:
             rec['landing_minus_aim_m'] = y.tolist()
             rec['landing_error_m'] = float(np.linalg.norm(np.asarray(landed.p_W_base)[:2]
                                                           - np.asarray(p_W_target, float)[:2]))
-            if np.linalg.norm(y) > prm.gate_m:
+            if fell_off(landed, prm):
+                rec['aim'] = 'not used: it fell off the platform, its rest is not where it landed'
+            elif np.linalg.norm(y) > prm.gate_m:
                 rec['aim'] = f'rejected: landed {np.linalg.norm(y):.2f} m from the aim (gate {prm.gate_m} m)'
                 st['rejected'] += 1
             else:
                 b = np.asarray(st['bias_m'], float)
                 P = np.asarray(st['bias_var_m2'], float)
                 R = prm.landing_noise_std_m ** 2 + float(landed.position_std_m) ** 2
-                if not landed.extra.get('on_platform_top', landed.on_platform):
+                if not _on_top(landed):
                     R += prm.off_platform_noise_std_m ** 2
                 innov = y - b
                 if np.any(np.abs(innov) > prm.gate_sigmas * np.sqrt(P + R)):
@@ -202,5 +219,5 @@ class ThrowLearner:
         return rec
 
 
-__all__ = ['ThrowCorrection', 'LearningParams', 'ThrowLearner', 'aim_point', 'flip_error_sign',
+__all__ = ['ThrowCorrection', 'LearningParams', 'ThrowLearner', 'aim_point', 'flip_error_sign', 'fell_off',
            'throw_frame_W']

@@ -124,3 +124,22 @@ def test_perceive_waits_for_a_detection_after_the_stop():
     be, _, _ = _backend()
     cap = be.perceive()            # none arrives within the 0.2 s timeout
     assert not cap.ok and 'no /perception/detection newer' in cap.message
+
+
+def test_learned_correction_travels_with_plan_throw_and_bad_ones_are_refused():
+    from bottleflip_core.throw_correction import ThrowCorrection, aim_point
+    be, cli, _ = _backend()
+    req0 = None
+    be.plan_throw(np.array([2.2, -0.3, 0.0]), 1, SC.home_q, None)
+    req0 = cli['plan_throw'].requests[0]
+    assert mc.msg_to_throw_correction(req0.correction).is_zero()     # nothing learned: zeros
+    be.correction = ThrowCorrection(aim_along_m=0.03, aim_lateral_m=-0.01, dw_flip_rad_s=-0.12)
+    be.plan_throw(np.array([2.2, -0.3, 0.0]), 1, SC.home_q, None)
+    req = cli['plan_throw'].requests[1]
+    assert mc.msg_to_throw_correction(req.correction) == be.correction
+    # the real target goes out; the planner applies the correction (throw_planner.corrected_inputs)
+    assert np.array_equal(mc.target_from_msg(req.target), [2.2, -0.3, 0.0])
+    assert np.allclose(be.last_aim, aim_point([2.2, -0.3, 0.0], be.correction))
+    req.correction.dw_flip_rad_s = float('nan')
+    with pytest.raises(mc.ThrowCorrectionError, match='correction: throw correction dw_flip_rad_s'):
+        mc.msg_to_throw_correction(req.correction)

@@ -123,3 +123,21 @@ def test_aim_point_shifts_in_the_throw_frame():
     p = aim_point(TARGET, ThrowCorrection(aim_along_m=-0.1, aim_lateral_m=0.05))
     assert np.allclose(p - TARGET, -0.1 * d + 0.05 * l)
     assert np.allclose(aim_point(TARGET, ThrowCorrection()), TARGET)
+
+
+def test_a_bottle_that_fell_off_the_platform_teaches_the_spin_not_the_aim():
+    p = LearningParams()
+    d, _ = throw_frame_W(TARGET)
+    learner = ThrowLearner(p)
+    # over-rotated: hit the platform, fell back towards the robot, rests on the floor 0.25 m before the edge
+    obs = seen(TARGET - 0.35 * d + [0, 0, -0.75], 'fallen', fall=-d, on=False)
+    obs.extra['outside_edge_m'] = 0.25
+    rec = learner.update(obs, TARGET, TARGET)
+    c = learner.correction
+    assert (c.aim_along_m, c.aim_lateral_m) == (0.0, 0.0), rec
+    assert c.dw_flip_rad_s == pytest.approx(p.flip_step0_rad_s)       # over-rotated: residual up
+    # far beyond the platform (a miss in flight): the aim learns, the spin does not
+    far = seen(TARGET + 0.45 * d + [0, 0, -0.75], 'fallen', fall=d, on=False)
+    far.extra['outside_edge_m'] = 0.4
+    learner.update(far, TARGET, TARGET)
+    assert learner.correction.aim_along_m < 0 and learner.correction.dw_flip_rad_s == c.dw_flip_rad_s

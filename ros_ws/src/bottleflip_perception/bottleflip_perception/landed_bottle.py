@@ -22,7 +22,8 @@ Method:
 4. From the fitted pose: tilt (axis against world z), upright (tilt within
    `upright_tolerance_deg`) / fallen (tilt beyond `fallen_tilt_deg`) /
    tilted (leaning between), on the platform (footprint fully inside, the
-   DESIGN.md success rule), the horizontal direction base -> cap (the way a
+   DESIGN.md success rule), how far outside the footprint it lies
+   (extra['outside_edge_m']), the horizontal direction base -> cap (the way a
    fallen bottle fell), and an uncertainty: the fit's covariance, inflated
    by `model_std_m` / `model_tilt_std_deg` for the shape-model error
    measured in bench/bench_landed_bottle.py.
@@ -132,6 +133,12 @@ def footprint_on_platform(p_W_base: np.ndarray, radius_m: float, scene: LandingS
     return bool(np.all(d + radius_m <= 0.5 * scene.target_size_xyz[:2]))
 
 
+def outside_edge_m(p_W: np.ndarray, scene: LandingScene) -> float:
+    """How far (m, horizontally) p_W lies outside the target top's footprint; 0 inside."""
+    d = np.abs(np.asarray(p_W, float)[:2] - scene.p_W_target[:2]) - 0.5 * scene.target_size_xyz[:2]
+    return float(np.linalg.norm(np.maximum(d, 0.0)))
+
+
 def _pose(p: np.ndarray, axis: np.ndarray) -> np.ndarray:
     X = np.eye(4)
     X[:3, :3] = frame_from_axis(axis)
@@ -219,8 +226,10 @@ def observe_landed_bottle(depth: np.ndarray, model: CameraModel, X_WS: np.ndarra
            f'{best.rms_m * 1e3:.1f} mm')
     return LandedBottle(status, msg, p_base, axis.copy(), tilt, on, fall, cov, tilt_std, best.n_points,
                         best.rms_m, best.inlier_fraction, extra={'support_z_m': support_z, 'pixels': area,
-                                                               'on_platform_top': bool(on_top)})
+                                                               'on_platform_top': bool(on_top),
+                                                               'outside_edge_m': outside_edge_m(p_base, scene)})
 
 
 __all__ = ['LandingScene', 'LandedParams', 'LandedBottle', 'observe_landed_bottle', 'footprint_on_platform',
+           'outside_edge_m',
            'STATUSES']
