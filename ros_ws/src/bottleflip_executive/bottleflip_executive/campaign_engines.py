@@ -219,8 +219,18 @@ def observe_and_learn(backend, rec: dict, learner, target, setup: WorkerSetup, w
     obs['flip_sign'] = flip_error_sign(landed, throw_frame_W(p_target)[0],
                                        learner.params if learner is not None else LearningParams())
     rec['landed_seen'] = obs
+    impact = None
+    plan = backend.last.get('throw_plan')
+    if backend.capture_impact and plan is not None:
+        impact = backend.observe_impact(plan, p_target)
+        if impact is not None:
+            rec['impact_seen'] = impact
+            true_a = rec['outcome'].get('impact_angle')
+            if true_a is not None:      # scoring only
+                rec['impact_seen']['true_error_rad'] = true_a - float(plan.release.impact_angle)
     if learner is not None:
-        upd = learner.update(landed, p_target, backend.last.get('p_W_aim', p_target))
+        upd = learner.update(landed, p_target, backend.last.get('p_W_aim', p_target),
+                             None if impact is None else impact['error_rad'])
         rec['learning'] = upd
         if setup.learn_state_dir:
             learner.save(learner_state_path(setup, world_seed))
@@ -236,6 +246,7 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
         from bottleflip_sim.world_randomizer import RandomizeSpec
         world_rec = backend.use_world(task.world_seed, RandomizeSpec.from_dict(setup.randomize))
     learner = world_learner(backend, task.world_seed, setup) if setup.learn else None
+    backend.capture_impact = bool(setup.learn)     # scene-camera frames just before the impact
     backend.correction = learner.correction if learner is not None else ThrowCorrection()
     recorder = None
     if task.video:

@@ -35,6 +35,8 @@ from bottleflip_planner.throw_planner import ThrowInfeasible, corrected_inputs, 
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
 from bottleflip_executive.throw_steps import observation_move
 
+# Scene-camera frames before the planned impact (s before it): the bottle still in the air.
+IMPACT_FRAME_LEADS_S = (0.05, 0.03)
 # With the fingers closed on nothing the pads meet at the centre line; on the
 # 20 mm cap each pad stops ~10 mm out. Below this the grasp missed.
 MIN_GRIP_FINGER_M = 0.004
@@ -68,6 +70,9 @@ class InProcessBackend:
         # The correction learned from earlier landings (throw_learning.py); zero: the model alone.
         self.correction = ThrowCorrection()
         self.scene_camera = scene_camera_model(scenario)
+        # capture_impact: the scene camera also takes IMPACT_FRAME_LEADS_S frames just before the
+        # planned impact (in-process only: rendering inside the 1 kHz loop; observe_impact).
+        self.capture_impact = False
 
     def use_world(self, world_seed: int | None, spec=None) -> dict | None:
         """Simulate randomised world `world_seed` (world_randomizer.draw_world
@@ -212,7 +217,15 @@ class InProcessBackend:
 
     def execute_throw(self, plan, gripper_events: list):
         self.last['throw_t_start'] = self.world.t     # sim time the swing starts (records)
-        r = self.world.execute(plan.swing.traj, list(gripper_events), is_throw=True, flips=plan.release.flips)
+        hook = None
+        if self.capture_impact:
+            hook = self._impact_capture(plan)
+            self.world.step_hooks.append(hook)
+        try:
+            r = self.world.execute(plan.swing.traj, list(gripper_events), is_throw=True, flips=plan.release.flips)
+        finally:
+            if hook is not None:
+                self.world.step_hooks.remove(hook)
         self.last['throw_execution'] = r
         if not r.success and r.outcome is None:
             raise PhaseFailed('swing', f'swing execution failed: {r.message}')
@@ -230,3 +243,54 @@ class InProcessBackend:
                                        self.shape)
         self.last['landed'] = landed
         return landed
+
+    def _impact_capture(self, plan):
+        """A step hook that renders the scene camera at the planned impact
+        minus each of IMPACT_FRAME_LEADS_S (sim time), into last['impact_frames']."""
+        t_impact = self.world.t + plan.t_release + float(plan.release.flight_time)
+        times = sorted(t_impact - lead for lead in IMPACT_FRAME_LEADS_S)
+        frames = self.last['impact_frames'] = []
+
+        def hook(world):
+            if len(frames) < len(times) and world.t + 1e-9 >= times[len(frames)]:
+                _rgb, depth, _ = world.render_scene_camera()
+                frames.append((world.t, depth, t_impact))
+        return hook
+
+    def observe_impact(self, plan, p_W_target=None):
+        """The flip error seen just before the impact: the bottle's signed
+        tilt about the flip axis in each captured frame (perception
+        landed_bottle on the depth image, in-air settings) minus what the plan
+        predicts for that instant (its impact angle less its spin times the
+        time left). Returns dict(error_rad, n, frames) or None when no frame
+        showed the bottle. Frames: world; angles rad, + = over-rotated."""
+        frames = self.last.get('impact_frames') or []
+        if not frames:
+            return None
+        from bottleflip_perception.landed_bottle import LandedParams
+        p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
+        X_WS = scene_camera_pose(self.sc, p)
+        scene = LandingScene.from_scenario(self.sc, p)
+        rs = plan.release
+        v = np.asarray(rs.v_WBcm, float)
+        d = np.array([v[0], v[1], 0.0]) / np.hypot(v[0], v[1])
+        axis = -np.cross([0.0, 0.0, 1.0], d)   # backflips (the only ones the cap grasp makes): about -(z x d)
+        w = abs(float(np.dot(np.asarray(rs.w_WB, float), axis)))
+        prm = LandedParams(max_height_m=0.6, min_pixels=15)
+        errs, seen = [], []
+        for t, depth, t_impact in frames:
+            b = observe_landed_bottle(depth, self.scene_camera, X_WS, scene, self.shape, prm)
+            if not b.found:
+                seen.append({'t': t, 'status': b.status})
+                continue
+            zb = b.axis_W
+            theta = float(np.arctan2(np.dot(np.cross([0.0, 0.0, 1.0], zb), axis), zb[2]))
+            theta_plan = float(rs.impact_angle) - w * (t_impact - t)
+            errs.append(theta - theta_plan)
+            seen.append({'t': t, 'theta': theta, 'theta_plan': theta_plan, 'rms_m': b.rms_m, 'n': b.n_points})
+        out = {'frames': seen, 'n': len(errs), 'spin_rad_s': w}
+        if not errs:
+            return None
+        out['error_rad'] = float(np.median(errs))
+        self.last['impact_seen'] = out
+        return out

@@ -17,7 +17,14 @@ inputs the planner already has:
   throw is accounted for;
 - the **spin**: `dw_flip_rad_s` is added to the release residual's
   dw_flip_rad_s (the planner commands the arm `planned - residual` and plans
-  the flight with it, release/residual.py). A fallen bottle says only the
+  the flight with it, release/residual.py). Where the scene camera saw the
+  bottle just before the impact (in-process: InProcessBackend.observe_impact,
+  two frames 50 and 30 ms before the planned impact), its tilt about the flip
+  axis against the plan's gives the flip error itself: y = error /
+  `impact_sensitivity_s` is the pitch rate the bottle had beyond the plan,
+  and a scalar RLS (forgetting, gated, clamped steps) estimates the residual
+  change that cancels it. Without that view (the ROS executive sees only the
+  bottle at rest) the fall direction gives a sign. A fallen bottle says only the
   sign of its flip error: with the top-down cap grasp every throw is a
   backflip that stands when it meets the platform short of upright; one that
   turned too little falls on with its cap along the throw (+d), one that
@@ -26,6 +33,9 @@ inputs the planner already has:
   under-rotated throw lowers the residual (the arm spins the bottle more), an
   over-rotated one raises it, by a step that halves at every change of sign
   (bracketing the right value) and never falls below `min_flip_step_rad_s`.
+  Measured in randomised world 41000-41001 (bench/results/learning/): the
+  fall direction is a poor sign (bottles 8-20 deg over-rotated fell either
+  way), which is why the impact frames are used where they exist.
 
 Where the bottle rests says where it landed only if it rests on the
 platform top, or clearly beyond it: a bottle that hit the platform and fell
@@ -79,6 +89,12 @@ class LearningParams:
     flip_step0_rad_s: float = 0.12       # first spin step (~6 deg of impact angle)
     min_flip_step_rad_s: float = 0.03
     max_flip_rad_s: float = 0.45         # largest total residual change
+    # Spin from a frame just before the impact (in-process: InProcessBackend.observe_impact):
+    impact_sensitivity_s: float = 0.9    # impact angle error per pitch-rate error (52 deg per rad/s)
+    prior_spin_std_rad_s: float = 0.3
+    spin_noise_std_rad_s: float = 0.08   # release pitch-rate scatter (0.07-0.08) and the view's error
+    max_spin_step_rad_s: float = 0.15    # largest spin change per throw
+    max_spin_error_rad_s: float = 1.0    # an implied pitch-rate error beyond this is not believed
     fall_axis_min_cos: float = 0.5       # fall direction within 60 deg of +-d to count
 
 
@@ -123,6 +139,7 @@ class ThrowLearner:
         p = self.params
         self.state = {'version': STATE_VERSION, 'bias_m': [0.0, 0.0], 'bias_var_m2': [p.prior_aim_std_m ** 2] * 2,
                       'dw_flip_rad_s': 0.0, 'flip_step_rad_s': p.flip_step0_rad_s, 'last_flip_sign': 0,
+                      'spin_var': p.prior_spin_std_rad_s ** 2,
                       'updates': 0, 'rejected': 0, 'history': []}
 
     @property
@@ -160,12 +177,41 @@ class ThrowLearner:
         return cls(params or LearningParams(**data.get('params', {})), state)
 
     # -- the update ----------------------------------------------------------
-    def update(self, landed, p_W_target, p_W_aim) -> dict:
+    def _update_spin(self, impact_error_rad: float) -> str:
+        """Scalar RLS on q = the release residual's true flip rate minus the
+        packaged one (rad/s): each throw shows y = impact error / sensitivity
+        (the spin the bottle had beyond the plan) with the correction dw it
+        was planned with, so q = y + dw; the next correction is q's estimate."""
+        prm, st = self.params, self.state
+        y = impact_error_rad / prm.impact_sensitivity_s
+        dw = float(st['dw_flip_rad_s'])
+        if abs(y) > prm.max_spin_error_rad_s:
+            st['rejected'] += 1
+            return f'rejected: implied pitch-rate error {y:+.2f} rad/s (gate {prm.max_spin_error_rad_s})'
+        P, R = float(st.get('spin_var', prm.prior_spin_std_rad_s ** 2)), prm.spin_noise_std_rad_s ** 2
+        innov = y                   # q_obs - q_hat = (y + dw) - dw
+        if abs(innov) > prm.gate_sigmas * np.sqrt(P + R):
+            st['rejected'] += 1
+            return f'rejected: pitch-rate innovation {innov:+.2f} rad/s beyond {prm.gate_sigmas} sd'
+        K = P / (P + R)
+        step = float(np.clip(K * innov, -prm.max_spin_step_rad_s, prm.max_spin_step_rad_s))
+        st['dw_flip_rad_s'] = float(np.clip(dw + step, -prm.max_flip_rad_s, prm.max_flip_rad_s))
+        st['spin_var'] = float(min((1.0 - K) * P / prm.forgetting, prm.prior_spin_std_rad_s ** 2))
+        return (f'impact {np.degrees(impact_error_rad):+.1f} deg off the plan: residual change '
+                f"{st['dw_flip_rad_s']:+.3f} rad/s (step {step:+.3f})")
+
+    def update(self, landed, p_W_target, p_W_aim, impact_error_rad: float | None = None) -> dict:
         """Update from one throw: `landed` the scene camera's LandedBottle
         (or None: nothing seen), p_W_target the real target and p_W_aim the
-        point the throw was planned for (world, m). Returns what was done
-        (also appended to the state's history)."""
+        point the throw was planned for (world, m); impact_error_rad: the
+        flip error the scene camera saw just before the impact (seen minus
+        planned tilt about the flip axis, rad, + over-rotated; None: not
+        seen, the fall direction's sign is used instead). Returns what was
+        done (also appended to the state's history)."""
         prm, st = self.params, self.state
+        rec_spin = None
+        if impact_error_rad is not None and np.isfinite(impact_error_rad):
+            rec_spin = self._update_spin(float(impact_error_rad))
         d, l = throw_frame_W(p_W_target)
         rec = {'status': getattr(landed, 'status', 'none'), 'aim': 'no landing seen', 'flip': 'no change'}
         if landed is not None and landed.found:
@@ -200,7 +246,9 @@ class ThrowLearner:
                     rec['aim'] = f'bias {np.round(b, 3).tolist()} m (step {np.round(step, 3).tolist()})'
             sign = flip_error_sign(landed, d, prm)
             rec['flip_sign'] = sign
-            if sign:
+            if rec_spin is not None:
+                rec['flip'] = rec_spin
+            elif sign:
                 last = st['last_flip_sign']
                 if last and sign != last:
                     st['flip_step_rad_s'] = max(0.5 * st['flip_step_rad_s'], prm.min_flip_step_rad_s)
@@ -212,6 +260,8 @@ class ThrowLearner:
                                f"{st['dw_flip_rad_s']:+.3f} rad/s")
         else:
             st['rejected'] += 1
+            if rec_spin is not None:
+                rec['flip'] = rec_spin
         st['updates'] += 1
         c = self.correction
         rec['correction'] = asdict(c)

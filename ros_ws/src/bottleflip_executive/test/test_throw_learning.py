@@ -141,3 +141,26 @@ def test_a_bottle_that_fell_off_the_platform_teaches_the_spin_not_the_aim():
     far.extra['outside_edge_m'] = 0.4
     learner.update(far, TARGET, TARGET)
     assert learner.correction.aim_along_m < 0 and learner.correction.dw_flip_rad_s == c.dw_flip_rad_s
+
+
+def test_spin_from_the_impact_frames_converges_and_ignores_a_wild_view():
+    """A 1-D world: the bottle's residual flip rate is 0.2 rad/s above the
+    packaged one; the impact angle error is 0.9 s x (0.2 - learned change)
+    plus 0.07 rad/s of release scatter; one view is wild (+90 deg)."""
+    p = LearningParams()
+    rng = np.random.default_rng(1)
+    learner = ThrowLearner(p)
+    errs = []
+    for k in range(10):
+        dw = learner.correction.dw_flip_rad_s
+        e = p.impact_sensitivity_s * (0.2 - dw + rng.normal(0, 0.07))
+        if k == 6:
+            e = math.radians(90)          # a wrong view: gated (implied 1.7 rad/s > 1 rad/s)
+        learner.update(seen(TARGET), TARGET, TARGET, impact_error_rad=e)
+        errs.append(abs(0.2 - learner.correction.dw_flip_rad_s))
+    assert learner.correction.dw_flip_rad_s == pytest.approx(0.2, abs=0.06)
+    assert errs[-1] < 0.06 and learner.state['rejected'] >= 1
+    # each update moves the spin by at most one clamped step
+    lr = ThrowLearner(p)
+    lr.update(seen(TARGET), TARGET, TARGET, impact_error_rad=math.radians(40))
+    assert abs(lr.correction.dw_flip_rad_s) <= p.max_spin_step_rad_s + 1e-12

@@ -76,6 +76,9 @@ class LandedParams:
     fall_direction_min_tilt_deg: float = 30.0   # below: no fall direction is reported
     model_std_m: float = 0.004          # shape-model error added to the fit's position sd
     model_tilt_std_deg: float = 2.0     # ... and to its tilt sd
+    # Highest point taken as bottle above its surface (m); 0 = the bottle's height + 5 cm
+    # (at rest). A frame just before the impact sees the bottle in the air: larger.
+    max_height_m: float = 0.0
 
 
 @dataclass
@@ -167,7 +170,7 @@ def observe_landed_bottle(depth: np.ndarray, model: CameraModel, X_WS: np.ndarra
     with np.errstate(invalid='ignore'):
         h, wall = _support_height(P, scene, prm.wall_margin_m)
         r = np.linalg.norm(P[..., :2] - scene.p_W_target[:2], axis=-1)
-        top = shape.height + 0.05
+        top = prm.max_height_m if prm.max_height_m > 0 else shape.height + 0.05
         mask = valid & ~wall & (h > prm.min_height_m) & (h < top) & (r < prm.roi_radius_m)
     mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
@@ -194,6 +197,11 @@ def observe_landed_bottle(depth: np.ndarray, model: CameraModel, X_WS: np.ndarra
     for sgn in (1.0, -1.0):
         axis = sgn * a
         starts.append(_pose(c - axis * 0.5 * shape.height, axis))
+    if prm.max_height_m > 0:      # in the air: also leaning 30 deg along the principal axis, either way
+        for sgn in (1.0, -1.0):
+            axis = np.array([0.0, 0.0, 1.0]) * math.cos(math.radians(30)) + sgn * a * math.sin(math.radians(30))
+            p0 = p_top - axis * shape.height
+            starts.append(_pose(p0, axis))
     best = None
     for X0 in starts:
         f = fit_bottle(Pb, sigma, shape, X0, max_iterations=40)
