@@ -118,6 +118,28 @@ def report(out: str, late_from: int) -> dict:
                                                        for r in sorted(rw, key=lambda r: r['index'])),
                                    'final_correction': sorted(rw, key=lambda r: r['index'])[-1].get('correction')})
         summary[m] = s
+    # the view just before the impact against the truth (scoring only)
+    pairs = [(r['impact_seen']['error_rad'], r['impact_seen']['true_error_rad']) for r in sel['learn']
+             if r.get('impact_seen') and r['impact_seen'].get('true_error_rad') is not None]
+    if pairs:
+        d = np.degrees(np.abs(np.subtract(*zip(*pairs))))
+        summary['impact_view'] = {'n': len(pairs), 'abs_diff_deg_median': float(np.median(d)),
+                                  'abs_diff_deg_p95': float(np.percentile(d, 95)),
+                                  'throws_without_view': sum(1 for r in sel['learn'] if r.get('outcome')
+                                                             and not r.get('impact_seen'))}
+    # the earlier learner that used the fall direction's sign (records_learn_signrule.jsonl), on its whole worlds
+    sr = read(out, 'learn_signrule')
+    if sr:
+        ws = sorted({(r.get('world') or {}).get('seed') for r in sr}, key=str)
+        ws = [w for w in ws if len([r for r in sr if (r.get('world') or {}).get('seed') == w]) ==
+              len([r for r in recs['nolearn'] if (r.get('world') or {}).get('seed') == w])]
+        both = {}
+        for name, rr in (('learn_signrule', sr), ('nolearn', recs['nolearn'])):
+            x = [r for r in rr if (r.get('world') or {}).get('seed') in ws]
+            ls = campaign.learning_summary(x, late_from)
+            both[name] = {'throws': len(x), 'successes': sum(bool(r['success']) for r in x),
+                          'late_successes': ls['late_successes'], 'late_throws': ls['late_throws']}
+        summary['sign_rule'] = {'worlds': ws, **both}
     with open(os.path.join(out, 'summary.json'), 'w') as f:
         json.dump(summary, f, indent=1)
     plot(out, summary)
@@ -177,6 +199,19 @@ def write_md(out: str, s: dict) -> None:
               'called under- / over-rotated from the way they fell:', '']
     for m in MODES:
         lines.append(f"- {m}: {json.dumps(s[m]['true_impact_angle_by_seen_flip_sign'])}")
+    if s.get('impact_view'):
+        v = s['impact_view']
+        lines += ['', f"Flip error seen just before the impact against the truth (learning run, {v['n']} throws): "
+                      f"|difference| median {v['abs_diff_deg_median']:.1f} deg, p95 {v['abs_diff_deg_p95']:.1f} deg; "
+                      f"{v['throws_without_view']} thrown bottles not seen in those frames."]
+    if s.get('sign_rule'):
+        g = s['sign_rule']
+        lines += ['', f"Earlier learner, spin from the fall direction's sign only (records_learn_signrule.jsonl), "
+                      f"worlds {', '.join(str(w) for w in g['worlds'])}: "
+                      f"{g['learn_signrule']['successes']}/{g['learn_signrule']['throws']} "
+                      f"(late {g['learn_signrule']['late_successes']}/{g['learn_signrule']['late_throws']}) against "
+                      f"no learning {g['nolearn']['successes']}/{g['nolearn']['throws']} "
+                      f"(late {g['nolearn']['late_successes']}/{g['nolearn']['late_throws']})."]
     lines += ['', f"Scene camera base position vs truth: median "
               f"{1e3 * (s['learn']['seen_position_error_m_median'] or float('nan')):.1f} mm, p95 "
               f"{1e3 * (s['learn']['seen_position_error_m_p95'] or float('nan')):.1f} mm (learning run)."]
