@@ -14,11 +14,13 @@ for the viewers (bottleflip_viz) also the throw's target platform
 /executive/planned_release), all latched. A /throw with record_dir is
 recorded as a bag by the recorder node (recorder/start, recorder/stop).
 
-Learning from misses (issue 14; parameter `learn`): after each throw that
-released the bottle the scene camera over the target is rendered
-(/scene_camera/render), the landed bottle found in its depth image, and the
-throw correction (throw_learning.py: aim and release-residual flip rate)
-updated from that view alone; the next /plan_throw carries it. The
+Learning from misses (issue 14; parameter `learn`): the swing asks the sim
+for two scene-camera frames just before the planned impact
+(ExecuteTrajectory.scene_camera_times; impact_view.py: the flip error), after
+the throw the scene camera is rendered again (/scene_camera/render) and the
+landed bottle found in its depth image; the throw correction
+(throw_learning.py: aim and release-residual flip rate) is updated from these
+views alone; the next /plan_throw carries it. The
 learner's state is kept in `learning_state_file` (JSON, loaded at start-up),
 published on /executive/throw_correction (latched) and reset by
 /executive/reset_learning (std_srvs/Trigger). The correction is held for one
@@ -171,12 +173,13 @@ class ExecutiveNode(Node):
         log = self.get_logger()
         p_target = self.scenario.p_W_target if target is None else target
         p_aim = backend.last_aim if backend.last_aim is not None else p_target
+        impact = backend.observe_impact(p_target)
         try:
             landed = backend.observe_landing(p_target)
         except PhaseFailed as e:
-            log.warn(f'learning: no view of the landing, correction kept: {e.reason}')
-            return
-        upd = self.learner.update(landed, p_target, p_aim)
+            log.warn(f'learning: no view of the landing: {e.reason}')
+            landed = None
+        upd = self.learner.update(landed, p_target, p_aim, None if impact is None else impact['error_rad'])
         if self.learning_file:
             self.learner.save(self.learning_file)
         self._publish_correction()
@@ -224,6 +227,7 @@ class ExecutiveNode(Node):
                              on_plan=lambda traj, rel: (self.pub_swing.publish(traj), self.pub_release.publish(rel)))
         if self.learn:
             backend.correction = self.learner.correction
+            backend.capture_impact = True     # the sim renders the scene camera just before the impact
         return backend
 
     def _throw(self, req, resp, backend):

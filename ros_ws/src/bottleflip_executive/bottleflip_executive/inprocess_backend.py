@@ -33,10 +33,9 @@ from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, r
 from bottleflip_planner.release import ReleaseInfeasible
 from bottleflip_planner.throw_planner import ThrowInfeasible, corrected_inputs, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
+from bottleflip_executive.impact_view import flip_error, frame_times
 from bottleflip_executive.throw_steps import observation_move
 
-# Scene-camera frames before the planned impact (s before it): the bottle still in the air.
-IMPACT_FRAME_LEADS_S = (0.05, 0.03)
 # With the fingers closed on nothing the pads meet at the centre line; on the
 # 20 mm cap each pad stops ~10 mm out. Below this the grasp missed.
 MIN_GRIP_FINGER_M = 0.004
@@ -70,8 +69,8 @@ class InProcessBackend:
         # The correction learned from earlier landings (throw_learning.py); zero: the model alone.
         self.correction = ThrowCorrection()
         self.scene_camera = scene_camera_model(scenario)
-        # capture_impact: the scene camera also takes IMPACT_FRAME_LEADS_S frames just before the
-        # planned impact (in-process only: rendering inside the 1 kHz loop; observe_impact).
+        # capture_impact: the scene camera also takes frames just before the planned impact
+        # (impact_view.frame_times; rendered inside the 1 kHz loop; observe_impact).
         self.capture_impact = False
 
     def use_world(self, world_seed: int | None, spec=None) -> dict | None:
@@ -245,52 +244,29 @@ class InProcessBackend:
         return landed
 
     def _impact_capture(self, plan):
-        """A step hook that renders the scene camera at the planned impact
-        minus each of IMPACT_FRAME_LEADS_S (sim time), into last['impact_frames']."""
-        t_impact = self.world.t + plan.t_release + float(plan.release.flight_time)
-        times = sorted(t_impact - lead for lead in IMPACT_FRAME_LEADS_S)
+        """A step hook that renders the scene camera at impact_view.frame_times
+        of the plan (sim time), into last['impact_frames']."""
+        t0 = self.world.t
+        times = [t0 + t for t in frame_times(plan.t_release, plan.release.flight_time)]
         frames = self.last['impact_frames'] = []
+        self.last['impact_t_planned'] = t0 + plan.t_release + float(plan.release.flight_time)
 
         def hook(world):
             if len(frames) < len(times) and world.t + 1e-9 >= times[len(frames)]:
                 _rgb, depth, _ = world.render_scene_camera()
-                frames.append((world.t, depth, t_impact))
+                frames.append((world.t, depth))
         return hook
 
     def observe_impact(self, plan, p_W_target=None):
-        """The flip error seen just before the impact: the bottle's signed
-        tilt about the flip axis in each captured frame (perception
-        landed_bottle on the depth image, in-air settings) minus what the plan
-        predicts for that instant (its impact angle less its spin times the
-        time left). Returns dict(error_rad, n, frames) or None when no frame
-        showed the bottle. Frames: world; angles rad, + = over-rotated."""
+        """The flip error in the frames taken just before the planned impact
+        (impact_view.flip_error), or None when they do not show the bottle."""
         frames = self.last.get('impact_frames') or []
         if not frames:
             return None
-        from bottleflip_perception.landed_bottle import LandedParams
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
-        X_WS = scene_camera_pose(self.sc, p)
-        scene = LandingScene.from_scenario(self.sc, p)
         rs = plan.release
-        v = np.asarray(rs.v_WBcm, float)
-        d = np.array([v[0], v[1], 0.0]) / np.hypot(v[0], v[1])
-        axis = -np.cross([0.0, 0.0, 1.0], d)   # backflips (the only ones the cap grasp makes): about -(z x d)
-        w = abs(float(np.dot(np.asarray(rs.w_WB, float), axis)))
-        prm = LandedParams(max_height_m=0.6, min_pixels=15)
-        errs, seen = [], []
-        for t, depth, t_impact in frames:
-            b = observe_landed_bottle(depth, self.scene_camera, X_WS, scene, self.shape, prm)
-            if not b.found:
-                seen.append({'t': t, 'status': b.status})
-                continue
-            zb = b.axis_W
-            theta = float(np.arctan2(np.dot(np.cross([0.0, 0.0, 1.0], zb), axis), zb[2]))
-            theta_plan = float(rs.impact_angle) - w * (t_impact - t)
-            errs.append(theta - theta_plan)
-            seen.append({'t': t, 'theta': theta, 'theta_plan': theta_plan, 'rms_m': b.rms_m, 'n': b.n_points})
-        out = {'frames': seen, 'n': len(errs), 'spin_rad_s': w}
-        if not errs:
-            return None
-        out['error_rad'] = float(np.median(errs))
-        self.last['impact_seen'] = out
+        out = flip_error(frames, self.scene_camera, scene_camera_pose(self.sc, p), LandingScene.from_scenario(self.sc, p),
+                         self.shape, rs.v_WBcm, rs.w_WB, rs.impact_angle, self.last['impact_t_planned'])
+        if out is not None:
+            self.last['impact_seen'] = out
         return out

@@ -28,6 +28,7 @@ from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
 
 from bottleflip_executive.dependency_watch import DependencyWatch
+from bottleflip_executive.impact_view import IMPACT_FRAME_LEADS_S, flip_error, frame_times
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
 from bottleflip_executive.throw_steps import cap_frame_W, observation_move
 
@@ -60,12 +61,30 @@ class RosInputs:
         self.observe_since = None    # sim time (s) the arm came to rest at the observation pose
         self._scene_cond = threading.Condition()
         self.scene = {}              # the latest scene camera 'depth', 'info', 'pose' messages
+        self.scene_frames = {}       # sim time (s) -> {'depth', 'info', 'pose'}: the last 8 frames
 
     def on_scene(self, kind: str, msg):
         """A scene camera message: kind 'depth', 'info' or 'pose'."""
         with self._scene_cond:
             self.scene[kind] = msg
+            frame = self.scene_frames.setdefault(mc.stamp_to_sec(msg.header.stamp), {})
+            frame[kind] = msg
+            while len(self.scene_frames) > 8:
+                self.scene_frames.pop(min(self.scene_frames))
             self._scene_cond.notify_all()
+
+    def scene_frames_since(self, t0_s: float, count: int, timeout_s: float) -> list:
+        """Up to `count` whole scene-camera frames [(t_s, depth, info, pose)]
+        stamped at sim time >= t0_s, waiting at most timeout_s (wall) for them."""
+        end = time.monotonic() + timeout_s
+        with self._scene_cond:
+            while True:
+                got = [(t, f['depth'], f['info'], f['pose']) for t, f in sorted(self.scene_frames.items())
+                       if t >= t0_s - 1e-9 and all(k in f for k in ('depth', 'info', 'pose'))]
+                left = end - time.monotonic()
+                if len(got) >= count or left <= 0:
+                    return got[:count]
+                self._scene_cond.wait(min(left, 0.2))
 
     def wait_for_scene_frame(self, since_s: float, timeout_s: float):
         """(depth, info, pose) messages of one scene-camera frame (equal
@@ -181,6 +200,9 @@ class RosBackend:
         self._sim_deaths = None      # the simulator's deaths when this throw first used it (its scene)
         self.correction = ThrowCorrection()   # learned correction sent with /plan_throw
         self.last_aim = None                  # the aim point the last /plan_throw planned for (world, m)
+        self.capture_impact = False           # ask the sim for scene-camera frames before the impact
+        self.impact_times = None              # (sim time the swing was sent, planned impact), s
+        self.last_plan = None
         self.shape = BottleShape.from_scenario(scenario)
 
     def _lost_in_throw(self, dep: str) -> bool:
@@ -353,11 +375,20 @@ class RosBackend:
             raise PhaseFailed('plan_throw', resp.message)
         if self.on_plan is not None:
             self.on_plan(resp.trajectory, resp.release)
-        return RosPlan(resp)
+        self.last_plan = RosPlan(resp)
+        return self.last_plan
 
     def execute_throw(self, plan: RosPlan, gripper_events: list) -> RosExecution:
-        r = self._execute(plan.resp.trajectory, mc.gripper_events_to_msgs(gripper_events), True, 'swing',
-                          self.timeout['swing'])
+        cam_times = []
+        self.impact_times = None
+        if self.capture_impact:   # scene-camera frames just before the planned impact (impact_view)
+            cam_times = frame_times(plan.t_release, plan.release.flight_time)
+            t0 = self.inputs.sim_now()
+            self.impact_times = (t0, cam_times, plan.t_release + float(plan.release.flight_time))
+        req = self._request('execute', trajectory=plan.resp.trajectory,
+                            gripper_events=list(mc.gripper_events_to_msgs(gripper_events)), is_throw=True,
+                            owner=self.owner, scene_camera_times=cam_times)
+        r = self._call('execute', req, self.timeout['swing'], 'swing', 'trajectory execution')
         if not r.success and not r.outcome.failure_reason:
             raise PhaseFailed('swing', f'swing execution failed: {r.message}')
         return RosExecution(r, r.outcome)
@@ -384,3 +415,26 @@ class RosBackend:
         except ValueError as e:
             raise PhaseFailed('observe_landing', f'scene camera frame: {e}') from None
         return observe_landed_bottle(depth, model, X_WS, LandingScene.from_scenario(self.sc, p), self.shape)
+
+    def observe_impact(self, p_W_target=None):
+        """The flip error in the scene-camera frames the sim took just before
+        the planned impact (impact_view.flip_error), or None (not asked for,
+        no frame came, or none showed the bottle)."""
+        if self.impact_times is None or self.last_plan is None:
+            return None
+        t0, cam_times, t_impact = self.impact_times
+        frames = self.inputs.scene_frames_since(t0, len(IMPACT_FRAME_LEADS_S), 2.0)
+        if not frames:
+            return None
+        p = self.sc.p_W_target if p_W_target is None else np.asarray(p_W_target, float)
+        try:
+            model = mc.camera_info_to_model(frames[0][2], like=scene_camera_model(self.sc))
+            X_WS = mc.pose_stamped_to_X(frames[0][3], '/scene_camera/pose')
+            # frame k was rendered at cam_times[k] on the trajectory's axis (to the 1 ms step): the
+            # time left to the planned impact is known exactly, whatever the clocks' offsets
+            depths = [(tk, mc.image_to_depth(dm)) for tk, (_, dm, _, _) in zip(cam_times, frames)]
+            rel = mc.msg_to_release(self.last_plan.release)
+        except ValueError:
+            return None
+        return flip_error(depths, model, X_WS, LandingScene.from_scenario(self.sc, p), self.shape,
+                          rel.v_WBcm, rel.w_WB, rel.impact_angle, t_impact)

@@ -17,7 +17,8 @@ inputs the planner already has:
   throw is accounted for;
 - the **spin**: `dw_flip_rad_s` is added to the release residual's
   dw_flip_rad_s (the planner commands the arm `planned - residual` and plans
-  the flight with it, release/residual.py). Where the scene camera saw the
+  the flight with it, release/residual.py; the rate is along z x d, a backflip
+  turns about -(z x d)). Where the scene camera saw the
   bottle just before the impact (in-process: InProcessBackend.observe_impact,
   two frames 50 and 30 ms before the planned impact), its tilt about the flip
   axis against the plan's gives the flip error itself: y = error /
@@ -29,13 +30,14 @@ inputs the planner already has:
   backflip that stands when it meets the platform short of upright; one that
   turned too little falls on with its cap along the throw (+d), one that
   turned too much falls back towards the robot (-d) (checked against the
-  simulator's impact angle in bench/results/learning/, scoring only). An
-  under-rotated throw lowers the residual (the arm spins the bottle more), an
-  over-rotated one raises it, by a step that halves at every change of sign
+  simulator's impact angle in bench/results/learning/, scoring only). A
+  backflip turns about -(z x d) while the residual's flip rate is along
+  z x d: an under-rotated throw raises the residual (the arm then spins the
+  bottle more), an over-rotated one lowers it, by a step that halves at every change of sign
   (bracketing the right value) and never falls below `min_flip_step_rad_s`.
-  Measured in randomised world 41000-41001 (bench/results/learning/): the
-  fall direction is a poor sign (bottles 8-20 deg over-rotated fell either
-  way), which is why the impact frames are used where they exist.
+  How often the fall direction has the right sign is measured on the
+  no-learning throws of the campaign (bench/results/learning/); the impact
+  frames are used where they exist.
 
 Where the bottle rests says where it landed only if it rests on the
 platform top, or clearly beyond it: a bottle that hit the platform and fell
@@ -183,13 +185,16 @@ class ThrowLearner:
         (the spin the bottle had beyond the plan) with the correction dw it
         was planned with, so q = y + dw; the next correction is q's estimate."""
         prm, st = self.params, self.state
+        # y: backflip spin beyond the plan. The residual's flip rate is along a = z x d, and a
+        # backflip turns about -a: more backflip spin is a more negative w.a, so the residual
+        # that cancels it is lower by y (q = r_true - r_packaged = dw - y).
         y = impact_error_rad / prm.impact_sensitivity_s
         dw = float(st['dw_flip_rad_s'])
         if abs(y) > prm.max_spin_error_rad_s:
             st['rejected'] += 1
             return f'rejected: implied pitch-rate error {y:+.2f} rad/s (gate {prm.max_spin_error_rad_s})'
         P, R = float(st.get('spin_var', prm.prior_spin_std_rad_s ** 2)), prm.spin_noise_std_rad_s ** 2
-        innov = y                   # q_obs - q_hat = (y + dw) - dw
+        innov = -y                  # q_obs - q_hat = (dw - y) - dw
         if abs(innov) > prm.gate_sigmas * np.sqrt(P + R):
             st['rejected'] += 1
             return f'rejected: pitch-rate innovation {innov:+.2f} rad/s beyond {prm.gate_sigmas} sd'
@@ -252,8 +257,9 @@ class ThrowLearner:
                 last = st['last_flip_sign']
                 if last and sign != last:
                     st['flip_step_rad_s'] = max(0.5 * st['flip_step_rad_s'], prm.min_flip_step_rad_s)
-                # under-rotated (-1): the bottle spins less than planned -> lower the residual.
-                w = st['dw_flip_rad_s'] + sign * st['flip_step_rad_s']
+                # under-rotated (-1): too little backflip spin; a backflip turns about -(z x d), so
+                # the residual's flip rate (along z x d) goes up to make the arm spin it more.
+                w = st['dw_flip_rad_s'] - sign * st['flip_step_rad_s']
                 st['dw_flip_rad_s'] = float(np.clip(w, -prm.max_flip_rad_s, prm.max_flip_rad_s))
                 st['last_flip_sign'] = sign
                 rec['flip'] = (f"{'under' if sign < 0 else 'over'}-rotated: residual change "

@@ -68,24 +68,25 @@ def test_flip_sign_from_the_fall_direction():
 
 
 def test_spin_steps_bracket_the_residual_that_stands():
-    """A 1-D world: the throw stands when |w_err| < 0.06 rad/s, where w_err =
-    true offset (+0.27) + the learned residual change; the learner sees only
-    the fall direction."""
+    """A 1-D world: the bottle's true residual flip rate (along z x d) is
+    0.27 rad/s below the packaged one, so with the learned change dw the
+    backflip turns y = -(-0.27 - dw) rad/s faster than planned; it stands when
+    |y| < 0.06. The learner sees only the fall direction."""
     p = LearningParams()
     d, _ = throw_frame_W(TARGET)
     learner = ThrowLearner(p)
-    w_true = 0.27            # the bottle spins 0.27 rad/s less than the model: residual must drop
+    q_true = -0.27
     stood = []
     for _ in range(10):
-        err = -w_true - learner.correction.dw_flip_rad_s       # > 0: over-rotated
-        if abs(err) < 0.06:
+        y = -(q_true - learner.correction.dw_flip_rad_s)       # > 0: over-rotated
+        if abs(y) < 0.06:
             obs = seen(TARGET, 'upright')
             stood.append(True)
         else:
-            obs = seen(TARGET, 'fallen', fall=-d if err > 0 else d)
+            obs = seen(TARGET, 'fallen', fall=-d if y > 0 else d)
             stood.append(False)
         learner.update(obs, TARGET, TARGET)
-    assert learner.correction.dw_flip_rad_s == pytest.approx(-0.27, abs=0.07)
+    assert learner.correction.dw_flip_rad_s == pytest.approx(q_true, abs=0.07)
     assert all(stood[-3:])
     assert abs(learner.correction.dw_flip_rad_s) <= p.max_flip_rad_s
 
@@ -94,9 +95,9 @@ def test_spin_change_is_clamped():
     p = LearningParams()
     d, _ = throw_frame_W(TARGET)
     learner = ThrowLearner(p)
-    for _ in range(20):    # always under-rotated: the residual walks down to its bound, not beyond
+    for _ in range(20):    # always under-rotated: the residual walks up to its bound, not beyond
         learner.update(seen(TARGET, 'fallen', fall=d), TARGET, TARGET)
-    assert learner.correction.dw_flip_rad_s == pytest.approx(-p.max_flip_rad_s)
+    assert learner.correction.dw_flip_rad_s == pytest.approx(p.max_flip_rad_s)
 
 
 def test_state_persists_and_resets(tmp_path):
@@ -135,7 +136,7 @@ def test_a_bottle_that_fell_off_the_platform_teaches_the_spin_not_the_aim():
     rec = learner.update(obs, TARGET, TARGET)
     c = learner.correction
     assert (c.aim_along_m, c.aim_lateral_m) == (0.0, 0.0), rec
-    assert c.dw_flip_rad_s == pytest.approx(p.flip_step0_rad_s)       # over-rotated: residual up
+    assert c.dw_flip_rad_s == pytest.approx(-p.flip_step0_rad_s)      # over-rotated: residual down
     # far beyond the platform (a miss in flight): the aim learns, the spin does not
     far = seen(TARGET + 0.45 * d + [0, 0, -0.75], 'fallen', fall=d, on=False)
     far.extra['outside_edge_m'] = 0.4
@@ -144,23 +145,25 @@ def test_a_bottle_that_fell_off_the_platform_teaches_the_spin_not_the_aim():
 
 
 def test_spin_from_the_impact_frames_converges_and_ignores_a_wild_view():
-    """A 1-D world: the bottle's residual flip rate is 0.2 rad/s above the
-    packaged one; the impact angle error is 0.9 s x (0.2 - learned change)
-    plus 0.07 rad/s of release scatter; one view is wild (+90 deg)."""
+    """A 1-D world: the bottle's true residual flip rate (along z x d) is 0.2
+    rad/s below the packaged one, so with the learned change dw the backflip
+    turns y = -(q_true - dw) rad/s faster than planned; the impact angle error is
+    0.9 s x y plus 0.07 rad/s of release scatter; one view is wild (+90 deg)."""
     p = LearningParams()
     rng = np.random.default_rng(1)
     learner = ThrowLearner(p)
+    q_true = -0.2
     errs = []
     for k in range(10):
         dw = learner.correction.dw_flip_rad_s
-        e = p.impact_sensitivity_s * (0.2 - dw + rng.normal(0, 0.07))
+        e = p.impact_sensitivity_s * (-(q_true - dw) + rng.normal(0, 0.07))
         if k == 6:
             e = math.radians(90)          # a wrong view: gated (implied 1.7 rad/s > 1 rad/s)
         learner.update(seen(TARGET), TARGET, TARGET, impact_error_rad=e)
-        errs.append(abs(0.2 - learner.correction.dw_flip_rad_s))
-    assert learner.correction.dw_flip_rad_s == pytest.approx(0.2, abs=0.06)
+        errs.append(abs(q_true - learner.correction.dw_flip_rad_s))
+    assert learner.correction.dw_flip_rad_s == pytest.approx(q_true, abs=0.06)
     assert errs[-1] < 0.06 and learner.state['rejected'] >= 1
-    # each update moves the spin by at most one clamped step
+    # over-rotated by 40 deg: the residual goes down, by at most one clamped step
     lr = ThrowLearner(p)
     lr.update(seen(TARGET), TARGET, TARGET, impact_error_rad=math.radians(40))
-    assert abs(lr.correction.dw_flip_rad_s) <= p.max_spin_step_rad_s + 1e-12
+    assert -p.max_spin_step_rad_s - 1e-12 <= lr.correction.dw_flip_rad_s < 0

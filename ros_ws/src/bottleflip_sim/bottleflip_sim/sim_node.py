@@ -50,7 +50,7 @@ from bottleflip_core.rotations import X_from
 from bottleflip_core.scenario import ScenarioError, load_scenario
 from bottleflip_core.scene_camera import SCENE_CAMERA_FRAME
 from bottleflip_sim.scene_owner import DEFAULT_LEASE_S, JobAborted, SceneBusy
-from bottleflip_sim.sim_server import SimServer, stream_periods
+from bottleflip_sim.sim_server import SimServer, check_scene_camera_times, stream_periods
 from bottleflip_sim.world import WorldError
 from bottleflip_sim.world_randomizer import (DEFAULT_FILL_RANGE, QUANTITIES, RandomizeError, RandomizeSpec,
                                              draw_world)
@@ -176,12 +176,15 @@ class SimNode(Node):
         try:
             traj = mc.msg_to_traj(req.trajectory)
             events = mc.msgs_to_gripper_events(req.gripper_events)
+            horizon = float(traj.t[-1]) + float(self.sc.sim.max_flight_time_s) + float(self.sc.sim.max_settle_time_s)
+            cam_times = check_scene_camera_times(req.scene_camera_times, horizon)
         except (ValueError, TypeError) as exc:
             resp.success, resp.message = False, f'execute refused: {exc}'
             log.warn(resp.message)
             return resp
         try:
-            res = self.server.execute(traj, events, bool(req.is_throw), owner=req.owner)
+            res = self.server.execute(traj, events, bool(req.is_throw), owner=req.owner,
+                                      scene_camera_times=cam_times)
         except (SceneBusy, JobAborted) as exc:
             resp.success, resp.message = False, str(exc)
             log.warn(f'execute: {exc}')

@@ -73,6 +73,24 @@ class StreamSchedule:
         return out
 
 
+MAX_SCENE_CAMERA_TIMES = 8
+
+
+def check_scene_camera_times(times, horizon_s: float) -> list:
+    """The scene-camera times of an execute request (s on the trajectory's
+    axis) as floats; ValueError naming the field unless there are at most
+    MAX_SCENE_CAMERA_TIMES, finite, ascending, within [0, horizon_s]."""
+    out = [float(t) for t in times]
+    if len(out) > MAX_SCENE_CAMERA_TIMES:
+        raise ValueError(f'scene_camera_times: {len(out)} times, limit {MAX_SCENE_CAMERA_TIMES}')
+    for i, t in enumerate(out):
+        if not np.isfinite(t) or t < 0 or t > horizon_s:
+            raise ValueError(f'scene_camera_times[{i}]: {t:.4g} s outside [0, {horizon_s:.4g}] s')
+        if i and t < out[i - 1]:
+            raise ValueError(f'scene_camera_times[{i}]: {t:.4g} s before the one ahead of it (must ascend)')
+    return out
+
+
 class PhysicsThread:
     """The one thread that owns `world`: steps it while idle, runs queued jobs.
 
@@ -203,18 +221,33 @@ class SimServer:
             self._stop_reason = None
             raise JobAborted(reason)    # out of World.execute: the job answers with it
 
-    def execute(self, traj, events, is_throw: bool, flips: int = 1, owner: str = '') -> ExecutionResult:
+    def execute(self, traj, events, is_throw: bool, flips: int = 1, owner: str = '',
+                scene_camera_times=()) -> ExecutionResult:
         """World.execute on the physics thread (see there). owner: the caller
         (scene_owner); raises SceneBusy when another caller owns the scene
-        and JobAborted when an abort reset stopped it or took the scene."""
+        and JobAborted when an abort reset stopped it or took the scene.
+        scene_camera_times: s on the trajectory's time axis at which a
+        scene-camera frame is rendered and published ('scene_camera_now')
+        during the execution (check_scene_camera_times first)."""
         self.owners.begin(owner, '/sim/execute_trajectory')
+        times = [float(t) for t in scene_camera_times]
 
         def job():
             self._job_owner, self._stop_reason = owner, None
             self._executing = True
+            t0, sent = self.world.t, [0]
+
+            def capture(world):
+                if sent[0] < len(times) and world.t + 1e-9 >= t0 + times[sent[0]]:
+                    sent[0] += 1
+                    self.publish('scene_camera_now', world)
+            if times:
+                self.world.step_hooks.append(capture)
             try:
                 res = self.world.execute(traj, events, bool(is_throw), flips)
             finally:
+                if times:
+                    self.world.step_hooks.remove(capture)
                 self._job_owner = None
                 self._executing = False
             if res.outcome is not None:
