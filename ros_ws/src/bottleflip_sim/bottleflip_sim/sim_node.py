@@ -11,7 +11,9 @@ The fixed scene camera over the target (scenario `scene_camera`, issue 14):
 /scene_camera/camera_info (frame scene_camera_optical) and its pose
 /scene_camera/pose (PoseStamped in world: there is no tf here), streamed at
 scene_camera_rate_hz while no trajectory runs, once after each throw has
-settled, and on request (/scene_camera/render, std_srvs/Trigger).
+settled, on request (/scene_camera/render, std_srvs/Trigger), and during an
+execution at the times its request names (ExecuteTrajectory.scene_camera_times:
+the executive asks for frames just before the planned impact).
 Services: /sim/execute_trajectory, /sim/reset, /scene_camera/render. Service callbacks run in a
 reentrant group on a multi-threaded executor and wait for the physics
 thread, so a long execute never stops /clock and /joint_states. Scene
