@@ -195,8 +195,10 @@ def write_md(out: str, s: dict) -> None:
         lines.append(f"| {a['world']} | {a['outcomes']} | {b['outcomes']} | aim {c.get('aim_along_m', 0):+.3f} / "
                      f"{c.get('aim_lateral_m', 0):+.3f} m, spin {c.get('dw_flip_rad_s', 0):+.2f} rad/s |")
     lines += ['', 'Outcome letters: S success, f fell_over, m missed_platform, other: first letter of the reason.',
-              '', 'True impact angle (deg, + over-rotated; scoring only) of the landings the scene camera '
-              'called under- / over-rotated from the way they fell:', '']
+              '', 'The fall direction as the sign of the flip error (what the ROS executive falls back on without '
+              'impact frames): true impact angle minus planned (deg, + over-rotated; scoring only) of the '
+              'landings the scene camera called under- / over-rotated from the way they fell, and how often '
+              'the sign was right:', '']
     for m in MODES:
         lines.append(f"- {m}: {json.dumps(s[m]['true_impact_angle_by_seen_flip_sign'])}")
     if s.get('impact_view'):

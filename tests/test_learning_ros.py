@@ -1,6 +1,8 @@
 """Learning from misses through the ROS stack (executive parameter learn):
-after a /throw the executive has the sim render the scene camera, finds the
-landed bottle in that image, updates the throw correction from it alone,
+the swing asks the sim for scene-camera frames just before the planned
+impact (the flip error), after the /throw the executive has the sim render
+the scene camera again and finds the landed bottle in that image, updates
+the throw correction from these views alone,
 saves it to learning_state_file and publishes it on
 /executive/throw_correction; /executive/reset_learning sets it back to zero.
 Real node processes (sim, perception, planner, executive)."""
@@ -46,6 +48,9 @@ def test_executive_learns_from_the_scene_camera_and_resets(ros, tmp_path):
     c = seen['correction']
     assert math.isclose(corr.aim_along_m, c['aim_along_m'], abs_tol=1e-9)
     assert math.isclose(corr.dw_flip_rad_s, c['dw_flip_rad_s'], abs_tol=1e-9)
+    # the flip error came from the frames before the impact: a nominal throw is within 15 deg of its plan
+    assert seen['flip'].startswith('impact '), seen
+    assert abs(float(seen['flip'].split()[1])) < 15.0, seen
     # a landing 1-2 cm off moves the aim by at most one clamped step (5 cm)
     assert np.hypot(corr.aim_along_m, corr.aim_lateral_m) <= 0.05 * math.sqrt(2) + 1e-9
 

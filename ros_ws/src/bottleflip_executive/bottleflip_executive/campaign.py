@@ -249,8 +249,9 @@ def learning_summary(records: list, late_from: int = 5) -> dict:
     """The learning curve: per throw position within its world (0-based),
     throws, successes and the median true landing error (scoring); success
     over positions >= late_from (throws 6-10 of 10 for late_from 5); how the
-    scene camera's verdicts agree with the truth; the true impact angle (deg,
-    + over-rotated) of the throws the camera called under- / over-rotated."""
+    scene camera's verdicts agree with the truth; the true impact angle error
+    (deg, impact - planned, + over-rotated) of the throws the camera called
+    under- / over-rotated from the fall direction, and how often that sign was right."""
     order = throw_order(records)
     curve: dict = {}
     for r in records:
@@ -273,10 +274,13 @@ def learning_summary(records: list, late_from: int = 5) -> dict:
                 or r['landed_seen']['status'] != 'upright' and not r['outcome'].get('upright') for r in seen)
     impact = {}
     for sign, name in ((-1, 'under'), (1, 'over')):
-        a = [math.degrees(r['outcome']['impact_angle']) for r in seen
-             if r['landed_seen'].get('flip_sign') == sign and r['outcome'].get('impact_angle') is not None]
-        impact[name] = {'n': len(a), 'impact_angle_deg_median': float(np.median(a)) if a else None,
-                        'impact_angle_deg_range': [float(min(a)), float(max(a))] if a else None}
+        a = [math.degrees(r['outcome']['impact_angle'] - r['release_planned']['impact_angle']) for r in seen
+             if r['landed_seen'].get('flip_sign') == sign and r['outcome'].get('impact_angle') is not None
+             and (r.get('release_planned') or {}).get('impact_angle') is not None]
+        right = sum((x > 0) == (sign > 0) for x in a)
+        impact[name] = {'n': len(a), 'sign_right': right,
+                        'true_error_deg_median': float(np.median(a)) if a else None,
+                        'true_error_deg_range': [float(min(a)), float(max(a))] if a else None}
     pe = [r['landed_seen']['position_error_vs_truth_m'] for r in seen
           if r['landed_seen'].get('position_error_vs_truth_m') is not None]
     return {'curve': rows, 'late_from_position': late_from, 'late_throws': len(late),
