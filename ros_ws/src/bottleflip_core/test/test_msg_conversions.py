@@ -317,3 +317,13 @@ def test_bad_joint_states_are_rejected_naming_the_field():
         mc.msg_to_joint_state(m)
     with pytest.raises(mc.JointStateError, match=r'^start: joint positions contain NaN'):
         mc.joint_state_to_q(m)
+
+
+def test_throw_correction_round_trip_and_refusals():
+    from bottleflip_core.throw_correction import ThrowCorrection
+    c = ThrowCorrection(aim_along_m=-0.031, aim_lateral_m=0.012, dw_flip_rad_s=-0.2)
+    assert mc.msg_to_throw_correction(mc.throw_correction_to_msg(c)) == c
+    m = mc.throw_correction_to_msg(c)
+    m.aim_lateral_m = 0.7
+    with pytest.raises(mc.ThrowCorrectionError, match=r'correction: throw correction aim_lateral_m: 0.7 outside'):
+        mc.msg_to_throw_correction(m)
