@@ -4,7 +4,11 @@ runs the same sequencer through ROS services.
 
 Perception here sees exactly what the perception node sees: a rendered depth
 image and the camera pose from the arm's joint angles by forward kinematics,
-never the simulator's bottle pose.
+never the simulator's bottle pose. The same holds for the scene camera over
+the target (`observe_landing`): a rendered depth image and the camera's pose
+from the scenario. A `ThrowCorrection` (throw_learning.py) set on
+`correction` enters the plan as the aim point and the release residual's
+flip rate (`planning_inputs`).
 """
 from __future__ import annotations
 
@@ -12,6 +16,9 @@ import numpy as np
 from bottleflip_perception.bottle_fit import BottleShape
 from bottleflip_perception.camera_pose import CameraPoseFromJoints
 from bottleflip_perception.cap_detector import detect_cap, load_detector_params
+from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
+from bottleflip_core.scene_camera import scene_camera_model, scene_camera_pose
+from bottleflip_core.throw_correction import ThrowCorrection
 from bottleflip_core.robot_model import pinocchio_model
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario
 from bottleflip_sim.world import World
@@ -24,8 +31,9 @@ from bottleflip_planner.payload_id import (IdentificationError, PayloadEstimate,
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
 from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, release_stage
 from bottleflip_planner.release import ReleaseInfeasible
-from bottleflip_planner.throw_planner import ThrowInfeasible, plan_throw
+from bottleflip_planner.throw_planner import ThrowInfeasible, corrected_inputs, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
+from bottleflip_executive.impact_view import flip_error, frame_times
 from bottleflip_executive.throw_steps import observation_move
 
 # With the fingers closed on nothing the pads meet at the centre line; on the
@@ -58,6 +66,12 @@ class InProcessBackend:
         self.det_params = load_detector_params()
         self.planner_config = planner_config   # None: the packaged planner.yaml
         self.last = {}   # per-throw records for campaigns: grasp plan, executions, detection
+        # The correction learned from earlier landings (throw_learning.py); zero: the model alone.
+        self.correction = ThrowCorrection()
+        self.scene_camera = scene_camera_model(scenario)
+        # capture_impact: the scene camera also takes frames just before the planned impact
+        # (impact_view.frame_times; rendered inside the 1 kHz loop; observe_impact).
+        self.capture_impact = False
 
     def use_world(self, world_seed: int | None, spec=None) -> dict | None:
         """Simulate randomised world `world_seed` (world_randomizer.draw_world
@@ -183,10 +197,18 @@ class InProcessBackend:
         return self.sc.with_overrides({'bottle': {'mass_kg': round(est.mass_kg, 4),
                                                   'com_z_m': round(est.com_z_B_m, 5)}})
 
+    def planning_inputs(self, p_W_target):
+        """(aim point (world, m), PlannerConfig) a throw to p_W_target is
+        planned with: `correction` applied as the planner node applies a
+        /plan_throw request's (throw_planner.corrected_inputs)."""
+        return corrected_inputs(p_W_target, self.planner_config, self.correction)
+
     def plan_throw(self, p_W_target, flips, q_start, X_GB):
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
+        p_aim, cfg = self.planning_inputs(p)
+        self.last['p_W_aim'] = p_aim
         try:
-            plan = plan_throw(self.plan_scenario(), p, flips, q_start, X_GB, self.planner_config)
+            plan = plan_throw(self.plan_scenario(), p_aim, flips, q_start, X_GB, cfg)
         except (TargetError, ThrowInfeasible) as e:
             raise PhaseFailed('plan_throw', str(e)) from None
         self.last['throw_plan'] = plan
@@ -194,9 +216,57 @@ class InProcessBackend:
 
     def execute_throw(self, plan, gripper_events: list):
         self.last['throw_t_start'] = self.world.t     # sim time the swing starts (records)
-        r = self.world.execute(plan.swing.traj, list(gripper_events), is_throw=True, flips=plan.release.flips)
+        hook = None
+        if self.capture_impact:
+            hook = self._impact_capture(plan)
+            self.world.step_hooks.append(hook)
+        try:
+            r = self.world.execute(plan.swing.traj, list(gripper_events), is_throw=True, flips=plan.release.flips)
+        finally:
+            if hook is not None:
+                self.world.step_hooks.remove(hook)
         self.last['throw_execution'] = r
         if not r.success and r.outcome is None:
             raise PhaseFailed('swing', f'swing execution failed: {r.message}')
         return r
 
+    def observe_landing(self, p_W_target=None) -> LandedBottle:
+        """Render the scene camera over the target platform at p_W_target
+        (world, m; None = the scene's current target) and find the landed
+        bottle in its depth image (perception landed_bottle; the camera pose
+        comes from the scenario, the bottle pose from the image alone)."""
+        p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
+        _rgb, depth, _X_WS_sim = self.world.render_scene_camera()   # the sim's pose is not used
+        X_WS = scene_camera_pose(self.sc, p)
+        landed = observe_landed_bottle(depth, self.scene_camera, X_WS, LandingScene.from_scenario(self.sc, p),
+                                       self.shape)
+        self.last['landed'] = landed
+        return landed
+
+    def _impact_capture(self, plan):
+        """A step hook that renders the scene camera at impact_view.frame_times
+        of the plan (sim time), into last['impact_frames']."""
+        t0 = self.world.t
+        times = [t0 + t for t in frame_times(plan.t_release, plan.release.flight_time)]
+        frames = self.last['impact_frames'] = []
+        self.last['impact_t_planned'] = t0 + plan.t_release + float(plan.release.flight_time)
+
+        def hook(world):
+            if len(frames) < len(times) and world.t + 1e-9 >= times[len(frames)]:
+                _rgb, depth, _ = world.render_scene_camera()
+                frames.append((world.t, depth))
+        return hook
+
+    def observe_impact(self, plan, p_W_target=None):
+        """The flip error in the frames taken just before the planned impact
+        (impact_view.flip_error), or None when they do not show the bottle."""
+        frames = self.last.get('impact_frames') or []
+        if not frames:
+            return None
+        p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
+        rs = plan.release
+        out = flip_error(frames, self.scene_camera, scene_camera_pose(self.sc, p), LandingScene.from_scenario(self.sc, p),
+                         self.shape, rs.v_WBcm, rs.w_WB, rs.impact_angle, self.last['impact_t_planned'])
+        if out is not None:
+            self.last['impact_seen'] = out
+        return out
