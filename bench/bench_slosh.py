@@ -3,9 +3,11 @@
 (bottle.water.model slosh) released like a campaign throw (pitch rate
 6.9 rad/s about the horizontal flip axis, axis tilted 31 deg back, 0.77 s of
 flight: the planned release of a 2.1 m throw), per fill fraction, against
-the rigid bottle's |w| T. Prints a table, writes bench/results/slosh_rotation_loss.json.
+the rigid bottle's |w| T, and against the planner's prediction
+(bottleflip_core.sloshing_water.planar_flight: the same physics, no
+simulator). Prints a table, writes bench/results/slosh_rotation_loss.json.
 
-    python bench/bench_slosh.py [--fills 0.3 0.4 0.5 0.6 0.7] [--omega 6.9] [--flight 0.77]
+    python bench/bench_slosh.py [--fills 0.3 0.4 0.5 0.6 0.7] [--omega 6.9 | --omegas W ...] [--flight 0.77 ...]
                                 [--damping-times 0.01 0.05 0.2]
 """
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 
 from bottleflip_core.rotations import rotation_angle
 from bottleflip_core.scenario import load_scenario
+from bottleflip_core.sloshing_water import planar_flight
 from bottleflip_sim.slosh import split_mass
 from bottleflip_sim.world import World
 
@@ -51,7 +54,11 @@ def flight(fill: float, omega: float, t_flight: float, damping_time_s: float = 0
             R_prev = R
             s_max = max(s_max, w.water_state()[0] if not math.isnan(w.water_state()[0]) else 0.0)
         sp = split_mass(sc.bottle)
-        return {'fill': fill, 'damping_time_s': damping_time_s, 'water_kg': sp.water_total_kg, 'sliding_kg': sp.m_water,
+        pred = planar_flight(sp, omega, t_flight)
+        return {'predicted_rotation_deg': math.degrees(pred.rotation_rad),
+                'prediction_error_deg': math.degrees(pred.rotation_rad - angle),
+                'predicted_omega_end_rad_s': pred.omega_rad_s, 'predicted_travel_m': pred.s_m,
+                'fill': fill, 'damping_time_s': damping_time_s, 'water_kg': sp.water_total_kg, 'sliding_kg': sp.m_water,
                 'rotation_deg': math.degrees(angle), 'rigid_deg': math.degrees(omega * t_flight),
                 'loss_deg': math.degrees(omega * t_flight - angle),
                 'omega_end_rad_s': float(np.linalg.norm(w.bottle_state().w_WB)), 'water_travel_max_m': s_max}
@@ -63,19 +70,23 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--fills', type=float, nargs='+', default=[0.3, 0.4, 0.5, 0.6, 0.7])
     ap.add_argument('--omega', type=float, default=6.9)
-    ap.add_argument('--flight', type=float, default=0.77)
+    ap.add_argument('--flight', type=float, nargs='+', default=[0.77])
     ap.add_argument('--damping-times', type=float, nargs='+', default=[0.05],
                     help='bottle.water.damping_time_s values (s; the scenario default is 0.05)')
     ap.add_argument('--out', default=OUT)
+    ap.add_argument('--omegas', type=float, nargs='+', default=None, help='several pitch rates (rad/s)')
     args = ap.parse_args(argv)
-    rows = [flight(f, args.omega, args.flight, tau) for tau in args.damping_times for f in args.fills]
-    print(f"{'tau s':>5} {'fill':>5} {'water kg':>9} {'sliding kg':>10} {'rotation deg':>12} {'loss deg':>9} {'w end':>6} {'travel mm':>9}")
+    omegas = args.omegas or [args.omega]
+    rows = [flight(f, om, tf, tau) for tau in args.damping_times for om in omegas for tf in args.flight
+            for f in args.fills]
+    print(f"{'tau s':>5} {'fill':>5} {'water kg':>9} {'sliding kg':>10} {'rotation deg':>12} {'loss deg':>9} {'w end':>6} {'travel mm':>9} {'pred deg':>9} {'err deg':>8}")
     for r in rows:
         print(f"{r['damping_time_s']:5.2f} {r['fill']:5.2f} {r['water_kg']:9.3f} {r['sliding_kg']:10.3f} {r['rotation_deg']:12.1f} "
-              f"{r['loss_deg']:9.1f} {r['omega_end_rad_s']:6.2f} {r['water_travel_max_m'] * 1e3:9.1f}")
+              f"{r['loss_deg']:9.1f} {r['omega_end_rad_s']:6.2f} {r['water_travel_max_m'] * 1e3:9.1f} "
+              f"{r['predicted_rotation_deg']:9.1f} {r['prediction_error_deg']:8.2f}")
     with open(args.out, 'w') as f:
         json.dump({'command': ' '.join(['python', 'bench/bench_slosh.py'] + (argv or sys.argv[1:])),
-                   'omega_rad_s': args.omega, 'flight_time_s': args.flight, 'rows': rows}, f, indent=2)
+                   'omega_rad_s': omegas, 'flight_time_s': args.flight, 'rows': rows}, f, indent=2)
     print('wrote', args.out)
     return 0
 

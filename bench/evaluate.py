@@ -186,6 +186,9 @@ def main(argv=None):
                     help='--randomize-world: water fill fraction range (default 0.3 0.7)')
     ap.add_argument('--water-model', choices=['slosh', 'rigid'], default='slosh',
                     help='--randomize-world: the water model the drawn fill applies to')
+    ap.add_argument('--fill-mass', choices=['coupled', 'independent'], default='coupled',
+                    help='--randomize-world: the bottle weighs empty shell + the drawn water (coupled, default) '
+                         'or mass and fill are drawn apart (independent: the campaigns before issue 13 part 2)')
     ap.add_argument('--identify-payload', action='store_true',
                     help='in-process: after the lift, identify the bottle mass and COM height from the joint '
                          'torque sensors in three wrist orientations and plan the throw with them')
@@ -222,6 +225,7 @@ def main(argv=None):
             ap.error('--throws-per-world must be >= 1')
         try:
             spec = RandomizeSpec(only=tuple(args.randomize_only), water_model=args.water_model,
+                                 fill_mass=args.fill_mass,
                                  **({'fill_range': tuple(args.fill_range)} if args.fill_range else {}))
         except RandomizeError as e:
             ap.error(f'--randomize-world: {e}')

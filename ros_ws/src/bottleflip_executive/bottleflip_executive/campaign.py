@@ -122,6 +122,7 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
     if ex is not None:
         rec['release_actual'] = _state(ex.release_actual)
         rec['release_command_state'] = _state(getattr(ex, 'release_command_state', None))
+        rec['release_water'] = getattr(ex, 'release_water', None)    # (s m, sd m/s) of sloshing water
         dt = 0.0
         plan = last.get('throw_plan')
         if ex.release_actual is not None and plan is not None and 'throw_t_start' in last:

@@ -52,7 +52,8 @@ class ExecutionResult:
     pose in the TCP frame G when the grip closed vs. at the release command
     (m, rad). release_command_state: bottle at the is_release open command;
     release_actual: bottle when it last touched the robot (free flight from
-    there). duration: sim time (s)."""
+    there); release_water: a sloshing bottle's water (s m, sd m/s) then (None:
+    rigid). duration: sim time (s)."""
 
     success: bool
     message: str = ''
@@ -60,6 +61,7 @@ class ExecutionResult:
     release_tracking_error: float = float('nan')
     release_actual: BottleState | None = None
     release_command_state: BottleState | None = None
+    release_water: tuple | None = None
     slip_translation: float = float('nan')
     slip_rotation: float = float('nan')
     outcome: ThrowOutcomeData | None = None
@@ -93,6 +95,12 @@ class StopRequest:
     def reason(self) -> str | None:
         """The reason given to set(), None when no stop is requested."""
         return self._reason
+
+
+def _water(world):
+    """(s m, sd m/s) of a sloshing bottle's water, None for a rigid bottle."""
+    s, sd = world.water_state()
+    return None if s != s else (float(s), float(sd))
 
 
 def sample_dense(traj: JointTrajectoryData, times: np.ndarray):
@@ -254,6 +262,7 @@ class TrajectoryRun:
             if self.release_err_pending and 'robot' not in touching:
                 res.release_tracking_error = err
                 res.release_actual = w.bottle_state()
+                res.release_water = _water(w)
                 self.release_err_pending = False
         res.self_collision_pairs = tuple(sorted(self.self_pairs))
         w.q_hold = self.tr.q[-1].copy()
@@ -313,6 +322,7 @@ class TrajectoryRun:
                 q, _ = w.arm_state()
                 res.release_tracking_error = float(np.max(np.abs(w.q_hold - q)))
                 res.release_actual = w.bottle_state()
+                res.release_water = _water(w)
                 self.release_err_pending = False
             if not monitor.released:  # nothing was released: stop waiting
                 break

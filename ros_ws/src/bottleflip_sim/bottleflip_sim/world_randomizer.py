@@ -12,7 +12,12 @@ so switching some off with `only` leaves the others' values unchanged):
   mass         bottle mass x U(1 - 0.10, 1 + 0.10)
   com          bottle COM height x U(0.8, 1.2)
   inertia      bottle inertia x U(0.85, 1.15) (one factor, all axes)
-  fill         water model (spec.water_model, default slosh) at fill U(fill_range)
+  fill         water model (spec.water_model, default slosh) at fill U(fill_range);
+               with spec.fill_mass 'coupled' (default) the bottle weighs its empty
+               shell (nominal mass minus the nominal fill's water, x the mass draw
+               when mass is on) plus the drawn fill's water, as a real bottle
+               does; 'independent' keeps mass and fill apart (the campaigns of
+               report.md before the planner knew the water)
   pad_friction gripper pad friction U(0.7, 1.2)
   platform_friction  both platforms' friction U(0.5, 1.0)
   restitution  bottle on platform U(0, 0.2)
@@ -51,6 +56,7 @@ ACTUATION_DELAY_S = 0.001
 CAMERA_XYZ_M = 0.002
 CAMERA_RPY_RAD = math.radians(0.5)
 DEFAULT_FILL_RANGE = (0.3, 0.7)
+FILL_MASS = ('coupled', 'independent')
 
 
 class RandomizeError(ValueError):
@@ -65,6 +71,7 @@ class RandomizeSpec:
     only: tuple = ()
     fill_range: tuple = DEFAULT_FILL_RANGE
     water_model: str = 'slosh'
+    fill_mass: str = 'coupled'      # 'coupled': mass = empty shell + water(fill); 'independent'
     extra: dict = field(default_factory=dict)   # reserved; must be empty
 
     def __post_init__(self):
@@ -76,6 +83,8 @@ class RandomizeSpec:
             raise RandomizeError(f'fill_range: need 0 < low <= high < 1, got {list(self.fill_range)}')
         if self.water_model not in ('rigid', 'slosh'):
             raise RandomizeError(f"water_model: 'rigid' or 'slosh', got {self.water_model!r}")
+        if self.fill_mass not in FILL_MASS:
+            raise RandomizeError(f"fill_mass: one of {', '.join(FILL_MASS)}, got {self.fill_mass!r}")
         if self.extra:
             raise RandomizeError(f'unknown settings: {sorted(self.extra)}')
 
@@ -84,13 +93,14 @@ class RandomizeSpec:
 
     def to_dict(self) -> dict:
         return {'only': list(self.only), 'fill_range': [float(v) for v in self.fill_range],
-                'water_model': self.water_model}
+                'water_model': self.water_model, 'fill_mass': self.fill_mass}
 
     @classmethod
     def from_dict(cls, d: dict) -> 'RandomizeSpec':
         d = dict(d or {})
         return cls(only=tuple(d.pop('only', ())), fill_range=tuple(d.pop('fill_range', DEFAULT_FILL_RANGE)),
-                   water_model=d.pop('water_model', 'slosh'), extra=d)
+                   water_model=d.pop('water_model', 'slosh'), fill_mass=d.pop('fill_mass', 'coupled'),
+                   extra=d)
 
 
 def _draws(rng: np.random.Generator, spec: RandomizeSpec) -> dict:
@@ -131,6 +141,11 @@ def draw_world(nominal: Scenario, seed: int, spec: RandomizeSpec | None = None) 
     if spec.active('fill'):
         bottle['water'] = {'model': spec.water_model, 'fill_fraction': float(d['fill'])}
         rec['water_model'], rec['fill_fraction'] = spec.water_model, float(d['fill'])
+        if spec.fill_mass == 'coupled':
+            per_fill = float(b.water_mass_kg) / float(b.water.fill_fraction)     # kg of water per unit fill
+            empty = (float(b.mass_kg) - float(b.water_mass_kg)) * (d['mass'] if spec.active('mass') else 1.0)
+            bottle['mass_kg'] = rec['bottle_mass_kg'] = float(empty + per_fill * d['fill'])
+            rec['water_kg'] = float(per_fill * d['fill'])
     if spec.active('restitution'):
         bottle['restitution'] = rec['restitution'] = float(d['restitution'])
     if bottle:

@@ -11,10 +11,18 @@ bottle yaw flip B Rz(pi) allowed), TCP twist J(q) qd = (v_WG, w_WG),
 |qd_i| <= velocity_fraction qd_max_i, q within the joint limits.
 Solve time is tens of ms (the 14 arm variables and the FK make it larger).
 
+Water that slides (water_flight.py): the flight stays a constant pitch rate
+in the NLP, but the flip it turns is k w T, the rim geometry at impact uses
+the COM height h_T and the landing window the spin s_w w, with (k, h_T, s_w)
+the NLP parameters water_flight.water_terms evaluates at the last solution;
+plan_release_arm re-solves until the predicted flip settles (rigid: 1, the
+rest COM, 1: the rigid plan).
+
 Frames: W world (robot base, z up); B bottle; G gripper TCP. Units SI.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -23,6 +31,7 @@ import numpy as np
 
 from bottleflip_planner.release import landing as landing_model
 from bottleflip_planner.release import flight_nlp as REL
+from bottleflip_planner.release import water_flight as WF
 from bottleflip_planner.release.flight import BottleParams
 from bottleflip_planner.release.residual import commanded_release
 from bottleflip_core.release_state import ReleaseState
@@ -54,7 +63,9 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
                                               ('rho_t', 'z_t', 'flips', 'a_bias', 'settle', 'psi')]
     # release residual (residual.py): free flight minus the held state
     r_al, r_up, r_w = [ca.SX.sym(n) for n in ('r_al', 'r_up', 'r_w')]
-    p = ca.vertcat(rho_t, z_t, flips, a_bias, settle, psi, r_al, r_up, r_w)
+    # the sliding water (water_flight.WaterTerms): flip scale, COM height at impact, spin scale at impact
+    k_rot, hc_T, w_sc = [ca.SX.sym(n) for n in ('k_rot', 'hc_T', 'w_sc')]
+    p = ca.vertcat(rho_t, z_t, flips, a_bias, settle, psi, r_al, r_up, r_w, k_rot, hc_T, w_sc)
     sg = REL.flip_sense_sign(opts)
     g0 = params.gravity_m_s2
     R, hc = params.base_radius_m, params.com_z_m
@@ -62,11 +73,11 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     Dx, Dy = rho_t - a_u, -e
     dist = ca.sqrt(Dx * Dx + Dy * Dy + 1e-12)
     du, dn = Dx / dist, Dy / dist
-    a = th0 + w * T - sg * REL.TWO_PI * flips
-    s_e = vs * T - hc * ca.sin(a) + R * ca.cos(a)
-    z_e = z0 + vz * T - 0.5 * g0 * T * T - hc * ca.cos(a) - R * ca.sin(a)
+    a = th0 + k_rot * w * T - sg * REL.TWO_PI * flips
+    s_e = vs * T - hc_T * ca.sin(a) + R * ca.cos(a)
+    z_e = z0 + vz * T - 0.5 * g0 * T * T - hc_T * ca.cos(a) - R * ca.sin(a)
     vzT = vz - g0 * T
-    f = ca.vertcat(*REL.window_features(vs, vzT, w))
+    f = ca.vertcat(*REL.window_features(vs, vzT, w_sc * w))
     hi = ca.dot(ca.DM(fit['hi']), f)
     lo = REL.softplus0(ca.dot(ca.DM(fit['lo']), f))
     # world vectors
@@ -101,7 +112,7 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     add(a - 0.5 * (lo + hi) - a_bias, 0.0, 0.0)
     add(hi - lo, opts['min_window_rad'], ca.inf)
     add(vs * vs + vz * vz, 0.0, opts['v_cm_max_m_s'] ** 2)
-    add(sg * w * T - REL.TWO_PI * flips, -opts['flip_margin_rad'], opts['flip_margin_rad'])
+    add(sg * k_rot * w * T - REL.TWO_PI * flips, -opts['flip_margin_rad'], opts['flip_margin_rad'])
     add(vzT, -ca.inf, -0.5)
     add(du, 0.05, ca.inf)
     add(p_WG[2], *opts['arm_tcp_z_m'])
@@ -175,7 +186,7 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     if residual is None:
         from bottleflip_planner.planner_config import default_planner_config
         residual = default_planner_config().release_residual
-    r_vec = residual.as_vector()
+    r_vec = tuple(residual.as_vector())
     opts = REL.release_options(scenario, {**ARM_DEFAULTS, **options})
     params = BottleParams.from_scenario(scenario)
     fit = REL.window_fit(params, opts['mu'], REL.flip_sense_sign(opts))
@@ -188,44 +199,62 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
         raise REL.ReleaseInfeasible(str(e)) from None
     settle = landing_model.CALIBRATION['settle_offset_m']
     vmax = np.asarray(scenario.velocity_limits, float)
-    best = None
-    for yaw_sign in (1.0, -1.0):
-        key = (REL.options_key(opts), repr(params), yaw_sign, scenario.profile_name)
-        if key not in _SOLVERS:
-            _SOLVERS[key] = _build(scenario, params, opts, fit, yaw_sign)
-        entry = _SOLVERS[key]
-        lib = entry['warm'].setdefault((flips, round(p_t[2], 2)), [])
-        if not lib:
-            # first use at this height: solve a few canonical targets (azimuth 0)
-            # so later targets start from a turned neighbour (see _solve_one)
-            for rho_c in opts['warmup_distances_m']:
-                _solve_one(entry, scenario, opts, rho_c, p_t[2], flips, 0.0, yaw_sign, q_seed,
-                           settle, lib, r_vec)
-        sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed,
-                         settle, lib, r_vec)
-        if sol is not None:
-            f_val, xv = sol
-            ratio = float(np.max(np.abs(xv[15:22]) / vmax))
-            if best is None or f_val < best[0]:
-                best = (f_val, xv, ratio, yaw_sign)
+    water = WF.water_split(scenario)
+    terms, flips_deg = WF.RIGID, []
+    for _ in range(WF.WATER_MAX_ITERATIONS if water is not None else 1):
+        w_vec = terms.as_vector(params.com_z_m)
+        best = _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed, settle,
+                                r_vec + w_vec, vmax)
+        if best is None:
+            break
+        q = REL.unpack_solution(best[1][:8], rho_t)
+        planned = terms.rotation_scale * abs(q['w']) * q['T']     # the flip this solve assumed
+        terms = WF.water_terms(water, q['w'], q['T'])             # ... and the water's at its (w, T)
+        if water is None:
+            break
+        flips_deg.append(math.degrees(terms.rotation_rad))
+        if abs(terms.rotation_rad - planned) < WF.WATER_ITERATION_TOL_RAD:
+            break
     if best is None:
+        why = ''
+        if water is not None and flips_deg:
+            why = (f'; with the water at fill {scenario.bottle.water.fill_fraction:.2f} the last release '
+                   f'turned {flips_deg[-1]:.0f} deg of the rigid {math.degrees(terms.rigid_rotation_rad):.0f}'
+                   f' deg: the flip it needs is beyond the arm')
         raise REL.ReleaseInfeasible(
             f'infeasible: no release the arm can produce within {opts["velocity_fraction"]:.0%} '
             f'of its joint velocity limits reaches {rho_t:.2f} m at height {p_t[2]:.2f} m '
-            f'with {flips} {opts["flip_sense"]} flip(s)')
+            f'with {flips} {opts["flip_sense"]} flip(s){why}')
     _, xv, ratio, yaw_sign = best
     q = REL.unpack_solution(xv[:8], rho_t)
-    rs = REL.to_release_state(q, psi, params, rho_t, p_t[2], flips, REL.flip_sense_sign(opts))
+    sg = REL.flip_sense_sign(opts)
+    rs = REL.to_release_state(q, psi, params, rho_t, p_t[2], flips, sg)
     half = 0.5 * min(scenario.target_platform.size_xyz[:2])
-    ok, margin = REL.landing_ok(0.0, q['z0'], q['th0'], q['w'], q['vs'], q['vz'], p_t[2],
-                                 q['dist'], params, opts, q['T'], flips, half)
+    # the checks see the flight as the water makes it: the flip it turns, the
+    # rim where the COM then sits, the spin at impact (rigid: the plan itself)
+    k, hc_T, w_sc = terms.as_vector(params.com_z_m)
+    params_T = dataclasses.replace(params, com_z_m=hc_T)
+    q_T = dict(q, w=k * q['w'])
+    if water is None:
+        ok, margin = REL.landing_ok(0.0, q['z0'], q['th0'], q['w'], q['vs'], q['vz'], p_t[2],
+                                    q['dist'], params, opts, q['T'], flips, half)
+    else:
+        ok, margin = _landing_ok_water(q_T, w_sc / k, params, params_T, opts, p_t[2], flips, half)
     if not ok:
         raise REL.ReleaseInfeasible('infeasible: the exact landing check rejects the optimum')
-    a = q['th0'] + q['w'] * q['T'] - REL.flip_sense_sign(opts) * REL.TWO_PI * flips
+    a = q['th0'] + q_T['w'] * q['T'] - sg * REL.TWO_PI * flips
+    rs.impact_angle = sg * a
     win = landing_model.stable_window_near(a, q['vs'], q['vz'] - params.gravity_m_s2 * q['T'],
-                                           q['w'], params, opts['mu'])
-    rs.release_time_tolerance, rs.velocity_tolerance = REL.release_tolerances(q, params, opts, p_t[2],
-                                                                       flips, half, win)
+                                           w_sc * q['w'], params, opts['mu'])
+    rs.release_time_tolerance, rs.velocity_tolerance = REL.release_tolerances(q_T, params_T, opts, p_t[2],
+                                                                              flips, half, win)
+    if water is not None:
+        rs.meta['water'] = dict(fill_fraction=float(scenario.bottle.water.fill_fraction),
+                                predicted_flip_rad=terms.rotation_rad,
+                                rigid_flip_rad=terms.rigid_rotation_rad,
+                                omega_impact_rad_s=w_sc * abs(q['w']), com_z_impact_m=hc_T,
+                                water_s_impact_m=terms.s_T_m, iterations=len(flips_deg),
+                                flips_deg=flips_deg)
     X_WG = REL.X_WG_from_X_WB(rs.X_WB, opts['p_GB_z_m'])
     if yaw_sign < 0:
         rs.X_WB = rs.X_WB @ np.diag([-1.0, -1.0, 1.0, 1.0])    # B Rz(pi): same bottle
@@ -242,13 +271,68 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     return rs
 
 
+def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed, settle, p_extra, vmax):
+    """The better of the two bottle yaws (B and B Rz(pi)): (cost, x, joint
+    velocity ratio, yaw sign), or None when neither solves. p_extra: the
+    residual and water parameters of the NLP."""
+    best = None
+    for yaw_sign in (1.0, -1.0):
+        key = (REL.options_key(opts), repr(params), yaw_sign, scenario.profile_name)
+        if key not in _SOLVERS:
+            _SOLVERS[key] = _build(scenario, params, opts, fit, yaw_sign)
+        entry = _SOLVERS[key]
+        lib = entry['warm'].setdefault((flips, round(p_t[2], 2)), [])
+        if not lib:
+            # first use at this height: solve a few canonical targets (azimuth 0)
+            # so later targets start from a turned neighbour (see _solve_one)
+            for rho_c in opts['warmup_distances_m']:
+                _solve_one(entry, scenario, opts, rho_c, p_t[2], flips, 0.0, yaw_sign, q_seed,
+                           settle, lib, p_extra[:3] + _rigid_water(params))
+        sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed,
+                         settle, lib, p_extra)
+        if sol is not None:
+            f_val, xv = sol
+            ratio = float(np.max(np.abs(xv[15:22]) / vmax))
+            if best is None or f_val < best[0]:
+                best = (f_val, xv, ratio, yaw_sign)
+    return best
+
+
+def _landing_ok_water(q_T, w_impact_scale, params, params_T, opts, z_t, flips, half_size_m):
+    """flight_nlp.landing_ok for the sloshing bottle: first contact of the rim
+    with the spin k w that turns the predicted flip by T (q_T) and the COM at
+    its impact height on the axis (params_T), the landing judged by the
+    calibrated rigid model of the settled bottle (params: the NLP's window fit)
+    at the impact spin. (ok, margin)."""
+    imp = REL._planar_impact(0.0, q_T['z0'], q_T['th0'], q_T['w'], q_T['vs'], q_T['vz'], z_t, params_T, q_T['T'])
+    if imp is None:
+        return False, -1.0
+    t, th, s_e, vzT = imp
+    a = th - REL.flip_sense_sign(opts) * REL.TWO_PI * flips
+    if abs(abs(q_T['w']) * t - REL.TWO_PI * flips) > math.radians(60.0):
+        return False, -1.0
+    w_imp = w_impact_scale * q_T['w']
+    out = landing_model.calibrated_outcome(a, q_T['vs'], vzT, w_imp, params, opts['mu'])
+    settle = s_e + landing_model.CALIBRATION['settle_offset_m']
+    pos_ok = abs(settle - q_T['dist']) <= half_size_m - params.base_radius_m - opts['position_margin_m']
+    dm = opts['angle_margin_rad']
+    robust = dm <= 0 or all(landing_model.calibrated_outcome(a + sgn * dm, q_T['vs'], vzT, w_imp, params,
+                                                             opts['mu']).stands for sgn in (-1.0, 1.0))
+    return bool(out.stands and pos_ok and robust), out.margin
+
+
+def _rigid_water(params) -> tuple:
+    return WF.RIGID.as_vector(params.com_z_m)
+
+
 def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib,
-               residual=(0.0, 0.0, 0.0)):
+               p_extra=None):
     """Solve the arm-aware NLP for one target; start from the two library
     solutions nearest in distance (turned by the azimuth difference: the
     scene is symmetric about the base z-axis, so a release for a target at the
     same distance, turned with joint 1, is feasible), then from seeds.
-    Returns (cost, x) or None; appends successes to lib."""
+    p_extra: the residual (3) and water (3) parameters (None: zero residual,
+    rigid bottle). Returns (cost, x) or None; appends successes to lib."""
     near = sorted(lib, key=lambda e_: abs(e_[0] - rho_t))[:2]
 
     def guesses():
@@ -256,8 +340,10 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
             yield _rotate_guess((xv_l, psi_l), psi)
         yield from _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed)
     for x0 in guesses():
+        if p_extra is None:
+            p_extra = (0.0, 0.0, 0.0, 1.0, scenario.bottle.com_z_m, 1.0)
         res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, opts['impact_bias_rad'], settle, psi,
-                                        *residual],
+                                        *p_extra],
                               lbx=entry['lbx'], ubx=entry['ubx'], lbg=entry['lbg'],
                               ubg=entry['ubg'])
         if entry['solver'].stats()['success']:
