@@ -69,7 +69,8 @@ def run_inprocess(args, tasks):
     setup = engines.make_setup(args.profile, args.scenario, args.video_dir,
                                nice=0 if args.scheduler else 5,   # never renice a user's cluster
                                planner_config_path=args.planner_config, viewer_port=args.viewer,
-                               randomize=args.randomize_spec, identify_payload=args.identify_payload)
+                               randomize=args.randomize_spec, identify_payload=args.identify_payload,
+                               plan_water=args.plan_water)
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
@@ -192,6 +193,9 @@ def main(argv=None):
     ap.add_argument('--identify-payload', action='store_true',
                     help='in-process: after the lift, identify the bottle mass and COM height from the joint '
                          'torque sensors in three wrist orientations and plan the throw with them')
+    ap.add_argument('--plan-water', action='store_true',
+                    help='with --identify-payload: plan with the water sliding, at the fill the identified mass '
+                         'gives (empty nominal bottle + water; the planner predicts the flip the water takes)')
     ap.add_argument('--randomize-only', nargs='+', default=[], metavar='QUANTITY',
                     help='--randomize-world: draw only these quantities (the rest nominal): '
                          'mass com inertia fill pad_friction platform_friction restitution '
@@ -210,6 +214,8 @@ def main(argv=None):
         ap.error('--scheduler needs --engine dask')
     if args.engine == 'dask' and args.mode != 'inprocess':
         ap.error('--engine dask runs in-process throws (--mode inprocess)')
+    if args.plan_water and not args.identify_payload:
+        ap.error('--plan-water needs --identify-payload (the fill comes from the identified mass)')
     if args.identify_payload and args.mode != 'inprocess':
         ap.error('--identify-payload runs in-process throws')
     if args.planner_config and args.mode != 'inprocess':

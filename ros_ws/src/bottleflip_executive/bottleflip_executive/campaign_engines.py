@@ -79,10 +79,11 @@ class WorkerSetup:
     viewer_port: int = 0     # > 0: the browser view of this process's throws on 127.0.0.1:port (serial runs)
     randomize: dict = field(default_factory=dict)   # world_randomizer.RandomizeSpec.to_dict() of seeded tasks
     identify_payload: bool = False   # identify the held bottle from joint torques, plan with it
+    plan_water: bool = False         # ... and plan with its water sliding, at the fill its mass gives
 
     def key(self) -> str:
-        return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides, self.identify_payload],
-                          sort_keys=True)
+        return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides, self.identify_payload,
+                           self.plan_water], sort_keys=True)
 
 
 def _read_mapping(path: str, error) -> dict:
@@ -96,7 +97,7 @@ def _read_mapping(path: str, error) -> dict:
 
 def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', nice: int = 0,
                planner_config_path: str = '', viewer_port: int = 0, randomize: dict | None = None,
-               identify_payload: bool = False) -> WorkerSetup:
+               identify_payload: bool = False, plan_water: bool = False) -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -114,7 +115,7 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
         randomize = RandomizeSpec.from_dict(randomize).to_dict()     # checked here, before any worker starts
     setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
                         planner_overrides=planner, viewer_port=int(viewer_port), randomize=randomize or {},
-                        identify_payload=bool(identify_payload))
+                        identify_payload=bool(identify_payload), plan_water=bool(plan_water))
     load_setup_scenario(setup)
     return setup
 
@@ -153,7 +154,8 @@ def worker_backend(setup: WorkerSetup):
         from bottleflip_executive.inprocess_backend import InProcessBackend
         backend = _backends[key] = InProcessBackend(load_setup_scenario(setup),
                                                     planner_config=load_setup_planner_config(setup),
-                                                    identify_payload=setup.identify_payload)
+                                                    identify_payload=setup.identify_payload,
+                                                    plan_water=setup.plan_water)
     return backend
 
 
@@ -207,6 +209,13 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
                                            true_com_z_m=float(truth.com_z_m),
                                            mass_error_kg=est.mass_kg - float(truth.mass_kg),
                                            com_z_error_m=est.com_z_B_m - float(truth.com_z_m))
+            if truth.water.model == 'slosh':
+                rec['payload_estimate']['true_fill'] = float(truth.water.fill_fraction)
+        plan = backend.last.get('throw_plan')
+        water = plan.release.meta.get('water') if plan is not None else None
+        if water is not None:      # the planner's sliding water: fill used, predicted flip
+            rec['planned_water'] = {k: (list(map(float, v)) if isinstance(v, (list, tuple)) else float(v))
+                                    for k, v in water.items()}
     finally:
         if recorder is not None:
             recorder.detach()

@@ -42,12 +42,19 @@ class InProcessBackend:
     """Backend of throw_sequence.run_throw on a World in this process."""
 
     def __init__(self, scenario: Scenario, world: World | None = None, gui: bool = False,
-                 planner_config: PlannerConfig | None = None, identify_payload: bool = False):
+                 planner_config: PlannerConfig | None = None, identify_payload: bool = False,
+                 plan_water: bool = False):
         self.sc = scenario           # the nominal model: planner, perception, executive
         # identify_payload: after the lift, hold the bottle still in three wrist
         # orientations, identify its mass and COM height from the joint torque
         # sensors (planner payload_id.py) and plan the throw with them.
         self.identify = bool(identify_payload)
+        # plan_water (with identify_payload): plan with the bottle's water
+        # sliding (bottle.water slosh) at the fill the identified mass gives
+        # (sloshing_water.fill_from_mass: the nominal empty bottle + water).
+        self.plan_water = bool(plan_water)
+        if self.plan_water and not self.identify:
+            raise ValueError('plan_water needs identify_payload (the fill comes from the identified mass)')
         self._torque_model = None
         self.gui = gui
         self.world = world or World(scenario, gui=gui)
@@ -180,8 +187,11 @@ class InProcessBackend:
         est = self.last.get('payload_estimate')
         if est is None:
             return self.sc
-        return self.sc.with_overrides({'bottle': {'mass_kg': round(est.mass_kg, 4),
-                                                  'com_z_m': round(est.com_z_B_m, 5)}})
+        bottle = {'mass_kg': round(est.mass_kg, 4), 'com_z_m': round(est.com_z_B_m, 5)}
+        if self.plan_water:
+            from bottleflip_core.sloshing_water import fill_from_mass
+            bottle['water'] = {'model': 'slosh', 'fill_fraction': round(fill_from_mass(est.mass_kg, self.sc.bottle), 4)}
+        return self.sc.with_overrides({'bottle': bottle})
 
     def plan_throw(self, p_W_target, flips, q_start, X_GB):
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
