@@ -151,3 +151,35 @@ def test_bad_water_settings_name_the_field(overrides, path):
     with pytest.raises(ScenarioError) as e:
         load_scenario(overrides={'bottle': overrides})
     assert e.value.path == path, str(e.value)
+
+
+@pytest.mark.parametrize('fill', [0.4, 0.55, 0.7])
+def test_the_planners_prediction_matches_the_simulated_flight(fill):
+    """bottleflip_core.sloshing_water.planar_flight (what the release planner
+    aims with) against the PyBullet multibody (shell + water joint + damping
+    applied every step): a campaign-like release, 6.9 rad/s across the axis,
+    0.77 s. Bound 2 deg on the flip (the water takes 14-78 deg at these fills:
+    bench/results/slosh_rotation_loss.json has 0.05-0.88 deg over fill 0.3-0.7)
+    and 3 mm on the water's travel."""
+    from bottleflip_core.rotations import rotation_angle
+    from bottleflip_core.sloshing_water import planar_flight
+    sc = load_scenario(overrides={'bottle': {'water': {'model': 'slosh', 'fill_fraction': fill}}})
+    w = World(sc, rate=0.0)
+    try:
+        tilt = np.radians(31.0)
+        R = np.array([[np.cos(tilt), 0.0, -np.sin(tilt)], [0.0, 1.0, 0.0], [np.sin(tilt), 0.0, np.cos(tilt)]])
+        w.spawn_free_bottle(_X(FAR, R), w_WB=[0.0, -6.9, 0.0], v_WBcm=[0.0, 0.0, 9.81 * 0.77 / 2])
+        angle, R_prev = 0.0, w.bottle_pose()[:3, :3]
+        n = int(round(0.77 / w.dt))
+        for _ in range(n):
+            w.step()
+            R_now = w.bottle_pose()[:3, :3]
+            angle += rotation_angle(R_prev.T @ R_now)
+            R_prev = R_now
+        s_sim = w.water_state()[0]
+    finally:
+        w.close()
+    pred = planar_flight(split_mass(sc.bottle), 6.9, n * w.dt)
+    assert pred.rigid_rotation_rad - angle > np.radians(10.0)        # the water did take flip here
+    assert abs(np.degrees(pred.rotation_rad - angle)) < 2.0
+    assert abs(pred.s_m - s_sim) < 0.003

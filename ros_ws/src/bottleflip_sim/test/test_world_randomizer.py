@@ -32,9 +32,16 @@ def test_same_seed_same_world_and_every_draw_in_its_range(nominal):
     assert t1 == t2 and r1 == r2
     assert draw_world(nominal, 8)[1]['bottle_mass_kg'] != r1['bottle_mass_kg']
     b = nominal.bottle
+    empty = b.mass_kg - b.water_mass_kg                 # 0.302 kg: the nominal bottle without its water
+    per_fill = b.water_mass_kg / b.water.fill_fraction  # 0.396 kg of water per unit fill
     for seed in range(60):
         t, r = draw_world(nominal, seed)
-        assert abs(r['bottle_mass_kg'] / b.mass_kg - 1) <= 0.10
+        # coupled (default): the empty shell (x the mass draw, +-10 %) plus the drawn fill's water
+        shell = r['bottle_mass_kg'] - per_fill * r['fill_fraction']
+        assert abs(shell / empty - 1) <= 0.10 and r['water_kg'] == pytest.approx(per_fill * r['fill_fraction'])
+        assert t.bottle.water_mass_kg == pytest.approx(r['water_kg'], rel=1e-12)
+        ti, ri = draw_world(nominal, seed, RandomizeSpec(fill_mass='independent'))
+        assert abs(ri['bottle_mass_kg'] / b.mass_kg - 1) <= 0.10 and 'water_kg' not in ri
         assert abs(r['bottle_com_z_m'] / b.com_z_m - 1) <= 0.20
         assert np.all(np.abs(np.divide(r['bottle_inertia_com_kg_m2'], b.inertia_com_kg_m2) - 1) <= 0.15)
         assert 0.3 <= r['fill_fraction'] <= 0.7 and t.bottle.water.model == 'slosh'
@@ -57,7 +64,7 @@ def test_same_seed_same_world_and_every_draw_in_its_range(nominal):
 
 @pytest.mark.parametrize('quantity, fields', [
     ('mass', {'bottle.mass_kg'}),
-    ('fill', {'bottle.water.model', 'bottle.water.fill_fraction'}),
+    ('fill', {'bottle.water.model', 'bottle.water.fill_fraction', 'bottle.mass_kg'}),
     ('platform_friction', {'start_platform.friction', 'target_platform.friction'}),
     ('release_latency', {'sim.gripper_open_delay_s', 'gripper.speed_m_s'}),
     ('camera_mount', {'camera.xyz', 'camera.rpy'}),
@@ -74,7 +81,7 @@ def test_one_quantity_alone_changes_only_its_fields_with_the_same_value(nominal,
     assert changed == fields
     assert r['quantities'] == [quantity]
     for k, v in r.items():          # the same draw as in the all-quantities world of this seed
-        if k not in ('quantities', 'overrides'):
+        if k not in ('quantities', 'overrides', 'bottle_mass_kg'):   # the fill's mass: shell x mass draw in r_all
             assert r_all[k] == v
 
 
@@ -87,6 +94,7 @@ def test_the_nominal_scenario_is_not_touched(nominal):
 @pytest.mark.parametrize('kwargs, word', [
     ({'only': ('mass', 'colour')}, 'colour'), ({'fill_range': (0.0, 0.5)}, 'fill_range'),
     ({'fill_range': (0.6, 0.4)}, 'fill_range'), ({'water_model': 'gel'}, 'water_model'),
+    ({'fill_mass': 'both'}, 'fill_mass'),
 ])
 def test_bad_specs_are_refused_naming_the_field(kwargs, word):
     with pytest.raises(RandomizeError) as e:

@@ -1,0 +1,56 @@
+"""The release planner aims for the flip the sliding water leaves
+(release/water_flight.py inside arm_nlp.plan_release_arm), and says so with
+the numbers where the arm cannot give the water's share."""
+import math
+
+import numpy as np
+import pytest
+
+from bottleflip_core.scenario import load_scenario
+from bottleflip_core.sloshing_water import planar_flight, split_mass
+from bottleflip_planner.planner_config import default_planner_config
+from bottleflip_planner.release import ReleaseInfeasible, plan_release_arm
+from bottleflip_planner.release import water_flight as WF
+
+TARGET = np.array([2.1, 0.3, 0.0])
+
+
+def _opts():
+    cfg = default_planner_config()
+    return {**cfg.attempts[0].release_options(), 'release_residual': cfg.release_residual,
+            'target_limits': cfg.targets}
+
+
+def _water(fill):
+    return load_scenario(overrides={'bottle': {'water': {'model': 'slosh', 'fill_fraction': fill}}})
+
+
+def test_terms_are_unit_for_a_rigid_bottle():
+    sc = load_scenario()
+    assert WF.water_split(sc) is None
+    t = WF.water_terms(None, -7.0, 0.8)
+    assert t.as_vector(0.03) == (1.0, 0.03, 1.0)
+    assert WF.predicted_flip_rad(sc, -7.0, 0.8) == pytest.approx(5.6)
+
+
+def test_fill_04_release_spins_more_so_the_water_leaves_one_flip():
+    rigid = plan_release_arm(load_scenario(), TARGET, 1, options=_opts())
+    sc = _water(0.4)
+    rs = plan_release_arm(sc, TARGET, 1, options=_opts())
+    w = float(np.linalg.norm(rs.w_WB))
+    wat = rs.meta['water']
+    # the planned flip is the water model's at the planned (w, T): recomputed here, 0.3 deg iteration tolerance
+    pred = planar_flight(split_mass(sc.bottle), w, rs.flight_time).rotation_rad
+    assert wat['predicted_flip_rad'] == pytest.approx(pred, abs=math.radians(0.3))
+    # the flip the water leaves clears the 300 deg success bound (the first attempt's margin: >= 306 - 0.5)
+    assert math.degrees(pred) > 305.0
+    # ... which takes >= 10 deg more rigid spin than the rigid bottle's plan (the water takes ~17 deg here)
+    rigid_flip = float(np.linalg.norm(rigid.w_WB)) * rigid.flight_time
+    assert math.degrees(w * rs.flight_time - rigid_flip) > 10.0
+    assert 'water' not in rigid.meta
+    assert rs.meta['joint_velocity_ratio'] <= 0.97 + 1e-6
+
+
+def test_fill_07_is_beyond_the_iiwa7_and_says_why():
+    with pytest.raises(ReleaseInfeasible, match=r'water at fill 0\.70 the last release turned \d+ deg'):
+        plan_release_arm(_water(0.7), TARGET, 1, options=_opts())
