@@ -43,6 +43,7 @@ class ThrowAttempt:
     swing_velocity_fraction: float
     flip_margin_rad: float | None = None
     impact_bias_rad: float | None = None
+    robust_aim: bool = False       # release/robust_aim.py: the aim with the largest margin under the scatter
 
     def release_options(self) -> dict:
         """Options for release.arm_nlp.plan_release_arm (only those set)."""
@@ -51,6 +52,8 @@ class ThrowAttempt:
             out['flip_margin_rad'] = self.flip_margin_rad
         if self.impact_bias_rad is not None:
             out['impact_bias_rad'] = self.impact_bias_rad
+        if self.robust_aim:
+            out['robust_aim'] = True
         return out
 
 
@@ -90,7 +93,7 @@ _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
 _THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False)}
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
-                 'impact_bias_deg': (float, False)}
+                 'impact_bias_deg': (float, False), 'robust_aim': (bool, False)}
 _SECTIONS = {'targets': _TARGET_KEYS, 'release_residual': _RESIDUAL_KEYS, 'throw': _THROW_KEYS}
 
 
@@ -150,7 +153,8 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                for k in ('flip_margin_deg', 'impact_bias_deg')}
         attempts.append(ThrowAttempt(name=a['name'], release_velocity_fraction=float(a['release_velocity_fraction']),
                                      swing_velocity_fraction=float(a['swing_velocity_fraction']),
-                                     flip_margin_rad=deg['flip_margin_deg'], impact_bias_rad=deg['impact_bias_deg']))
+                                     flip_margin_rad=deg['flip_margin_deg'], impact_bias_rad=deg['impact_bias_deg'],
+                                     robust_aim=bool(a.get('robust_aim', False))))
     names = [a.name for a in attempts]
     if len(set(names)) != len(names):
         raise PlannerConfigError(f'{source}: throw.attempts: names must be unique, got {names}')

@@ -31,6 +31,7 @@ import numpy as np
 
 from bottleflip_planner.release import landing as landing_model
 from bottleflip_planner.release import flight_nlp as REL
+from bottleflip_planner.release import robust_aim as RA
 from bottleflip_planner.release import water_flight as WF
 from bottleflip_planner.release.flight import BottleParams
 from bottleflip_planner.release.residual import commanded_release
@@ -169,6 +170,8 @@ ARM_DEFAULTS = {
     'impact_bias_rad': math.radians(1.5),
 }
 _SOLVERS: dict = {}
+# Row of the flip constraint sg k w T - 2 pi flips in [-margin, margin] in _build's g.
+_FLIP_ROW = 5
 
 
 def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
@@ -187,6 +190,8 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
         from bottleflip_planner.planner_config import default_planner_config
         residual = default_planner_config().release_residual
     r_vec = tuple(residual.as_vector())
+    robust = bool(options.pop('robust_aim', False))
+    scatter = options.pop('release_scatter', None) or RA.MEASURED_SCATTER
     opts = REL.release_options(scenario, {**ARM_DEFAULTS, **options})
     params = BottleParams.from_scenario(scenario)
     fit = REL.window_fit(params, opts['mu'], REL.flip_sense_sign(opts))
@@ -225,11 +230,15 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
             f'infeasible: no release the arm can produce within {opts["velocity_fraction"]:.0%} '
             f'of its joint velocity limits reaches {rho_t:.2f} m at height {p_t[2]:.2f} m '
             f'with {flips} {opts["flip_sense"]} flip(s){why}')
+    half = 0.5 * min(scenario.target_platform.size_xyz[:2])
+    aim = None
+    if robust:
+        best, terms, aim = _robust_choice(best, terms, water, scenario, params, opts, p_t, psi, rho_t, flips,
+                                          q_seed, settle, r_vec, vmax, half, scatter)
     _, xv, ratio, yaw_sign = best
     q = REL.unpack_solution(xv[:8], rho_t)
     sg = REL.flip_sense_sign(opts)
     rs = REL.to_release_state(q, psi, params, rho_t, p_t[2], flips, sg)
-    half = 0.5 * min(scenario.target_platform.size_xyz[:2])
     # the checks see the flight as the water makes it: the flip it turns, the
     # rim where the COM then sits, the spin at impact (rigid: the plan itself)
     k, hc_T, w_sc = terms.as_vector(params.com_z_m)
@@ -248,6 +257,9 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
                                            w_sc * q['w'], params, opts['mu'])
     rs.release_time_tolerance, rs.velocity_tolerance = REL.release_tolerances(q_T, params_T, opts, p_t[2],
                                                                               flips, half, win)
+    m = _margins(q, terms, params, opts, p_t[2], flips, half, scatter)
+    rs.meta['margins'] = None if m is None else m.to_dict()
+    rs.meta['robust_aim'] = aim
     if water is not None:
         rs.meta['water'] = dict(fill_fraction=float(scenario.bottle.water.fill_fraction),
                                 predicted_flip_rad=terms.rotation_rad,
@@ -298,6 +310,74 @@ def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed
     return best
 
 
+def _margins(q, terms, params, opts, z_t, flips, half, scatter):
+    """robust_aim.Margins of the in-plane release q with the water terms."""
+    k, hc_T, w_sc = terms.as_vector(params.com_z_m)
+    params_T = dataclasses.replace(params, com_z_m=hc_T)
+    q_T = dict(q, w=k * q['w'])
+    sg = REL.flip_sense_sign(opts)
+    a = q['th0'] + q_T['w'] * q['T'] - sg * REL.TWO_PI * flips
+    win = landing_model.stable_window_near(a, q['vs'], q['vz'] - params.gravity_m_s2 * q['T'],
+                                           w_sc * q['w'], params, opts['mu'])
+    return RA.release_margins(q_T, params_T, opts, z_t, flips, half, win, scatter, spin_gain=k)
+
+
+def _robust_choice(best, terms, water, scenario, params, opts, p_t, psi, rho_t, flips, q_seed, settle, r_vec,
+                   vmax, half, scatter):
+    """Re-solve the release for the aims of robust_aim.py (a flip demanded
+    above the bound, then the impact bias) with the chosen bottle yaw and keep
+    the one whose smallest margin under the scatter is largest. Returns
+    (best, water terms, aim record)."""
+    yaw_sign = best[3]
+    entry = _SOLVERS[(REL.options_key(opts), repr(params), yaw_sign, scenario.profile_name)]
+    lib = entry['warm'][(flips, round(p_t[2], 2))]
+
+    def score(cand, cand_terms):
+        q = REL.unpack_solution(cand[1][:8], rho_t)
+        m = _margins(q, cand_terms, params, opts, p_t[2], flips, half, scatter)
+        return -math.inf if m is None else m.z_min
+
+    def solve(bias, extra):
+        t = terms
+        sol = None
+        for _ in range(WF.WATER_MAX_ITERATIONS if water is not None else 1):
+            sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed, settle, lib,
+                             r_vec + t.as_vector(params.com_z_m), a_bias=bias, flip_extra_rad=extra)
+            if sol is None or water is None:
+                break
+            q = REL.unpack_solution(sol[1][:8], rho_t)
+            planned = t.rotation_scale * abs(q['w']) * q['T']
+            t = WF.water_terms(water, q['w'], q['T'])
+            if abs(t.rotation_rad - planned) < WF.WATER_ITERATION_TOL_RAD:
+                break
+        if sol is None:
+            return None
+        return (sol[0], sol[1], float(np.max(np.abs(sol[1][15:22]) / vmax)), yaw_sign), t
+    base_bias = opts['impact_bias_rad']
+    z0 = score(best, terms)
+    chosen = (best, terms, z0, base_bias, 0.0)
+    tried = [(math.degrees(base_bias), 0.0, z0)]
+    for extra in RA.FLIP_EXTRA_RAD[1:]:
+        r = solve(base_bias, extra)
+        z = -math.inf if r is None else score(*r)
+        tried.append((math.degrees(base_bias), math.degrees(extra), z))
+        if r is not None and z > chosen[2]:
+            chosen = (r[0], r[1], z, base_bias, extra)
+    for bias in RA.IMPACT_BIAS_RAD:
+        if abs(bias - base_bias) < 1e-9:
+            continue
+        r = solve(bias, chosen[4])
+        z = -math.inf if r is None else score(*r)
+        tried.append((math.degrees(bias), math.degrees(chosen[4]), z))
+        if r is not None and z > chosen[2]:
+            chosen = (r[0], r[1], z, bias, chosen[4])
+    aim = {'impact_bias_deg': math.degrees(chosen[3]), 'flip_extra_deg': math.degrees(chosen[4]),
+           'z_min': chosen[2], 'z_min_first': z0,
+           'tried': [{'impact_bias_deg': b, 'flip_extra_deg': x, 'z_min': (None if z == -math.inf else z)}
+                     for b, x, z in tried]}
+    return chosen[0], chosen[1], aim
+
+
 def _landing_ok_water(q_T, w_impact_scale, params, params_T, opts, z_t, flips, half_size_m):
     """flight_nlp.landing_ok for the sloshing bottle: first contact of the rim
     with the spin k w that turns the predicted flip by T (q_T) and the COM at
@@ -326,13 +406,15 @@ def _rigid_water(params) -> tuple:
 
 
 def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib,
-               p_extra=None):
+               p_extra=None, a_bias=None, flip_extra_rad=0.0):
     """Solve the arm-aware NLP for one target; start from the two library
     solutions nearest in distance (turned by the azimuth difference: the
     scene is symmetric about the base z-axis, so a release for a target at the
     same distance, turned with joint 1, is feasible), then from seeds.
     p_extra: the residual (3) and water (3) parameters (None: zero residual,
-    rigid bottle). Returns (cost, x) or None; appends successes to lib."""
+    rigid bottle); a_bias: the impact bias (rad; None: opts'); flip_extra_rad:
+    the flip demanded above the attempt's bound (rad). Returns (cost, x) or
+    None; appends successes to lib."""
     near = sorted(lib, key=lambda e_: abs(e_[0] - rho_t))[:2]
 
     def guesses():
@@ -342,9 +424,13 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
     for x0 in guesses():
         if p_extra is None:
             p_extra = (0.0, 0.0, 0.0, 1.0, scenario.bottle.com_z_m, 1.0)
-        res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, opts['impact_bias_rad'], settle, psi,
-                                        *p_extra],
-                              lbx=entry['lbx'], ubx=entry['ubx'], lbg=entry['lbg'],
+        lbg = entry['lbg']
+        if flip_extra_rad:
+            lbg = list(lbg)
+            lbg[_FLIP_ROW] += float(flip_extra_rad)
+        res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, opts['impact_bias_rad'] if a_bias is None else a_bias,
+                                        settle, psi, *p_extra],
+                              lbx=entry['lbx'], ubx=entry['ubx'], lbg=lbg,
                               ubg=entry['ubg'])
         if entry['solver'].stats()['success']:
             xv = np.asarray(res['x']).ravel()
