@@ -34,8 +34,32 @@ def test_setup_checks_the_spec_before_any_worker():
     with pytest.raises(RandomizeError, match='colour'):
         engines.make_setup(randomize={'only': ['colour']})
     s = engines.make_setup(randomize={'only': ['com'], 'fill_range': [0.4, 0.6]}, identify_payload=True)
-    assert s.randomize == {'only': ['com'], 'fill_range': [0.4, 0.6], 'water_model': 'slosh'}
+    assert s.randomize == {'only': ['com'], 'fill_range': [0.4, 0.6], 'water_model': 'slosh', 'fill_mass': 'coupled'}
     assert s.identify_payload and s.key() != engines.make_setup().key()
+    w = engines.make_setup(identify_payload=True, plan_water=True)
+    assert w.plan_water and w.key() != engines.make_setup(identify_payload=True).key()
+
+
+def test_plan_water_plans_with_the_fill_the_identified_mass_gives():
+    from bottleflip_planner.payload_id import PayloadEstimate
+    nominal = load_scenario()
+    with pytest.raises(ValueError, match='identify_payload'):
+        InProcessBackend(nominal, world=_NoWorld(), plan_water=True)
+    be = InProcessBackend(nominal, world=_NoWorld(), identify_payload=True, plan_water=True)
+    assert be.plan_scenario() is nominal                     # nothing identified yet: the nominal model
+    b = nominal.bottle
+    m = (b.mass_kg - b.water_mass_kg) + b.water_mass_kg / b.water.fill_fraction * 0.62   # a bottle at fill 0.62
+    be.last['payload_estimate'] = PayloadEstimate(m, (0.0, 0.0, -0.15), 0.031, 0.01, 1e-4, 1e-4, 900)
+    sc = be.plan_scenario()
+    assert sc.bottle.water.model == 'slosh' and sc.bottle.water.fill_fraction == pytest.approx(0.62, abs=1e-4)
+    assert sc.bottle.mass_kg == pytest.approx(m, abs=1e-4) and sc.bottle.com_z_m == pytest.approx(0.031)
+
+
+class _NoWorld:
+    """A stand-in World for backend tests that never simulate."""
+
+    def close(self):
+        pass
 
 
 def test_per_world_and_identification_summaries():
