@@ -33,6 +33,7 @@ def main(argv=None):
            '| campaign | worlds x throws | success | failure reasons | command |', '|---|---|---|---|---|']
     fill_rows = []
     ident = []
+    water = []
     for name in sorted(os.listdir(args.dir)):
         d = os.path.join(args.dir, name)
         sp = os.path.join(d, 'summary.json')
@@ -57,6 +58,9 @@ def main(argv=None):
             fill_rows.append((name, bins))
         if s.get('payload_identification'):
             ident.append((name, s['payload_identification']))
+        pw = [r for r in recs if r.get('planned_water')]
+        if pw:
+            water.append((name, pw, len(recs)))
     if fill_rows:
         out += ['', '## Success against the drawn fill fraction (water model slosh)', '',
                 '| campaign | fill 0.3-0.4 | 0.4-0.5 | 0.5-0.6 | 0.6-0.7 |', '|---|---|---|---|---|']
@@ -71,6 +75,27 @@ def main(argv=None):
             out.append(f"| {name} | {m['n']} | {m['median_abs'] * 1e3:.2f} / {m['p95_abs'] * 1e3:.2f} / "
                        f"{m['max_abs'] * 1e3:.2f} g | {z['median_abs'] * 1e3:.2f} / {z['p95_abs'] * 1e3:.2f} / "
                        f"{z['max_abs'] * 1e3:.2f} mm | {m['mean'] * 1e3:+.2f} g / {z['mean'] * 1e3:+.2f} mm |")
+    if water:
+        import math
+
+        import numpy as np
+        out += ['', '## The planner that knows the water: predicted vs simulated flip, fill from the mass', '',
+                'Throws planned with the sliding water (`--plan-water`): the flip the planner predicted at its '
+                'release against the one the simulator counted (from the open command, ~2.4 deg earlier than the '
+                'separation the plan starts at), and the fill identified from the measured mass against the drawn one.', '',
+                '| campaign | planned with water / throws | flip sim - predicted median / p95 abs | fill error median / p95 abs | '
+                'refused (no release within the limits) |', '|---|---|---|---|---|']
+        for name, pw, n in water:
+            d = [math.degrees((r.get('outcome') or {}).get('flip_angle') - r['planned_water']['predicted_flip_rad'])
+                 for r in pw if (r.get('outcome') or {}).get('flip_angle') is not None]
+            fe = [r['planned_water']['fill_fraction'] - r['payload_estimate']['true_fill'] for r in pw
+                  if 'true_fill' in (r.get('payload_estimate') or {})]
+            refused = sum('with the water at fill' in (r.get('message') or '') for r in
+                          campaign.read_records(os.path.join(args.dir, name, 'records.jsonl')))
+            da, fa = np.abs(d), np.abs(fe)
+            out.append(f"| {name} | {len(pw)}/{n} | {np.median(d):+.1f} / {np.percentile(da, 95):.1f} deg | "
+                       f"{np.median(fa) if len(fa) else float('nan'):.3f} / "
+                       f"{np.percentile(fa, 95) if len(fa) else float('nan'):.3f} | {refused} |")
     sens = os.path.join(args.dir, 'sensitivity', 'sensitivity.md')
     if os.path.isfile(sens):
         out += ['', open(sens).read().replace('# Sensitivity', '## Sensitivity')]
