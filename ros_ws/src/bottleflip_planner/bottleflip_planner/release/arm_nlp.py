@@ -384,7 +384,7 @@ def _landing_ok_water(q_T, w_impact_scale, params, params_T, opts, z_t, flips, h
     its impact height on the axis (params_T), the landing judged by the
     calibrated rigid model of the settled bottle (params: the NLP's window fit)
     at the impact spin. (ok, margin)."""
-    imp = REL._planar_impact(0.0, q_T['z0'], q_T['th0'], q_T['w'], q_T['vs'], q_T['vz'], z_t, params_T, q_T['T'])
+    imp = REL.planar_impact(0.0, q_T['z0'], q_T['th0'], q_T['w'], q_T['vs'], q_T['vz'], z_t, params_T, q_T['T'])
     if imp is None:
         return False, -1.0
     t, th, s_e, vzT = imp

@@ -313,7 +313,7 @@ def to_release_state(q, psi, params, rho_t, z_t, flips, sense) -> ReleaseState:
                         impact_velocity=q['vs'] * d + (q['vz'] - g0 * T) * ez)
 
 
-def _planar_impact(s0, z0, th0, w, vs, vz, z_t, params, T_guess):
+def planar_impact(s0, z0, th0, w, vs, vz, z_t, params, T_guess):
     """Exact planar first contact of the lowest rim edge with z = z_t (Newton
     on the lowest-rim height from T_guess). s0: COM coordinate along d (m).
     Returns (t, theta_T, s_edge, vzT) or None."""
@@ -349,7 +349,7 @@ def landing_ok(s0, z0, th0, w, vs, vz, z_t, dist, params, opts, T_guess, flips,
                 half_size_m):
     """Exact landing check of an in-plane release: (ok, model margin). dist:
     horizontal distance release COM -> target centre along d (m)."""
-    imp = _planar_impact(s0, z0, th0, w, vs, vz, z_t, params, T_guess)
+    imp = planar_impact(s0, z0, th0, w, vs, vz, z_t, params, T_guess)
     if imp is None:
         return False, -1.0
     t, th, s_e, vzT = imp
@@ -399,7 +399,7 @@ def release_tolerances(q, params, opts, z_t, flips, half_size_m, win):
     def slack(st):
         """Smallest normalised distance to a window edge or the platform edge."""
         s0, zz0, th, ww, vvs, vvz, tg = st
-        imp = _planar_impact(s0, zz0, th, ww, vvs, vvz, z_t, params, tg)
+        imp = planar_impact(s0, zz0, th, ww, vvs, vvz, z_t, params, tg)
         if imp is None:
             return -1.0
         t, thT, s_e, _ = imp

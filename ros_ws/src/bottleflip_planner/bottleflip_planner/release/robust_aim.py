@@ -96,7 +96,7 @@ def _landing(q_T, params_T, z_t, flips, sg):
     """(tilt a rad, flip rad, settled landing point along the throw m) of the
     in-plane release q_T (flight_nlp.unpack_solution keys, w the effective
     spin), or None when the rim never meets the platform plane."""
-    imp = REL._planar_impact(0.0, q_T['z0'], q_T['th0'], q_T['w'], q_T['vs'], q_T['vz'], z_t, params_T, q_T['T'])
+    imp = REL.planar_impact(0.0, q_T['z0'], q_T['th0'], q_T['w'], q_T['vs'], q_T['vz'], z_t, params_T, q_T['T'])
     if imp is None:
         return None
     t, th, s_e, _ = imp
