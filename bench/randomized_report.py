@@ -82,12 +82,14 @@ def main(argv=None):
         out += ['', '## The planner that knows the water: predicted vs simulated flip, fill from the mass', '',
                 'Throws planned with the sliding water (`--plan-water`): the flip the planner predicted at its '
                 'release against the one the simulator counted (from the open command, ~2.4 deg earlier than the '
-                'separation the plan starts at), and the fill identified from the measured mass against the drawn one.', '',
+                'separation the plan starts at; throws that hit the robot or never let go left out), and the fill identified '
+                'from the measured mass against the drawn one.', '',
                 '| campaign | planned with water / throws | flip sim - predicted median / p95 abs | fill error median / p95 abs | '
                 'refused (no release within the limits) |', '|---|---|---|---|---|']
         for name, pw, n in water:
             d = [math.degrees((r.get('outcome') or {}).get('flip_angle') - r['planned_water']['predicted_flip_rad'])
-                 for r in pw if (r.get('outcome') or {}).get('flip_angle') is not None]
+                 for r in pw if (r.get('outcome') or {}).get('flip_angle') is not None
+                 and r.get('failure_reason') not in ('hit_robot', 'no_release', 'dropped_before_release')]
             fe = [r['planned_water']['fill_fraction'] - r['payload_estimate']['true_fill'] for r in pw
                   if 'true_fill' in (r.get('payload_estimate') or {})]
             refused = sum('with the water at fill' in (r.get('message') or '') for r in
