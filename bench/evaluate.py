@@ -71,7 +71,8 @@ def run_inprocess(args, tasks):
                                nice=0 if args.scheduler else 5,   # never renice a user's cluster
                                planner_config_path=args.planner_config, viewer_port=args.viewer,
                                randomize=args.randomize_spec, identify_payload=args.identify_payload,
-                               learn=args.learn, learn_state_dir=os.path.join(args.out, 'learning_state'))
+                               learn=args.learn, learn_state_dir=os.path.join(args.out, 'learning_state'),
+                               plan_water=args.plan_water)
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
@@ -190,6 +191,9 @@ def main(argv=None):
                     help='--randomize-world: water fill fraction range (default 0.3 0.7)')
     ap.add_argument('--water-model', choices=['slosh', 'rigid'], default='slosh',
                     help='--randomize-world: the water model the drawn fill applies to')
+    ap.add_argument('--fill-mass', choices=['coupled', 'independent'], default='coupled',
+                    help='--randomize-world: the bottle weighs empty shell + the drawn water (coupled, default) '
+                         'or mass and fill are drawn apart (independent: the campaigns before issue 13 part 2)')
     ap.add_argument('--identify-payload', action='store_true',
                     help='in-process: after the lift, identify the bottle mass and COM height from the joint '
                          'torque sensors in three wrist orientations and plan the throw with them')
@@ -197,6 +201,9 @@ def main(argv=None):
                     help='learn from misses: after each throw the scene camera sees the landing and the '
                          'throw correction (aim, spin) of that world is updated (a fresh learner per world; '
                          'the throws of a world run in order on one worker; state in OUT/learning_state/)')
+    ap.add_argument('--plan-water', action='store_true',
+                    help='with --identify-payload: plan with the water sliding, at the fill the identified mass '
+                         'gives (empty nominal bottle + water; the planner predicts the flip the water takes)')
     ap.add_argument('--randomize-only', nargs='+', default=[], metavar='QUANTITY',
                     help='--randomize-world: draw only these quantities (the rest nominal): '
                          'mass com inertia fill pad_friction platform_friction restitution '
@@ -215,6 +222,8 @@ def main(argv=None):
         ap.error('--scheduler needs --engine dask')
     if args.engine == 'dask' and args.mode != 'inprocess':
         ap.error('--engine dask runs in-process throws (--mode inprocess)')
+    if args.plan_water and not args.identify_payload:
+        ap.error('--plan-water needs --identify-payload (the fill comes from the identified mass)')
     if args.identify_payload and args.mode != 'inprocess':
         ap.error('--identify-payload runs in-process throws')
     if args.planner_config and args.mode != 'inprocess':
@@ -232,6 +241,7 @@ def main(argv=None):
             ap.error('--throws-per-world must be >= 1')
         try:
             spec = RandomizeSpec(only=tuple(args.randomize_only), water_model=args.water_model,
+                                 fill_mass=args.fill_mass,
                                  **({'fill_range': tuple(args.fill_range)} if args.fill_range else {}))
         except RandomizeError as e:
             ap.error(f'--randomize-world: {e}')
