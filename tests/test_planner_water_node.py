@@ -31,7 +31,15 @@ def test_plan_throw_spins_for_the_water(water_planner):
     req.target.pose.position.x, req.target.pose.position.y, req.target.pose.position.z = TARGET
     req.target.pose.orientation.w = 1.0
     req.flips = 1
-    resp = water_planner.call(PlanThrow, '/plan_throw', req, timeout=180)
+    # a request sent right after discovery can be lost (seen once in a loaded full-suite run: the
+    # planner never logged it); /plan_throw answers within its 20 s budget, so ask again after 60 s
+    for attempt in range(3):
+        try:
+            resp = water_planner.call(PlanThrow, '/plan_throw', req, timeout=60)
+            break
+        except TimeoutError:
+            if attempt == 2:
+                raise
     assert resp.success, resp.message
     a = resp.release.velocity.angular
     w = math.sqrt(a.x ** 2 + a.y ** 2 + a.z ** 2)
