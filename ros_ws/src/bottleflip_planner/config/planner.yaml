@@ -35,6 +35,13 @@ release_residual:
 throw:
   max_plan_time_s: 20.0      # wall-time budget of one /plan_throw over its attempts
   # swing_max_cpu_time_s: 2.0  # CPU-time budget of one swing IPOPT solve, s (unset: swing_nlp.SwingOptions')
+  # The swing's release configuration: search (global IK search, 0.5-1.5 s) or local
+  # (refined from q_start, home_q and the release NLP's own, 0.2-0.6 s); and a platform
+  # height new to the release NLP warm-started from the nearest solved height instead of
+  # canonical targets (1.5-3 s). Both measured by bench/bench_plan.py (docs/ARCHITECTURE.md,
+  # "Planning time").
+  # release_configuration: search
+  # release_warm_start_other_heights: false
   attempts:
     - name: arm vf 0.97 flip 306
       release_velocity_fraction: 0.97   # of the joint velocity limits at release
