@@ -9,7 +9,7 @@ from harness import ROOT, udp_sockets_of
 
 NODES = os.path.join(ROOT, 'tests', 'nodes')
 SERVICES = ['PlanThrow', 'PlanRelease', 'PlanSwing', 'PlanGrasp', 'ExecuteTrajectory', 'ResetScene', 'Throw']
-MESSAGES = ['GripperEvent', 'ReleaseState', 'ThrowOutcome', 'CapDetection']
+MESSAGES = ['GripperEvent', 'ReleaseState', 'ThrowOutcome', 'CapDetection', 'ThrowCorrection']
 
 
 def test_interfaces_import_with_defaults():
