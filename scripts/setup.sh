@@ -73,6 +73,9 @@ build_stamp="$ROOT/ros_ws/install/.bottleflip-build"
 src_hash=$(cd ros_ws/src && find . -type f ! -name '*.pyc' ! -path '*/__pycache__/*' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -c1-16)
 if [ "$(cat "$build_stamp" 2>/dev/null)" != "$src_hash" ]; then
   log "colcon build (ros_ws)"
+  # A source file deleted since the last build (e.g. a rebuilt envelope table replacing the
+  # old one) leaves a dangling symlink in build/ that makes colcon's copy fail: drop them.
+  [ -d ros_ws/build ] && find ros_ws/build ros_ws/install -xtype l -delete 2>/dev/null || true
   (cd ros_ws && colcon build --symlink-install --event-handlers console_direct- \
       --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" > "$ROOT/ros_ws/colcon_build.log" 2>&1) \
     || { tail -40 "$ROOT/ros_ws/colcon_build.log" >&2; die "colcon build failed (full log: ros_ws/colcon_build.log)"; }
