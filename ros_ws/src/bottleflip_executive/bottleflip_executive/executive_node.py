@@ -81,6 +81,11 @@ PARAMETERS = (   # name, default, description
                      'correction (aim, spin) for the next throw is updated'),
     ('learning_state_file', '', 'JSON file the learned correction is kept in and loaded from at start-up '
                                 '("" = not persisted)'),
+    ('identify_payload', False, 'after the grasp, hold the bottle still in three wrist orientations, identify its '
+                                'mass and COM height from the joint torques (/joint_states effort) and plan the '
+                                'throw with them'),
+    ('plan_water', False, 'with identify_payload: plan with the water sliding, at the fill the identified mass '
+                          'gives'),
 )
 
 
@@ -228,6 +233,8 @@ class ExecutiveNode(Node):
         if self.learn:
             backend.correction = self.learner.correction
             backend.capture_impact = True     # the sim renders the scene camera just before the impact
+        backend.identify = bool(p('identify_payload').value)
+        backend.plan_water = backend.identify and bool(p('plan_water').value)
         return backend
 
     def _throw(self, req, resp, backend):
@@ -263,6 +270,13 @@ class ExecutiveNode(Node):
                 self._publish_outcome_and_stop(rep)
         self._learn_from(backend, target, rep)
         mc.throw_report_to_response(rep, resp)
+        est = backend.payload_estimate
+        if est is not None:
+            resp.payload_identified, resp.payload_mass_kg, resp.payload_com_z_m = True, est.mass_kg, est.com_z_B_m
+            self.get_logger().info(f'payload identified from the joint torques: mass {est.mass_kg:.4f} kg '
+                                   f'(+-{est.sigma_mass_kg * 1e3:.1f} g), COM height {est.com_z_B_m * 1e3:.1f} mm '
+                                   f'(+-{est.sigma_com_z_m * 1e3:.1f} mm), {est.n_samples} poses; the throw was '
+                                   f'planned with it' + (' and its water sliding' if backend.plan_water else ''))
         if rep.outcome is not None and not req.record_dir:   # (recorded throws published it before the bag closed)
             self.pub_outcome.publish(rep.outcome)
         text = f'throw {"succeeded" if rep.success else "failed"} in {rep.total_time:.1f} s: {rep.message}'

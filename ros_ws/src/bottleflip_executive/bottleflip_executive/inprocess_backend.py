@@ -25,25 +25,19 @@ from bottleflip_sim.world import World
 
 from bottleflip_core.targets import TargetError
 from bottleflip_planner.grasp import GraspInfeasible, plan_grasp
-from bottleflip_planner.kinematics.joint_move import joint_move
 from bottleflip_planner.payload_id import (IdentificationError, PayloadEstimate, TorqueModel, hold_poses,
-                                           identify)
+                                           identify, planning_scenario)
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
 from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, release_stage
 from bottleflip_planner.release import ReleaseInfeasible
 from bottleflip_planner.throw_planner import ThrowInfeasible, corrected_inputs, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
 from bottleflip_executive.impact_view import flip_error, frame_times
-from bottleflip_executive.throw_steps import observation_move
+from bottleflip_executive.throw_steps import HOLD_SAMPLE_S, HOLD_SETTLE_S, hold_move, observation_move
 
 # With the fingers closed on nothing the pads meet at the centre line; on the
 # 20 mm cap each pad stops ~10 mm out. Below this the grasp missed.
 MIN_GRIP_FINGER_M = 0.004
-# Payload identification: hold moves at this share of the joint limits, then
-# settle, then average the torque sensors (1 kHz) over the sample window (s).
-HOLD_MOVE_FRACTION = 0.3
-HOLD_SETTLE_S = 0.3
-HOLD_SAMPLE_S = 0.3
 
 
 class InProcessBackend:
@@ -172,9 +166,7 @@ class InProcessBackend:
         q_lift = w.arm_state()[0].copy()
         samples = []
         for q_goal in hold_poses(q_lift, w.q_lower, w.q_upper) + [q_lift]:
-            tr = joint_move(ARM_JOINT_NAMES, w.arm_state()[0], q_goal, self.sc.velocity_limits,
-                            self.sc.acceleration_limits, limit_fraction=HOLD_MOVE_FRACTION)
-            r = w.execute(tr, [], is_throw=False)
+            r = w.execute(hold_move(self.sc, w.arm_state()[0], q_goal), [], is_throw=False)
             if not r.success:
                 raise PhaseFailed('grasp', f'payload identification: hold move failed: {r.message}')
             if len(samples) == 3:
@@ -201,11 +193,7 @@ class InProcessBackend:
         est = self.last.get('payload_estimate')
         if est is None:
             return self.sc
-        bottle = {'mass_kg': round(est.mass_kg, 4), 'com_z_m': round(est.com_z_B_m, 5)}
-        if self.plan_water:
-            from bottleflip_core.sloshing_water import fill_from_mass
-            bottle['water'] = {'model': 'slosh', 'fill_fraction': round(fill_from_mass(est.mass_kg, self.sc.bottle), 4)}
-        return self.sc.with_overrides({'bottle': bottle})
+        return planning_scenario(self.sc, est.mass_kg, est.com_z_B_m, self.plan_water)
 
     def planning_inputs(self, p_W_target):
         """(aim point (world, m), PlannerConfig) a throw to p_W_target is

@@ -24,13 +24,16 @@ from bottleflip_core import msg_conversions as mc
 
 from bottleflip_core.scene_camera import scene_camera_model
 from bottleflip_core.throw_correction import ThrowCorrection, aim_point
+from bottleflip_core.robot_model import pinocchio_model
+from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES
 from bottleflip_perception.bottle_fit import BottleShape
+from bottleflip_planner.payload_id import IdentificationError, TorqueModel, hold_poses, identify
 from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
 
 from bottleflip_executive.dependency_watch import DependencyWatch
 from bottleflip_executive.impact_view import IMPACT_FRAME_LEADS_S, flip_error, frame_times
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
-from bottleflip_executive.throw_steps import cap_frame_W, observation_move
+from bottleflip_executive.throw_steps import HOLD_SAMPLE_S, HOLD_SETTLE_S, cap_frame_W, hold_move, observation_move
 
 
 def call_and_wait(client, request, timeout_s: float, missing: str) -> tuple[bool, str]:
@@ -56,6 +59,8 @@ class RosInputs:
     def __init__(self):
         self.joint_state = None
         self._js_event = threading.Event()
+        self._js_cond = threading.Condition()
+        self._js_history = None      # /joint_states kept while identifying the payload
         self._det_cond = threading.Condition()
         self.detection = None
         self.observe_since = None    # sim time (s) the arm came to rest at the observation pose
@@ -104,7 +109,32 @@ class RosInputs:
 
     def on_joint_state(self, msg):
         self.joint_state = msg
+        if self._js_history is not None:
+            with self._js_cond:
+                self._js_history.append(msg)
+                self._js_cond.notify_all()
         self._js_event.set()
+
+    def joint_states_between(self, t0_s: float, t1_s: float, timeout_s: float) -> list:
+        """The /joint_states messages stamped in [t0_s, t1_s] (sim time, s),
+        waiting (wall clock, at most timeout_s) until one stamped after t1_s
+        has come; recorded only while `record_joint_states` is on."""
+        end = time.monotonic() + timeout_s
+        with self._js_cond:
+            while True:
+                hist = list(self._js_history or [])
+                if hist and mc.stamp_to_sec(hist[-1].header.stamp) > t1_s:
+                    break
+                left = end - time.monotonic()
+                if left <= 0:
+                    break
+                self._js_cond.wait(min(left, 0.2))
+        return [m for m in hist if t0_s - 1e-9 <= mc.stamp_to_sec(m.header.stamp) <= t1_s + 1e-9]
+
+    def record_joint_states(self, on: bool) -> None:
+        """Keep every /joint_states message from now (on) or stop and drop them."""
+        with self._js_cond:
+            self._js_history = [] if on else None
 
     def on_detection(self, msg):
         with self._det_cond:
@@ -204,6 +234,12 @@ class RosBackend:
         self.impact_times = None              # (sim time the swing was sent, planned impact), s
         self.last_plan = None
         self.shape = BottleShape.from_scenario(scenario)
+        # identify: after the grasp, identify the held bottle from the joint torques
+        # (payload_id; /joint_states effort) and plan with it; plan_water: also with its
+        # water sliding at the fill its mass gives (issue 13)
+        self.identify = False
+        self.plan_water = False
+        self.payload_estimate = None
 
     def _lost_in_throw(self, dep: str) -> bool:
         return self.watch.losses(dep) > self._losses.get(dep, 0)
@@ -361,6 +397,43 @@ class RosBackend:
         r = self._execute(grasp.resp.trajectory, grasp.resp.gripper_events, False, 'grasp', self.timeout['grasp'])
         if not r.success:
             raise PhaseFailed('grasp', f'grasp execution failed: {r.message}')
+        self.payload_estimate = None
+        if self.identify:
+            self.identify_payload(grasp.X_GB)
+
+    def identify_payload(self, X_GB):
+        """Hold the bottle still in the wrist orientations of
+        payload_id.hold_poses (joint 6 at 0, +-0.45 rad from the pose after the
+        lift) through /sim/execute_trajectory, average the /joint_states
+        efforts (the simulated torque sensors) over HOLD_SAMPLE_S after
+        HOLD_SETTLE_S of sim time in each, come back, and identify the mass and
+        COM height (payload_id.identify), as InProcessBackend.identify_payload
+        does. PhaseFailed('grasp') when a move fails, the samples do not come
+        or the estimate is degenerate."""
+        model = pinocchio_model(self.sc, fingers_m=None)
+        lo, hi = np.asarray(model.lowerPositionLimit)[:7], np.asarray(model.upperPositionLimit)[:7]
+        q_lift = self.current_q()
+        samples = []
+        self.inputs.record_joint_states(True)
+        try:
+            for q_goal in hold_poses(q_lift, lo, hi) + [q_lift]:
+                r = self._execute(mc.traj_to_msg(hold_move(self.sc, self.current_q(), q_goal)), [], False, 'grasp',
+                                  self.timeout['grasp'])
+                if not r.success:
+                    raise PhaseFailed('grasp', f'payload identification: hold move failed: {r.message}')
+                if len(samples) == 3:
+                    break                                       # back at the lift pose
+                t0 = self.inputs.sim_now() + HOLD_SETTLE_S
+                msgs = self.inputs.joint_states_between(t0, t0 + HOLD_SAMPLE_S, self.timeout['grasp'])
+                samples.append(_held_sample(msgs))
+        finally:
+            self.inputs.record_joint_states(False)
+        try:
+            est = identify(TorqueModel(model), samples, X_GB)
+        except IdentificationError as e:
+            raise PhaseFailed('grasp', f'payload identification: {e}') from None
+        self.payload_estimate = est
+        return est
 
     def plan_throw(self, p_W_target, flips, q_start, X_GB) -> RosPlan:
         p = self.sc.p_W_target if p_W_target is None else p_W_target
@@ -369,6 +442,10 @@ class RosBackend:
         if X_GB is not None:
             req.bottle_in_gripper, req.use_bottle_in_gripper = mc.X_to_pose(X_GB), True
         req.correction = mc.throw_correction_to_msg(self.correction)
+        est = self.payload_estimate
+        if est is not None:
+            req.use_bottle_estimate, req.bottle_mass_kg, req.bottle_com_z_m = True, est.mass_kg, est.com_z_B_m
+            req.plan_water = bool(self.plan_water)
         self.last_aim = aim_point(p, self.correction)
         resp = self._call('plan_throw', req, self.timeout['plan'], 'plan_throw', 'throw planning')
         if not resp.success:
@@ -438,3 +515,25 @@ class RosBackend:
             return None
         return flip_error(depths, model, X_WS, LandingScene.from_scenario(self.sc, p), self.shape,
                           rel.v_WBcm, rel.w_WB, rel.impact_angle, t_impact)
+
+
+def _held_sample(msgs) -> tuple:
+    """(arm q (7, rad), finger q (2, m), arm joint torques (7, N m)) averaged
+    over /joint_states messages of the arm held still; PhaseFailed('grasp')
+    when there are none or they carry no efforts."""
+    if not msgs:
+        raise PhaseFailed('grasp', 'payload identification: no /joint_states while the arm held still')
+    qs, qfs, taus = [], [], []
+    for m in msgs:
+        try:
+            names, q, _, eff = mc.msg_to_joint_state(m, '/joint_states')
+        except mc.JointStateError as e:
+            raise PhaseFailed('grasp', f'payload identification: {e}') from None
+        if eff is None or not all(j in names for j in ARM_JOINT_NAMES + FINGER_JOINT_NAMES):
+            raise PhaseFailed('grasp', 'payload identification: /joint_states without the arm and finger '
+                                       'joints\' efforts (torque sensors)')
+        idx = [names.index(j) for j in ARM_JOINT_NAMES]
+        qs.append(np.asarray(q)[idx])
+        taus.append(np.asarray(eff)[idx])
+        qfs.append(np.asarray(q)[[names.index(j) for j in FINGER_JOINT_NAMES]])
+    return np.mean(qs, axis=0), np.mean(qfs, axis=0), np.mean(taus, axis=0)

@@ -43,3 +43,17 @@ def cap_frame_W(p_W_cap, axis_W) -> np.ndarray:
     X[:3, :3] = np.column_stack([x, np.cross(z, x), z])
     X[:3, 3] = p_W_cap
     return X
+
+
+# Payload identification (issue 13, both backends): hold moves at this share of the joint
+# limits, then settle, then average the joint torque sensors over the sample window (s).
+HOLD_MOVE_FRACTION = 0.3
+HOLD_SETTLE_S = 0.3
+HOLD_SAMPLE_S = 0.3
+
+
+def hold_move(sc, q_from, q_goal) -> JointTrajectoryData:
+    """The slow joint move (HOLD_MOVE_FRACTION of the limits) between two
+    identification hold poses (payload_id.hold_poses), rad."""
+    return joint_move(ARM_JOINT_NAMES, np.asarray(q_from, float), np.asarray(q_goal, float), sc.velocity_limits,
+                      sc.acceleration_limits, limit_fraction=HOLD_MOVE_FRACTION)

@@ -146,3 +146,23 @@ def identify(torque_model: TorqueModel, samples, X_GB: np.ndarray) -> PayloadEst
     sig_z = float(np.sqrt(max(grad @ cov @ grad, 0.0)))
     return PayloadEstimate(m, tuple(float(v) for v in c_G), float(com_B[2]), float(np.sqrt(s2)),
                            float(np.sqrt(cov[0, 0])), sig_z, len(rows))
+
+
+def planning_scenario(scenario, mass_kg: float, com_z_m: float, plan_water: bool = False):
+    """The scenario a throw is planned with for an identified bottle: the
+    nominal one with its mass (kg) and COM height on the bottle axis (m), and,
+    with plan_water, its water sliding at the fill the mass gives (empty
+    nominal bottle + water, bottleflip_core.sloshing_water.fill_from_mass).
+    ValueError naming the value when it cannot be a bottle."""
+    import math
+    b = scenario.bottle
+    top = b.cap_z_m + b.cap_length_m / 2
+    if not (math.isfinite(mass_kg) and 0.0 < mass_kg <= 5.0):
+        raise ValueError(f'bottle_mass_kg = {mass_kg:.4g}: must be in (0, 5] kg')
+    if not (math.isfinite(com_z_m) and 0.0 < com_z_m < top):
+        raise ValueError(f'bottle_com_z_m = {com_z_m:.4g}: must be inside the bottle, (0, {top:.3f}) m')
+    bottle = {'mass_kg': round(float(mass_kg), 4), 'com_z_m': round(float(com_z_m), 5)}
+    if plan_water:
+        from bottleflip_core.sloshing_water import fill_from_mass
+        bottle['water'] = {'model': 'slosh', 'fill_fraction': round(fill_from_mass(float(mass_kg), b), 4)}
+    return scenario.with_overrides({'bottle': bottle})

@@ -27,7 +27,7 @@ from std_msgs.msg import Empty
 from rclpy.node import Node
 
 from bottleflip_planner.planner_config import load_planner_config
-from bottleflip_planner.planner_services import REFUSALS, PlannerServices, describe_throw
+from bottleflip_planner.planner_services import REFUSALS, PlannerServices, RequestError, describe_throw
 
 # Message conversions that refuse a field (their message names it).
 _BAD_FIELDS = (mc.PoseError, mc.JointStateError, mc.ThrowCorrectionError)
@@ -40,6 +40,17 @@ def _grasp_in(req):
         return mc.pose_to_X(req.bottle_in_gripper, 'bottle_in_gripper')
     if not mc.is_default_pose(req.bottle_in_gripper):
         raise mc.PoseError('bottle_in_gripper: set, but use_bottle_in_gripper is false (it would be ignored)')
+    return None
+
+
+def _bottle_in(req):
+    """(mass kg, COM height m, plan_water) of an identified bottle, or None for
+    the scenario's; estimate fields set without use_bottle_estimate are refused."""
+    if req.use_bottle_estimate:
+        return float(req.bottle_mass_kg), float(req.bottle_com_z_m), bool(req.plan_water)
+    if req.bottle_mass_kg != 0.0 or req.bottle_com_z_m != 0.0 or req.plan_water:
+        raise RequestError('bottle_mass_kg / bottle_com_z_m / plan_water: set, but use_bottle_estimate is '
+                           'false (they would be ignored)')
     return None
 
 
@@ -100,7 +111,7 @@ class PlannerNode(Node):
         def run():
             plan = self.core.plan_throw(mc.target_from_msg(req.target), req.flips,
                                         mc.joint_state_to_q(req.start), _grasp_in(req),
-                                        mc.msg_to_throw_correction(req.correction))
+                                        mc.msg_to_throw_correction(req.correction), _bottle_in(req))
             resp.release_solve_time = plan.info['release_solve_time']
             resp.swing_solve_time = plan.info['swing_solve_time']
             resp.release = mc.release_to_msg(plan.release)

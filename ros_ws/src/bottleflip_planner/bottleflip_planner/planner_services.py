@@ -20,6 +20,7 @@ from bottleflip_core.targets import TargetError, check_target
 from bottleflip_planner import envelope as envelope_mod
 from bottleflip_planner.envelope import OutsideEnvelope
 from bottleflip_planner.grasp import GraspInfeasible, GraspPlan, plan_grasp
+from bottleflip_planner.payload_id import planning_scenario
 from bottleflip_planner.planner_config import PlannerConfig
 from bottleflip_planner.release import ReleaseInfeasible, plan_release_arm
 from bottleflip_planner.swing import SwingInfeasible, SwingOptions, default_X_GB
@@ -136,14 +137,23 @@ class PlannerServices:
         self.plan_throw(self.scenario.p_W_target, 1)
         return time.perf_counter() - t0
 
-    def plan_throw(self, p_W_target, flips: int, q_start=None, X_GB=None, correction=None) -> ThrowPlan:
+    def plan_throw(self, p_W_target, flips: int, q_start=None, X_GB=None, correction=None,
+                   bottle=None) -> ThrowPlan:
         """Release + swing to p_W_target (world, m) from q_start (7, rad; None =
         default start) holding the bottle with X_GB (4x4; None = the default grasp);
-        correction: a learned ThrowCorrection (aim and release residual), None = none."""
+        correction: a learned ThrowCorrection (aim and release residual), None = none;
+        bottle: (mass kg, COM height m, plan_water) of an identified bottle
+        (payload_id.planning_scenario), None = the scenario's."""
         flips = check_flips(flips)
+        scenario = self.scenario
+        if bottle is not None:
+            try:
+                scenario = planning_scenario(self.scenario, *bottle)
+            except ValueError as e:
+                raise RequestError(f'identified bottle: {e}') from None
         p_aim, cfg = corrected_inputs(p_W_target, self.config, correction)
         check_envelope(self.scenario, self.config, p_aim, flips, physical_only=True)
-        return plan_throw(self.scenario, p_aim, flips, self._q(q_start), self._X_GB(X_GB), cfg)
+        return plan_throw(scenario, p_aim, flips, self._q(q_start), self._X_GB(X_GB), cfg)
 
     def plan_release(self, p_W_target, flips: int):
         """Stage 1 of plan_throw alone: the arm-aware release state (ReleaseState,

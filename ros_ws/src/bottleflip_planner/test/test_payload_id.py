@@ -73,3 +73,19 @@ def test_hold_poses_tilt_the_wrist_within_the_limits():
     poses = hold_poses(np.r_[Q_LIFT[:5], 1.8, Q_LIFT[6]], lo, hi)
     assert [round(p[5], 3) for p in poses] == [1.8, 1.35, 1.35]   # +0.45 passes the limit: mirrored
     assert all(np.array_equal(p[[0, 1, 2, 3, 4, 6]], Q_LIFT[[0, 1, 2, 3, 4, 6]]) for p in poses)
+
+
+def test_planning_scenario_takes_the_estimate_and_refuses_what_is_no_bottle():
+    import pytest as _pytest
+    from bottleflip_core.scenario import load_scenario
+    from bottleflip_planner.payload_id import planning_scenario
+    sc = load_scenario()
+    est = planning_scenario(sc, 0.523, 0.0312)
+    assert est.bottle.mass_kg == 0.523 and est.bottle.com_z_m == 0.0312
+    assert est.bottle.water.model == sc.bottle.water.model            # rigid unless asked
+    wet = planning_scenario(sc, 0.523, 0.0312, plan_water=True)
+    assert wet.bottle.water.model == 'slosh' and 0.0 < wet.bottle.water.fill_fraction <= 1.0
+    for mass, com, field in ((0.0, 0.03, 'bottle_mass_kg'), (float('nan'), 0.03, 'bottle_mass_kg'),
+                             (0.5, -0.01, 'bottle_com_z_m'), (0.5, 0.5, 'bottle_com_z_m')):
+        with _pytest.raises(ValueError, match=field):
+            planning_scenario(sc, mass, com)
