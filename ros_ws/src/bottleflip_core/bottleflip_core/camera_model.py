@@ -63,15 +63,19 @@ class CameraModel:
                          [0.0, 0.0, 1.0]])
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> 'CameraModel':
-        """Camera model from the scenario's `camera` section (noise from
-        camera.depth_noise)."""
-        c = scenario.camera
+    def from_spec(cls, c) -> 'CameraModel':
+        """Camera model from a scenario camera section (`camera` or
+        `scene_camera`: intrinsics, clipping, depth_noise)."""
         n = c.depth_noise
         return cls(width=c.width, height=c.height, fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy,
                    near_m=c.near_m, far_m=c.far_m, noise_enabled=n.enabled,
                    sigma_base_m=n.sigma_base_m, sigma_quad_per_m=n.sigma_quad_per_m,
                    dropout_fraction=n.dropout_fraction)
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> 'CameraModel':
+        """Camera model from the scenario's wrist `camera` section."""
+        return cls.from_spec(scenario.camera)
 
     @classmethod
     def from_K(cls, K: np.ndarray, width: int, height: int, near_m: float = 0.05,

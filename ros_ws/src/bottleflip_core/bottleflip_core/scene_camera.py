@@ -55,12 +55,7 @@ def scene_camera_pose(scenario: Scenario, p_W_target: np.ndarray | None = None) 
 
 def scene_camera_model(scenario: Scenario) -> CameraModel:
     """CameraModel (intrinsics, clipping, depth noise) of the scene camera."""
-    c = scenario.scene_camera
-    n = c.depth_noise
-    return CameraModel(width=c.width, height=c.height, fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy,
-                       near_m=c.near_m, far_m=c.far_m, noise_enabled=n.enabled,
-                       sigma_base_m=n.sigma_base_m, sigma_quad_per_m=n.sigma_quad_per_m,
-                       dropout_fraction=n.dropout_fraction)
+    return CameraModel.from_spec(scenario.scene_camera)
 
 
 __all__ = ['SCENE_CAMERA_FRAME', 'look_at', 'scene_camera_pose', 'scene_camera_model']

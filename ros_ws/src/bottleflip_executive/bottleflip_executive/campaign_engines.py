@@ -362,7 +362,6 @@ def run_pool_by_world(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: i
                       on_record: OnRecord | None = None) -> list:
     """Like run_pool, but the throws of one world run in order on one worker
     (learning: each throw is planned with what the earlier ones taught)."""
-    import multiprocessing as mp
     groups: dict = {}
     for t in tasks:
         groups.setdefault(t.world_seed, []).append(t)
@@ -375,10 +374,18 @@ def run_pool_by_world(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: i
                 if on_record:
                     on_record(rec)
         return sorted(records, key=lambda r: r['index'])
+    return _in_pool(workers, _world_task, jobs, on_record, records)
+
+
+def _in_pool(workers: int, fn, jobs: list, on_record, records: list, single: bool = False) -> list:
+    """Run fn over jobs in a 'spawn' pool of `workers`; each answer is a list of
+    records (one record when `single`), appended to `records` and passed to
+    on_record as it comes; Ctrl-C keeps the finished throws. Sorted by index."""
+    import multiprocessing as mp
     pool = mp.get_context('spawn').Pool(workers)
     try:
-        for recs in pool.imap_unordered(_world_task, jobs):
-            for rec in recs:
+        for out in pool.imap_unordered(fn, jobs):
+            for rec in ([out] if single else out):
                 records.append(rec)
                 if on_record:
                     on_record(rec)
@@ -397,25 +404,10 @@ def run_pool(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: int,
     """A 'spawn' process pool of `workers` on this machine; Ctrl-C keeps the
     finished throws. (A pool worker that dies hangs multiprocessing's pool:
     that is what the Dask engine is for.)"""
-    import multiprocessing as mp
     tasks = list(tasks)
     if workers <= 1:
         return run_serial(tasks, setup, on_record)
-    records = []
-    pool = mp.get_context('spawn').Pool(workers)
-    try:
-        for rec in pool.imap_unordered(_pool_task, [(t, setup) for t in tasks]):
-            records.append(rec)
-            if on_record:
-                on_record(rec)
-        pool.close()
-    except KeyboardInterrupt:
-        import sys
-        sys.stderr.write(f'\ninterrupted: keeping the {len(records)} finished throws\n')
-        pool.terminate()
-    finally:
-        pool.join()
-    return sorted(records, key=lambda r: r['index'])
+    return _in_pool(workers, _pool_task, [(t, setup) for t in tasks], on_record, [], single=True)
 
 
 def local_cluster(workers: int, **kwargs):

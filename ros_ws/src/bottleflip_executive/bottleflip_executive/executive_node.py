@@ -63,7 +63,7 @@ from bottleflip_executive.dependency_watch import DependencyWatch
 
 from bottleflip_planner.planner_config import default_planner_config
 from bottleflip_executive.ros_backend import RosBackend, RosInputs, call_and_wait
-from bottleflip_executive.throw_learning import ThrowLearner
+from bottleflip_executive.throw_learning import LearningSession
 from bottleflip_executive.throw_sequence import PhaseFailed, SequenceOptions, ThrowRequest, run_throw
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -138,9 +138,8 @@ class ExecutiveNode(Node):
             self.create_subscription(typ, topic, lambda m, k=kind: self.inputs.on_scene(k, m), LATCHED,
                                      callback_group=cb)
         self.learn = bool(self.get_parameter('learn').value)
-        self.learning_file = str(self.get_parameter('learning_state_file').value)
         try:
-            self.learner = ThrowLearner.load(self.learning_file) if self.learning_file else ThrowLearner()
+            self.learning = LearningSession(str(self.get_parameter('learning_state_file').value))
         except ValueError as e:
             raise SystemExit(f'bottleflip_executive: learning_state_file: {e}') from None
         self.pub_correction = self.create_publisher(ThrowCorrection, 'executive/throw_correction', LATCHED)
@@ -152,43 +151,30 @@ class ExecutiveNode(Node):
         self.get_logger().info('executive ready: call /throw (bottleflip_interfaces/srv/Throw)')
 
     def _publish_correction(self):
-        self.pub_correction.publish(mc.throw_correction_to_msg(self.learner.correction))
+        self.pub_correction.publish(mc.throw_correction_to_msg(self.learning.correction))
 
     def on_reset_learning(self, req, resp):
         if not self.throw_lock.acquire(blocking=False):
             resp.success, resp.message = False, 'busy: a throw is running; reset the learning when it has ended'
             return resp
         try:
-            self.learner.reset()
-            if self.learning_file:
-                self.learner.save(self.learning_file)
+            resp.message = self.learning.reset()
             self._publish_correction()
         finally:
             self.throw_lock.release()
         resp.success = True
-        resp.message = 'throw correction reset to zero' + (f' ({self.learning_file})' if self.learning_file else '')
         self.get_logger().info(resp.message)
         return resp
 
     def _learn_from(self, backend, target, rep):
-        """After a throw that released the bottle: the scene camera's view of
-        the landing updates the correction (never the simulator's truth)."""
-        if not self.learn or rep is None or rep.outcome is None or rep.release_planned is None:
+        """After a throw: the scene camera's views update the correction (throw_learning.LearningSession)."""
+        if not self.learn:
             return
-        log = self.get_logger()
         p_target = self.scenario.p_W_target if target is None else target
-        p_aim = backend.last_aim if backend.last_aim is not None else p_target
-        impact = backend.observe_impact(p_target)
-        try:
-            landed = backend.observe_landing(p_target)
-        except PhaseFailed as e:
-            log.warn(f'learning: no view of the landing: {e.reason}')
-            landed = None
-        upd = self.learner.update(landed, p_target, p_aim, None if impact is None else impact['error_rad'])
-        if self.learning_file:
-            self.learner.save(self.learning_file)
-        self._publish_correction()
-        log.info(f'learning: saw {landed.message}; aim {upd["aim"]}; flip {upd["flip"]}')
+        text = self.learning.learn_from(backend, p_target, rep, on_no_view=self.get_logger().warn)
+        if text is not None:
+            self._publish_correction()
+            self.get_logger().info(text)
 
     def _on_liveliness(self, dep, info):
         change = self.watch.on_liveliness(dep, info.alive_count, info.not_alive_count, info.not_alive_count_change)
@@ -231,7 +217,7 @@ class ExecutiveNode(Node):
                              on_target=lambda p_W: self.pub_target.publish(mc.position_to_pose_stamped(p_W)),
                              on_plan=lambda traj, rel: (self.pub_swing.publish(traj), self.pub_release.publish(rel)))
         if self.learn:
-            backend.correction = self.learner.correction
+            backend.correction = self.learning.correction
             backend.capture_impact = True     # the sim renders the scene camera just before the impact
         backend.identify = bool(p('identify_payload').value)
         backend.plan_water = backend.identify and bool(p('plan_water').value)
@@ -273,9 +259,7 @@ class ExecutiveNode(Node):
         est = backend.payload_estimate
         if est is not None:
             resp.payload_identified, resp.payload_mass_kg, resp.payload_com_z_m = True, est.mass_kg, est.com_z_B_m
-            self.get_logger().info(f'payload identified from the joint torques: mass {est.mass_kg:.4f} kg '
-                                   f'(+-{est.sigma_mass_kg * 1e3:.1f} g), COM height {est.com_z_B_m * 1e3:.1f} mm '
-                                   f'(+-{est.sigma_com_z_m * 1e3:.1f} mm), {est.n_samples} poses; the throw was '
+            self.get_logger().info(f'payload identified from the joint torques: {est.describe()}; the throw was '
                                    f'planned with it' + (' and its water sliding' if backend.plan_water else ''))
         if rep.outcome is not None and not req.record_dir:   # (recorded throws published it before the bag closed)
             self.pub_outcome.publish(rep.outcome)

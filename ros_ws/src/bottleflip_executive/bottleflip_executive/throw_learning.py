@@ -71,6 +71,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from bottleflip_core.throw_correction import ThrowCorrection, aim_point, throw_frame_W
+from bottleflip_executive.throw_sequence import PhaseFailed
 
 STATE_VERSION = 1
 
@@ -275,5 +276,49 @@ class ThrowLearner:
         return rec
 
 
-__all__ = ['ThrowCorrection', 'LearningParams', 'ThrowLearner', 'aim_point', 'flip_error_sign', 'fell_off',
+
+class LearningSession:
+    """The executive's learner between throws: a ThrowLearner kept in
+    `state_file` (JSON; '' = not persisted, loaded at construction: ValueError
+    on a bad file), reset on request, updated after each ROS throw from the
+    backend's scene-camera views (RosBackend.observe_impact / observe_landing)."""
+
+    def __init__(self, state_file: str = ''):
+        self.state_file = state_file
+        self.learner = ThrowLearner.load(state_file) if state_file else ThrowLearner()
+
+    @property
+    def correction(self) -> ThrowCorrection:
+        return self.learner.correction
+
+    def _save(self) -> None:
+        if self.state_file:
+            self.learner.save(self.state_file)
+
+    def reset(self) -> str:
+        """Back to zero (saved); returns what to tell the caller."""
+        self.learner.reset()
+        self._save()
+        return 'throw correction reset to zero' + (f' ({self.state_file})' if self.state_file else '')
+
+    def learn_from(self, backend, p_W_target, report, on_no_view=lambda text: None) -> str | None:
+        """After a throw that released the bottle (report: ThrowReport with an
+        outcome and a planned release): update from the scene camera's views
+        of the flight's end and of the landing, never the simulator's truth;
+        returns the log line (None when nothing was learned from)."""
+        if report is None or report.outcome is None or report.release_planned is None:
+            return None
+        p_aim = backend.last_aim if backend.last_aim is not None else p_W_target
+        impact = backend.observe_impact(p_W_target)
+        try:
+            landed = backend.observe_landing(p_W_target)
+        except PhaseFailed as e:
+            on_no_view(f'learning: no view of the landing: {e.reason}')
+            landed = None
+        upd = self.learner.update(landed, p_W_target, p_aim, None if impact is None else impact['error_rad'])
+        self._save()
+        seen = 'no landing' if landed is None else landed.message
+        return f'learning: saw {seen}; aim {upd["aim"]}; flip {upd["flip"]}'
+
+__all__ = ['LearningSession', 'ThrowCorrection', 'LearningParams', 'ThrowLearner', 'aim_point', 'flip_error_sign', 'fell_off',
            'throw_frame_W']

@@ -49,6 +49,11 @@ class PayloadEstimate:
     sigma_com_z_m: float
     n_samples: int
 
+    def describe(self) -> str:
+        """One line for logs: the estimate and its 1-sigma."""
+        return (f'mass {self.mass_kg:.4f} kg (+-{self.sigma_mass_kg * 1e3:.1f} g), COM height '
+                f'{self.com_z_B_m * 1e3:.1f} mm (+-{self.sigma_com_z_m * 1e3:.1f} mm), {self.n_samples} poses')
+
     def to_dict(self) -> dict:
         return {'mass_kg': self.mass_kg, 'p_G_com': list(self.p_G_com), 'com_z_B_m': self.com_z_B_m,
                 'residual_nm': self.residual_nm, 'sigma_mass_kg': self.sigma_mass_kg,

@@ -23,19 +23,9 @@ nearer to. What it leaves out: the lateral (pendulum) mode, and the water's
 own rotational inertia (a point mass: the liquid does not spin with the
 bottle).
 
-Mass split (`split_mass`): the scenario's bottle mass_kg, com_z_m and
-inertia_com_kg_m2 are the whole bottle's with the water settled, as in the
-rigid model; the water mass is density x body-cylinder volume x fill
-fraction, a column of height h = fill x body length from the base. Spin
-about the COM pushes water above the COM (z_B > com_z_m) up and water below
-it down, against the base: only the part of the column above the COM can
-move (the part below stays pressed to the base and counts with the shell).
-That part, m_w (h - com_z) / h with its COM at (com_z + h) / 2, is the
-sliding mass; the shell gets the rest, so that total mass, rest COM and rest
-inertia equal the rigid model's. (At rest inverted, a real bottle's water
-would all run to the cap; here only the sliding part does: an inverted bottle
-at rest happens only after a fall.) A column that ends below the COM has
-nothing to slide: the bottle is rigid.
+Mass split: see bottleflip_core/sloshing_water.py (`split_mass`). Here, at
+rest inverted, a real bottle's water would all run to the cap; only the
+sliding part does (an inverted bottle at rest happens only after a fall).
 """
 from __future__ import annotations
 
