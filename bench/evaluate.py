@@ -72,7 +72,8 @@ def run_inprocess(args, tasks):
                                planner_config_path=args.planner_config, viewer_port=args.viewer,
                                randomize=args.randomize_spec, identify_payload=args.identify_payload,
                                learn=args.learn, learn_state_dir=os.path.join(args.out, 'learning_state'),
-                               plan_water=args.plan_water)
+                               plan_water=args.plan_water, save_plans=args.save_plans or '',
+                               plan_dir=os.path.join(args.out, 'plans') if args.save_plans else '')
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
@@ -209,6 +210,9 @@ def main(argv=None):
                          'mass com inertia fill pad_friction platform_friction restitution '
                          'release_latency joint_friction actuation_delay camera_mount')
     ap.add_argument('--out', default=os.path.join(ROOT, 'results', time.strftime('campaign-%Y%m%d-%H%M%S')))
+    ap.add_argument('--save-plans', choices=['failed', 'all'], default=None,
+                    help='pickle each failed (or every) throw plan to OUT/plans/throw_NNNN.pkl, so that '
+                         'bench/release_contacts.py replays exactly that swing')
     ap.add_argument('--report', action='store_true', help='build report.md and plots from the records')
     args = ap.parse_args(argv)
     if args.n < 1:

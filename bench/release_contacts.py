@@ -12,7 +12,8 @@ observed (contact queries after each physics step), never changed.
 
 Columns: t after the open command (ms); cap_G: the cap centre (bottle z_B =
 cap_z) in the TCP frame G (mm; x_G is the closing direction, z_G out of the
-fingertips); axis_G: the bottle's z_B in G; fingers: each finger's pad
+fingertips); v_rel_G, w_rel_G: the cap point's velocity (m/s) and the bottle's
+angular velocity (rad/s) relative to the gripper, in G; axis_G: the bottle's z_B in G; fingers: each finger's pad
 distance from the centre line (mm); then each robot link the bottle touches,
 its contact point in G (mm) and normal force (N). A clean release: the cap
 moves out along +z_G within ~40 ms and the contacts end within ~5 ms.
@@ -37,6 +38,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('records')
     ap.add_argument('index', type=int, nargs='+')
+    ap.add_argument('--replan', action='store_true', help='plan again even when the campaign saved the plan')
     ap.add_argument('--ms', type=float, default=80.0, help='how long after the open command to print')
     args = ap.parse_args()
     recs = {}
@@ -67,9 +69,20 @@ def main() -> None:
     scene_mod.Scene.bottle_contacts = bottle_contacts
     om.ThrowMonitor.release, om.ThrowMonitor.update = on_release, on_update
     setup = ce.make_setup()
+    from bottleflip_executive import inprocess_backend as ib
+    plan_throw = ib.plan_throw
     for i in args.index:
         r = recs[i]
         state['t0'] = None
+        saved = ce.plan_path(os.path.join(os.path.dirname(args.records), 'plans'), i)
+        if os.path.exists(saved) and not args.replan:
+            plan = ce.load_plan(saved)
+            if ce.plan_digest(plan) != r.get('plan_digest'):
+                raise SystemExit(f'{saved}: plan digest {ce.plan_digest(plan)} is not the record\'s {r.get("plan_digest")}')
+            print(f'(executing the saved plan {saved}, digest {r.get("plan_digest")})')
+            ib.plan_throw = lambda *a, _plan=plan, **k: _plan
+        else:
+            ib.plan_throw = plan_throw
         print(f'== throw {i}: target {np.round(r["target"], 3).tolist()}, campaign outcome '
               f'{r["failure_reason"] or "success"}')
         out = ce.run_throw_task(ce.ThrowTask(i, seed0 * 100003 + i, tuple(r['target'])), setup)
@@ -78,11 +91,16 @@ def main() -> None:
 
 
 def _print_step(sc, t: float) -> None:
-    ls = p.getLinkState(sc.robot, sc.tcp_link, computeForwardKinematics=True, physicsClientId=sc.client)
+    ls = p.getLinkState(sc.robot, sc.tcp_link, computeLinkVelocity=True, computeForwardKinematics=True,
+                        physicsClientId=sc.client)
     p_G, R_G = np.array(ls[4]), np.array(p.getMatrixFromQuaternion(ls[5])).reshape(3, 3)
     pb, qb = p.getBasePositionAndOrientation(sc.bottle, physicsClientId=sc.client)
     R_B = np.array(p.getMatrixFromQuaternion(qb)).reshape(3, 3)
     cap = np.array(pb) + R_B @ [0.0, 0.0, sc.sc.bottle.cap_z_m]
+    vb, wb = (np.array(x) for x in p.getBaseVelocity(sc.bottle, physicsClientId=sc.client))
+    v_cap = vb + np.cross(wb, cap - np.array(pb))          # the cap point's velocity (W)
+    v_tcp, w_tcp = np.array(ls[6]), np.array(ls[7])
+    v_rel_G = R_G.T @ (v_cap - v_tcp - np.cross(w_tcp, cap - p_G))   # as seen from the gripper
     fingers = [p.getJointState(sc.robot, j, physicsClientId=sc.client)[0] for j in sorted(sc.finger_link_ids)]
     names = {v: k for k, v in sc.link_index.items()}
     touch = []
@@ -90,6 +108,7 @@ def _print_step(sc, t: float) -> None:
         where = R_G.T @ (np.array(cp[5]) - p_G)
         touch.append(f'{names.get(cp[4], cp[4])} {np.round(where * 1e3, 1).tolist()} {cp[9]:.1f} N')
     print(f'{t * 1e3:5.1f} ms  cap_G {np.round(R_G.T @ (cap - p_G) * 1e3, 1).tolist()}  '
+          f'v_rel_G {np.round(v_rel_G, 3).tolist()}  w_rel_G {np.round(R_G.T @ (wb - w_tcp), 2).tolist()}  '
           f'axis_G {np.round(R_G.T @ R_B[:, 2], 3).tolist()}  fingers {np.round(np.array(fingers) * 1e3, 1).tolist()}  '
           + ('; '.join(touch) if touch else 'free'))
 

@@ -296,6 +296,7 @@ class GripperSpec(_Section):
     pad_friction: float                # Coulomb coefficient, pad on cap
     pad_spinning_friction: float       # PyBullet torsional coefficient, m
     pad_friction_anchor: bool          # PyBullet friction anchors on the pads
+    pad_contact_reset: bool            # drop the pads' cached contacts when they open (bottleflip_sim/world.py)
     mass_kg: float                     # gripper with camera
     release_latency_s: float           # open command -> bottle free of the pads, s
 
@@ -483,6 +484,7 @@ class SimSpec(_Section):
     bottle_pose_rate_hz: float
     rate: float                        # real-time factor: 1 real time, 0 as fast as possible
     gravity_m_s2: float
+    solver_iterations: int             # PyBullet's constraint solver iterations per step
     settle_speed_m_s: float            # bottle at rest below this speed ...
     settle_omega_rad_s: float          # ... and this angular speed
     max_flight_time_s: float
@@ -495,6 +497,8 @@ class SimSpec(_Section):
 
     def _check(self) -> None:
         self._positive('physics_rate_hz')
+        if not (isinstance(self.solver_iterations, int) and 1 <= self.solver_iterations <= 10000):
+            raise ScenarioError.at('solver_iterations', f'must be an integer in [1, 10000], got {self.solver_iterations!r}')
         for name in ('actuation_delay_s', 'gripper_open_delay_s', 'torque_sensor_noise_nm'):
             if getattr(self, name) < 0:
                 raise ScenarioError.at(name, f'must be >= 0, got {getattr(self, name)!r}')

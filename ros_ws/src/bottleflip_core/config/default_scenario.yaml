@@ -34,6 +34,11 @@ gripper:                    # WSG 50 with rubber finger pads
   # in the grasp: release pitch-rate scatter 0.167 rad/s without, 0.069 with
   # (bench/results/grasp_anchor_{off,on}.json, 40 throws each).
   pad_friction_anchor: true
+  # PyBullet never refreshes the normal of an anchored contact that sticks; in a
+  # swing the gripper turns under it, and when the pads open, such stale points
+  # hooked the cap and carried it for 70-500 ms (late separation). true: the
+  # pads' cached contacts are dropped when they start to open (sim/world.py).
+  pad_contact_reset: true
   mass_kg: 1.2
   # Open command -> bottle free of the pads, measured in the simulator (bench/bench_sim.py).
   # The executive sends the release open this much before the planned release instant.
@@ -159,6 +164,8 @@ sim:
   # Real-time factor: 1.0 = real time, k = k times real time, 0 = as fast as possible.
   rate: 0.0
   gravity_m_s2: 9.81
+  # PyBullet's constraint-solver iterations per physics step (its default is 50).
+  solver_iterations: 50
   settle_speed_m_s: 0.01     # bottle at rest below this speed ...
   settle_omega_rad_s: 0.1    # ... and this angular speed
   max_flight_time_s: 3.0

@@ -84,6 +84,12 @@ class WorkerSetup:
     # world changes), its state saved under learn_state_dir after every throw.
     learn: bool = False
     learn_state_dir: str = ''
+    # Debugging: each throw's plan pickled to plan_dir/throw_NNNN.pkl ('failed':
+    # throws that did not succeed, 'all': every one) so that bench/release_contacts.py
+    # can replay exactly the commanded swing (the swing NLP's CPU-time cap makes a
+    # re-plan on a loaded machine differ).
+    plan_dir: str = ''
+    save_plans: str = ''
 
     def key(self) -> str:
         return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides, self.identify_payload,
@@ -102,7 +108,7 @@ def _read_mapping(path: str, error) -> dict:
 def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', nice: int = 0,
                planner_config_path: str = '', viewer_port: int = 0, randomize: dict | None = None,
                identify_payload: bool = False, plan_water: bool = False, learn: bool = False,
-               learn_state_dir: str = '') -> WorkerSetup:
+               learn_state_dir: str = '', plan_dir: str = '', save_plans: str = '') -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -115,13 +121,18 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
     if planner_config_path:
         load_planner_config(planner_config_path)
         planner = _read_mapping(planner_config_path, PlannerConfigError)
+    if save_plans not in ('', 'failed', 'all'):
+        raise ValueError(f"save_plans must be '', 'failed' or 'all', got {save_plans!r}")
+    if save_plans and not plan_dir:
+        raise ValueError('save_plans needs a plan_dir')
     if randomize:
         from bottleflip_sim.world_randomizer import RandomizeSpec
         randomize = RandomizeSpec.from_dict(randomize).to_dict()     # checked here, before any worker starts
     setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
                         planner_overrides=planner, viewer_port=int(viewer_port), randomize=randomize or {},
                         identify_payload=bool(identify_payload), plan_water=bool(plan_water),
-                        learn=bool(learn), learn_state_dir=learn_state_dir)
+                        learn=bool(learn), learn_state_dir=learn_state_dir, plan_dir=plan_dir,
+                        save_plans=save_plans)
     load_setup_scenario(setup)
     return setup
 
@@ -305,6 +316,8 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
     plan = backend.last.get('throw_plan')
     if plan is not None:
         rec['plan_digest'] = plan_digest(plan)
+        if setup.save_plans == 'all' or (setup.save_plans == 'failed' and not rec.get('success')):
+            rec['plan_file'] = save_plan(plan, plan_path(setup.plan_dir, task.index))
     rec['worker'] = {'host': socket.gethostname(), 'pid': os.getpid()}
     return rec
 
@@ -319,6 +332,28 @@ def plan_digest(plan) -> str:
     for a in (plan.swing.traj.t, plan.swing.traj.q, [plan.swing.t_release]):
         h.update(np.ascontiguousarray(np.asarray(a, float)).tobytes())
     return h.hexdigest()[:16]
+
+
+def plan_path(plan_dir: str, index: int) -> str:
+    return os.path.join(plan_dir, f'throw_{index:04d}.pkl')
+
+
+def save_plan(plan, path: str) -> str:
+    """Pickle a ThrowPlan (release state, swing trajectory, release instant,
+    diagnostics) to path, for an exact replay (load_plan); returns path."""
+    import pickle
+    os.makedirs(os.path.dirname(path) or '.', exist_ok=True)
+    with open(path, 'wb') as f:
+        pickle.dump(plan, f, protocol=pickle.HIGHEST_PROTOCOL)
+    return path
+
+
+def load_plan(path: str):
+    """The ThrowPlan save_plan wrote (a local debugging file: pickle, so
+    only files this project wrote)."""
+    import pickle
+    with open(path, 'rb') as f:
+        return pickle.load(f)
 
 
 def lost_throw_record(task: ThrowTask, profile: str, phase: str, reason: str, message: str,

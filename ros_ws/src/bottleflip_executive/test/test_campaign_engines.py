@@ -49,3 +49,23 @@ def test_lost_throw_record_is_a_campaign_record():
     s = campaign.summarize([ok, rec])
     assert s['throws'] == 2 and s['successes'] == 1 and s['failure_reasons'] == {'worker died': 1}
     assert engines.throw_key(task, 1) != engines.throw_key(task, 0)
+
+
+def test_saved_plan_round_trips_with_its_digest(tmp_path):
+    """evaluate.py --save-plans: the pickled plan is the one the record's digest names."""
+    import numpy as np
+    from bottleflip_core.trajectory import JointTrajectoryData
+    from bottleflip_core.scenario import ARM_JOINT_NAMES
+    from types import SimpleNamespace
+    q = np.linspace(0, 1, 14).reshape(2, 7)
+    plan = SimpleNamespace(swing=SimpleNamespace(traj=JointTrajectoryData(ARM_JOINT_NAMES, [0.0, 0.5], q),
+                                                 t_release=0.25), release=None)
+    path = engines.save_plan(plan, engines.plan_path(str(tmp_path / 'plans'), 7))
+    assert path.endswith('plans/throw_0007.pkl')
+    back = engines.load_plan(path)
+    assert engines.plan_digest(back) == engines.plan_digest(plan)
+    assert np.array_equal(back.swing.traj.q, q)
+    with pytest.raises(ValueError, match='save_plans'):
+        engines.make_setup(save_plans='some')
+    with pytest.raises(ValueError, match='plan_dir'):
+        engines.make_setup(save_plans='all')

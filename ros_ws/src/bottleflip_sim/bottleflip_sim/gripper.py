@@ -52,6 +52,9 @@ class Gripper:
         # set by World): the fingers start to open this many steps after open().
         self.open_delay_steps = 0
         self._pending_steps = -1
+        # Set by _apply when an open command reaches the fingers (after its dead
+        # time); World.update_grip takes it to reset the pad contacts.
+        self.open_started = False
         self._coupling = p.createConstraint(
             robot, self.fingers[0], robot, self.fingers[1], jointType=p.JOINT_GEAR,
             jointAxis=[1, 0, 0], parentFramePosition=[0, 0, 0], childFramePosition=[0, 0, 0],
@@ -92,6 +95,7 @@ class Gripper:
 
     def _apply(self) -> None:
         target = self.command.width_m / 2.0
+        self.open_started = self.command.mode == 'open'
         for j in self.fingers:  # finite speed: the motor's velocity bound
             p.setJointMotorControl2(self.robot, j, p.POSITION_CONTROL, targetPosition=target,
                                     force=self.command.force_n, maxVelocity=self.finger_speed_m_s,

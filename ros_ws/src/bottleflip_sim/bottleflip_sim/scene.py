@@ -43,6 +43,11 @@ def _inv(X: np.ndarray) -> np.ndarray:
     return Xi
 
 
+
+# A bottle-robot contact point whose surfaces are farther apart than this (m)
+# is not a touch (bottle_contacts).
+ROBOT_TOUCH_DISTANCE_M = 1e-4
+
 class Scene:
     """PyBullet scene of one scenario (headless p.DIRECT unless gui).
 
@@ -65,6 +70,7 @@ class Scene:
         self.dt = 1.0 / float(sim.physics_rate_hz)
         p.resetSimulation(physicsClientId=self.client)
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt, deterministicOverlappingPairs=1,
+                                    numSolverIterations=int(sim.solver_iterations),
                                     physicsClientId=self.client)
         self.g_W = np.array([0.0, 0.0, -float(sim.gravity_m_s2)])
         p.setGravity(*self.g_W.tolist(), physicsClientId=self.client)
@@ -285,11 +291,16 @@ class Scene:
     def bottle_contacts(self) -> set:
         """What the bottle touches now: subset of {'robot', 'finger', 'arm',
         'target', 'start', 'floor'} ('robot' = any robot link, 'finger' = a
-        finger link, 'arm' = any other robot link)."""
+        finger link, 'arm' = any other robot link). A robot contact point counts
+        when its surfaces are within ROBOT_TOUCH_DISTANCE_M (PyBullet also lists
+        points up to its contact threshold apart, such as the pads 0.2 mm off the
+        cap 1 ms after they start to open)."""
         out = set()
         for cp in p.getContactPoints(bodyA=self.bottle, physicsClientId=self.client):
             other, link = cp[2], cp[4]
             if other == self.robot:
+                if cp[8] > ROBOT_TOUCH_DISTANCE_M:
+                    continue        # a cached point of pads that have opened, not a touch
                 out.add('robot')
                 out.add('finger' if link in self.finger_link_ids else 'arm')
             elif other == self.target_platform:

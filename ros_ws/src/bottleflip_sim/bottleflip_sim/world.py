@@ -56,6 +56,8 @@ class World(Scene):
         # bottle data, as on a real robot): the nominal model when the world
         # itself differs from it (world_randomizer), else the world's bottle.
         self.model_sc = model_scenario if model_scenario is not None else self.sc
+        self._pad_filter_step = False     # _pad_contacts_on_open
+        self._pad_anchors = bool(self.sc.gripper.pad_friction_anchor)
         sim = self.sc.sim
         self.joint_friction = np.asarray(sim.joint_friction_nm, float)
         self.actuation_delay_steps = int(round(float(sim.actuation_delay_s) / self.dt))
@@ -76,6 +78,7 @@ class World(Scene):
         """Scene.reset (robot home, gripper open, bottle on the start
         platform, target moved; WorldError on bad input), and forget the last
         throw's outcome."""
+        self._pad_filter_step = False     # a new bottle body: no filtered pair left
         info = super().reset(bottle_pose=bottle_pose, randomize=randomize, target_xyz=target_xyz, seed=seed)
         self._last_outcome = None
         # The scene camera's noise has its own generator, so rendering it
@@ -193,6 +196,45 @@ class World(Scene):
             self.X_GB_grasp = None
             self.holding = False
             self.controller.clear_payload()
+        self._pad_contacts_on_open()
+
+    def _pad_contacts_on_open(self) -> None:
+        """The pads' contact cache when the fingers start to open.
+
+        PyBullet keeps a friction-anchored contact point (gripper.pad_friction_anchor)
+        for as long as its friction stays inside the Coulomb cone, and never
+        refreshes its normal, which is stored in the world frame: in a swing the
+        gripper turns while the point sticks, so when the pads open, points
+        with a normal tilted up to 60 deg from the pad normal (measured in
+        throw 1 of `evaluate.py --seed 601 --distance 1.5 3.0 --azimuth -90 90
+        --height -0.3 0`) remain at zero force, and the bottle leaving the
+        fingers along z_G moves *into* such a normal: the solver pushes back
+        (44 N), the cap sticks to a pad and is carried for 70-500 ms (late
+        separation, docs/ARCHITECTURE.md). Real pads that open have no contact
+        left: so the bottle-finger pairs are dropped for the one physics step
+        after the fingers start to move (which empties Bullet's cached points;
+        the pads are then 0.2 mm off the cap), and the fingers make new,
+        unanchored contacts until the next close command."""
+        fingers = sorted(self.finger_link_ids)
+        if self._pad_filter_step:
+            self._pad_filter_step = False
+            for link in fingers:
+                p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 1, physicsClientId=self.client)
+        if self.gripper.open_started:
+            self.gripper.open_started = False
+            if self.bottle is not None and self.sc.gripper.pad_contact_reset:
+                for link in fingers:
+                    p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 0, physicsClientId=self.client)
+                self._pad_filter_step = True
+            if self.sc.gripper.pad_contact_reset:
+                self._set_pad_anchors(False)
+        elif self.gripper.command.mode == 'close' and not self._pad_anchors:
+            self._set_pad_anchors(bool(self.sc.gripper.pad_friction_anchor))
+
+    def _set_pad_anchors(self, on: bool) -> None:
+        self._pad_anchors = on
+        for link in self.finger_link_ids:
+            p.changeDynamics(self.robot, link, frictionAnchor=int(on), physicsClientId=self.client)
 
     # ---- execution ---------------------------------------------------------------------------
     def validate_trajectory(self, traj: JointTrajectoryData) -> JointTrajectoryData:

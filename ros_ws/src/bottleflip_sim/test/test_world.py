@@ -307,3 +307,23 @@ def test_gripper_event_checks_its_fields_on_construction():
     e = GripperEvent(1, 'close', force_n=np.float64(20))
     assert (e.time_from_start_s, e.width_m, e.force_n, e.is_release) == (1.0, 0.0, 20.0, False)
     assert all(type(v) is float for v in (e.time_from_start_s, e.width_m, e.force_n))
+
+
+def test_opening_pads_drop_their_contacts_and_anchors(world):
+    """gripper.pad_contact_reset: 2 ms after the fingers start to open nothing of
+    the robot touches the cap (pads 0.4 mm off it; PyBullet's cached, possibly
+    stale, anchored points are gone), the pads are unanchored until the next
+    close, and the bottle-finger pairs collide again (the filter lasts one step)."""
+    world.reset()
+    grasp_and_lift(world, hold_s=0.1)
+    assert 'finger' in world.bottle_contacts() and world._pad_anchors
+    world.gripper.open()
+    world.step(2)
+    assert 'robot' not in world.bottle_contacts()
+    assert not world._pad_anchors and not world._pad_filter_step
+    world.gripper.close()
+    world.step(1)
+    assert world._pad_anchors
+    world.step(60)                         # the fingers close again on the (slightly fallen) cap ...
+    assert 'finger' in world.bottle_contacts()
+    assert world.gripper.width() > 0.018   # ... and stop on it: the pairs collide again (cap 20 mm)

@@ -1,0 +1,52 @@
+"""The bottle leaves the opening pads when they open (issue 12, item 4).
+
+A whole in-process throw executes a saved plan (tests/data/late_separation_plan.*:
+throw 1 of `bench/evaluate.py --seed 601 --distance 1.5 3.0 --azimuth -90 90
+--height -0.3 0`, azimuth 68 deg), whose bottle separated 278 ms late and hit the
+robot: PyBullet's friction-anchored pad contacts keep a world-frame normal that
+the turning gripper left tilted by up to 60 deg, and the cap leaving the pads
+along z_G was pushed back by such a stale point (bottleflip_sim/world.py,
+World._pad_contacts_on_open). With the pads' cached contacts dropped when they
+open (scenario gripper.pad_contact_reset, the default) the same swing releases
+cleanly. Without it the hook is still there: that run pins the cause.
+"""
+import json
+import os
+
+import pytest
+
+from bottleflip_executive import campaign_engines as ce
+from bottleflip_executive import inprocess_backend as ib
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, 'data', 'late_separation_plan')
+
+
+def run_saved_throw(tmp_path, pad_contact_reset: bool) -> dict:
+    with open(DATA + '.json') as f:
+        rec = json.load(f)
+    plan = ce.load_plan(DATA + '.pkl')
+    assert ce.plan_digest(plan) == rec['plan_digest']
+    scen = tmp_path / f'reset_{pad_contact_reset}.yaml'
+    scen.write_text(f'gripper:\n  pad_contact_reset: {str(pad_contact_reset).lower()}\n')
+    setup = ce.make_setup(scenario_path=str(scen))
+    saved = ib.plan_throw
+    ib.plan_throw = lambda *a, **k: plan
+    try:
+        return ce.run_throw_task(ce.ThrowTask(rec['index'], rec['seed'], tuple(rec['target'])), setup)
+    finally:
+        ib.plan_throw = saved
+
+
+@pytest.mark.parametrize('reset', [True, False])
+def test_saved_wide_azimuth_throw_separates_when_the_pads_open(tmp_path, reset):
+    out = run_saved_throw(tmp_path, reset)
+    dt_ms = out['release_error']['dt_s'] * 1e3
+    if reset:
+        # Separation = the last bottle-robot touch (surfaces within 0.1 mm) after the
+        # open command; the open command leads the planned release by the gripper's
+        # latency, so a clean release is a few ms either side of 0.
+        assert dt_ms < 5.0, out['message']
+        assert out['outcome']['first_impact_with'] != 'robot', out['message']
+    else:
+        assert dt_ms > 50.0, out['message']      # the stale anchored contact hooks the cap
