@@ -35,7 +35,7 @@ OFFSET_M = 0.05
 HOME_JITTER_RAD = 0.1
 CAP_NOISE_SIGMAS_M = (0.0, 0.002, 0.004)
 LIFT_SUCCESS_M = 0.1
-HOLD_STEPS = 500
+HOLD_S = 0.5                     # hold after the lift, s
 
 
 def bench_ik(n: int = 500, seed: int = 0) -> dict:
@@ -91,7 +91,7 @@ def bench_envelope() -> list:
             q, _ = world.arm_state()
             plan = plan_grasp(sc, X0[:3, 3] + cap_top * X0[:3, 2] + np.asarray(err, float), q)
             res = world.execute(plan.traj, plan.gripper_events)
-            world.step(HOLD_STEPS)
+            world.step(int(round(HOLD_S / world.dt)))
             lift = float(world.bottle_pose()[2, 3] - X0[2, 3])
             X_GB = world.X_GB()
             held = bool(res.success and lift > LIFT_SUCCESS_M and 'finger' in world.bottle_contacts()
@@ -143,7 +143,7 @@ def bench_sim(m: int, seed: int = 0) -> dict:
                     runs.append(row)
                     continue
                 res = world.execute(plan.traj, plan.gripper_events)
-                world.step(HOLD_STEPS)
+                world.step(int(round(HOLD_S / world.dt)))
                 lift = float(world.bottle_pose()[2, 3] - X0[2, 3])
                 slip_m, slip_rad = world.slip_since_grasp()
                 contacts = world.bottle_contacts()

@@ -495,8 +495,17 @@ class SimSpec(_Section):
     gripper_open_delay_s: float        # open command -> fingers start to open, s
     torque_sensor_noise_nm: float      # sigma of each measured arm joint torque sample, N m
 
+    def physics_steps_per_control(self) -> int:
+        """Physics steps per arm-controller tick (physics_rate_hz / control_rate_hz)."""
+        return int(round(self.physics_rate_hz / self.control_rate_hz))
+
     def _check(self) -> None:
         self._positive('physics_rate_hz')
+        self._positive('control_rate_hz')
+        ratio = self.physics_rate_hz / self.control_rate_hz
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise ScenarioError.at('physics_rate_hz', f'must be a whole multiple of control_rate_hz '
+                                   f'({self.control_rate_hz}), got {self.physics_rate_hz}')
         if not (isinstance(self.solver_iterations, int) and 1 <= self.solver_iterations <= 10000):
             raise ScenarioError.at('solver_iterations', f'must be an integer in [1, 10000], got {self.solver_iterations!r}')
         for name in ('actuation_delay_s', 'gripper_open_delay_s', 'torque_sensor_noise_nm'):

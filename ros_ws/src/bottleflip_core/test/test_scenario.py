@@ -34,7 +34,7 @@ def test_default_loads_typed_with_the_yaml_values(sc):
     assert sc.camera.width == 320 and isinstance(sc.camera.width, int)
     assert sc.camera.depth_noise.enabled is True
     assert sc.gripper.pad_friction_anchor is True
-    assert sc.sim.physics_rate_hz == 1000.0
+    assert sc.sim.physics_rate_hz == 2000.0 and sc.sim.physics_steps_per_control() == 2
     assert sc.success.upright_tolerance_deg == 10.0
     assert sc.profile_name == 'iiwa7'
     # Convenience arrays: units converted, fresh each time.

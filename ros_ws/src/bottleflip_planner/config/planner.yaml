@@ -17,11 +17,13 @@ targets:
 # flight minus the state the arm holds it in at the release instant, in the
 # throw frame (along the horizontal throw direction, up, about the flip axis
 # z x d). The planner commands the arm "planned - residual". Calibrated by
-# bench/calibrate_release.py (bench/results/release_residual.json).
+# bench/calibrate_release.py at 2 kHz physics (bench/results/release_residual.json:
+# pitch-rate sd 0.028 rad/s; at 1 kHz it was 0.058 / -0.109 / 0.035 with sd
+# 0.077 rad/s, bench/results/release_residual_1khz.json).
 release_residual:
-  dv_along_m_s: 0.058
-  dv_up_m_s: -0.109
-  dw_flip_rad_s: 0.035
+  dv_along_m_s: 0.061
+  dv_up_m_s: -0.110
+  dw_flip_rad_s: 0.023
 
 # /plan_throw: the release settings tried in order; the first that also yields
 # a swing wins. With the release residual compensated one flip needs 95-97 % of

@@ -1,8 +1,8 @@
 """The simulated bottleflip world in PyBullet: robot, gripper, bottle, platforms.
 
 `World` is the scene (scene.py) set in motion: it steps physics at
-scenario.sim.physics_rate_hz (1 kHz), drives the arm with the computed-torque
-controller (controller.py) and the fingers with the force-limited gripper
+scenario.sim.physics_rate_hz (2 kHz), drives the arm with the computed-torque
+controller (controller.py, at sim.control_rate_hz, 1 kHz) and the fingers with the force-limited gripper
 (gripper.py), executes whole joint trajectories with timed gripper events
 (execution.py), judges throws (outcome.py) and renders the wrist camera
 (camera.py). No ROS import: the sim node and in-process campaigns both use it.
@@ -42,6 +42,11 @@ __all__ = ['World', 'WorldError', 'ExecutionResult', 'sample_dense']
 JOINT_FRICTION_V = 0.01
 
 
+
+# How long the bottle-finger pairs stay dropped once the fingers start to open
+# (World._pad_contacts_on_open), s: the pads open 0.21 mm in that time.
+PAD_RESET_S = 0.001
+
 class World(Scene):
     """PyBullet world of one scenario. Headless by default (p.DIRECT).
 
@@ -56,7 +61,12 @@ class World(Scene):
         # bottle data, as on a real robot): the nominal model when the world
         # itself differs from it (world_randomizer), else the world's bottle.
         self.model_sc = model_scenario if model_scenario is not None else self.sc
-        self._pad_filter_step = False     # _pad_contacts_on_open
+        self._pad_filter_step = 0         # _pad_contacts_on_open: physics steps left
+        # The arm controller runs at sim.control_rate_hz (the KUKA's 1 kHz), the
+        # physics at sim.physics_rate_hz, a whole multiple: the torque is held
+        # between control ticks.
+        self.control_every = self.sc.sim.physics_steps_per_control()
+        self._ctrl_k, self._ctrl_out = 0, None
         self._pad_anchors = bool(self.sc.gripper.pad_friction_anchor)
         sim = self.sc.sim
         self.joint_friction = np.asarray(sim.joint_friction_nm, float)
@@ -78,13 +88,14 @@ class World(Scene):
         """Scene.reset (robot home, gripper open, bottle on the start
         platform, target moved; WorldError on bad input), and forget the last
         throw's outcome."""
-        self._pad_filter_step = False     # a new bottle body: no filtered pair left
+        self._pad_filter_step = 0         # a new bottle body: no filtered pair left
         info = super().reset(bottle_pose=bottle_pose, randomize=randomize, target_xyz=target_xyz, seed=seed)
         self._last_outcome = None
         # The scene camera's noise has its own generator, so rendering it
         # leaves the wrist camera's noise sequence (the scene's rng) as it was.
         self._scene_camera_rng = np.random.default_rng([int(info['seed']), 14])
         self._tau_queue = []
+        self._ctrl_k, self._ctrl_out = 0, None
         self.tau_applied = np.zeros(7)
         # Torque sensor noise: its own generator (the scene's rng keeps the camera noise's sequence).
         self._torque_rng = np.random.default_rng([info['seed'], 1])
@@ -121,7 +132,10 @@ class World(Scene):
         qd = np.array([s[1] for s in st[:7]])
         qf = np.array([st[7][0], st[8][0]])
         qdf = np.array([st[7][1], st[8][1]])
-        out = self.controller.compute(q, qd, q_ref, qd_ref, qdd_ref, qf, qdf)
+        if self._ctrl_out is None or self._ctrl_k % self.control_every == 0:
+            self._ctrl_out = self.controller.compute(q, qd, q_ref, qd_ref, qdd_ref, qf, qdf)
+        self._ctrl_k += 1
+        out = self._ctrl_out         # held between control ticks (sim.control_rate_hz)
         self.tau_applied = self._actuated(out.tau, qd)
         self.controller.apply(self.tau_applied)
         if self.water_damping is not None:
@@ -217,7 +231,9 @@ class World(Scene):
         unanchored contacts until the next close command."""
         fingers = sorted(self.finger_link_ids)
         if self._pad_filter_step:
-            self._pad_filter_step = False
+            self._pad_filter_step -= 1
+            if self._pad_filter_step:
+                return
             for link in fingers:
                 p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 1, physicsClientId=self.client)
         if self.gripper.open_started:
@@ -225,7 +241,7 @@ class World(Scene):
             if self.bottle is not None and self.sc.gripper.pad_contact_reset:
                 for link in fingers:
                     p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 0, physicsClientId=self.client)
-                self._pad_filter_step = True
+                self._pad_filter_step = max(1, int(round(PAD_RESET_S / self.dt)))
             if self.sc.gripper.pad_contact_reset:
                 self._set_pad_anchors(False)
         elif self.gripper.command.mode == 'close' and not self._pad_anchors:

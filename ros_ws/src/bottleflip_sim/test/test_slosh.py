@@ -97,7 +97,7 @@ def test_in_free_fall_without_spin_the_water_does_not_move(world):
     world.reset()
     s0 = 0.03
     world.spawn_free_bottle(_X(FAR), v_WBcm=[1.0, 0.0, 2.0], water_s=s0)
-    world.step(300)            # 0.3 s of flight: no relative acceleration, gravity acts on both alike
+    world.step(int(round(0.3 / world.dt)))   # 0.3 s of flight: no relative acceleration, gravity acts on both alike
     s, sd = world.water_state()
     assert abs(s - s0) < 1e-5 and abs(sd) < 1e-4
 

@@ -235,13 +235,13 @@ def test_rate_paces_sim_time_against_wall_time(world):
     world.set_rate(2.0)                 # 2x real time: 0.5 s sim needs >= 0.25 s wall
     try:
         t = time.perf_counter()
-        world.step(500)
+        world.step(int(round(0.5 / world.dt)))
         wall = time.perf_counter() - t
     finally:
         world.set_rate(0.0)
     assert wall >= 0.245               # (the last 2 ms may be left un-slept)
     t = time.perf_counter()
-    world.step(500)                     # as fast as possible: no sleeping
+    world.step(int(round(0.5 / world.dt)))     # as fast as possible: no sleeping
     assert time.perf_counter() - t < wall
     with pytest.raises(WorldError, match='rate'):
         world.set_rate(float('nan'))
@@ -318,12 +318,12 @@ def test_opening_pads_drop_their_contacts_and_anchors(world):
     grasp_and_lift(world, hold_s=0.1)
     assert 'finger' in world.bottle_contacts() and world._pad_anchors
     world.gripper.open()
-    world.step(2)
+    world.step(int(round(0.002 / world.dt)))
     assert 'robot' not in world.bottle_contacts()
     assert not world._pad_anchors and not world._pad_filter_step
     world.gripper.close()
     world.step(1)
     assert world._pad_anchors
-    world.step(60)                         # the fingers close again on the (slightly fallen) cap ...
+    world.step(int(round(0.06 / world.dt)))   # the fingers close again on the (slightly fallen) cap ...
     assert 'finger' in world.bottle_contacts()
     assert world.gripper.width() > 0.018   # ... and stop on it: the pairs collide again (cap 20 mm)

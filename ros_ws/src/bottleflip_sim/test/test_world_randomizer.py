@@ -112,7 +112,8 @@ def test_spec_round_trips_and_from_dict_refuses_unknown_keys():
 
 # ---- the simulator side ---------------------------------------------------------
 def test_actuation_delay_and_joint_friction_shape_the_applied_torque(nominal):
-    w = World(nominal.with_overrides({'sim': {'actuation_delay_s': 0.002, 'joint_friction_nm': [1.0] * 7}}))
+    w = World(nominal.with_overrides({'sim': {'physics_rate_hz': 1000, 'actuation_delay_s': 0.002,
+                                              'joint_friction_nm': [1.0] * 7}}))   # 1 ms steps
     try:
         assert w.actuation_delay_steps == 2
         qd = np.zeros(7)
@@ -130,12 +131,12 @@ def test_gripper_dead_time_holds_the_fingers_still(nominal):
     w = World(nominal.with_overrides({'sim': {'gripper_open_delay_s': 0.003}}))
     try:
         w.gripper.close(80.0)
-        w.step(400)                        # closed on nothing
+        w.step(int(round(0.4 / w.dt)))     # closed on nothing
         q0 = w.gripper.state()[0].copy()
         w.gripper.open()
-        w.step(3)
+        w.step(int(round(0.003 / w.dt)))
         assert np.allclose(w.gripper.state()[0], q0, atol=1e-5)      # 3 ms: not moved (within 10 um)
-        w.step(20)
+        w.step(int(round(0.02 / w.dt)))
         assert np.all(w.gripper.state()[0] > q0 + 1e-3)              # then opening
     finally:
         w.close()
