@@ -210,7 +210,8 @@ def _bracket(grid, x, tol=1e-9):
 
 
 # -- the key ---------------------------------------------------------------------
-RELEASE_SOURCES = ('arm_nlp.py', 'flight_nlp.py', 'flight.py', 'landing.py', 'reach.py', 'residual.py')
+RELEASE_SOURCES = ('arm_nlp.py', 'flight_nlp.py', 'flight.py', 'landing.py', 'reach.py', 'residual.py',
+                   'bound_seeds.py', 'frontier.py')
 
 
 @functools.lru_cache(maxsize=1)

@@ -155,9 +155,10 @@ def test_physical_check_refuses_only_what_the_stored_bound_rules_out():
 
 def test_plan_throw_is_refused_only_by_the_physical_bound():
     """/plan_throw's later attempts reach beyond the first's envelope: it is
-    refused by the bound only (iiwa 7 at 1.25 m, z 0 is left to the planner)."""
-    check_envelope(SC, CFG, _p(1.25, 0, 0.0), 1, physical_only=True)
+    refused by the bound only (iiwa 7 at 1.0 m, z 0: outside the first attempt's
+    envelope, inside the physical bound, is left to the planner)."""
+    check_envelope(SC, CFG, _p(1.0, 0, 0.0), 1, physical_only=True)
     with pytest.raises(E.OutsideEnvelope):
-        check_envelope(SC, CFG, _p(1.25, 0, 0.0), 1)
+        check_envelope(SC, CFG, _p(1.0, 0, 0.0), 1)
     with pytest.raises(E.OutsideEnvelope, match='physical bound'):
         check_envelope(SC, CFG, _p(3.9, 0, 0.2), 1, physical_only=True)

@@ -29,6 +29,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from bottleflip_planner.release import bound_seeds as BS
 from bottleflip_planner.release import landing as landing_model
 from bottleflip_planner.release import flight_nlp as REL
 from bottleflip_planner.release import robust_aim as RA
@@ -157,6 +158,10 @@ ARM_DEFAULTS = {
     'lateral_offset_m': (-0.6, 0.6),
     'pitch_rad': (math.radians(-45.0), math.radians(45.0)),
     'arm_tcp_z_m': (0.15, 1.2),
+    # ... in the solves from the bound's starts: far throws (3.25 m at z 0) want the
+    # TCP as low as 0.13 m; collisions are the swing's to judge (its clearance
+    # constraints and dense check)
+    'bound_arm_tcp_z_m': (0.05, 1.2),
     'velocity_fraction': 0.93,       # of the joint velocity limits at release (swing: <= 0.9 usually swingable)
     'joint_margin_rad': 0.05,
     'weight_joint_velocity': 0.5,
@@ -173,10 +178,22 @@ ARM_DEFAULTS = {
     # first solving the warmup_distances_m targets there (1.7-3.3 s, docs/ARCHITECTURE.md
     # "Planning time"); the canonical targets still run when no height is solved yet.
     'warm_start_other_heights': False,
+    # Starts from the physical bound's global search with the attempt's margins
+    # (bound_seeds.py) when the NLP's own starts solve neither bottle yaw: short throws
+    # and platform heights whose canonical targets fail (+0.3 m) have none that
+    # converge (bench/results/diagnose_reach.json). Where the own starts solve,
+    # nothing changes (_passes).
+    'bound_seeds': True,
+    # Impact aims (rad, as impact_bias_rad) tried in order when none solves with the
+    # attempt's own: short throws (1.1-1.4 m) reach the window's centre only with
+    # more than the velocity fraction, 3 deg towards its over-rotated side within it.
+    'fallback_impact_bias_rad': (0.0, math.radians(-3.0)),
 }
 _SOLVERS: dict = {}
 # Row of the flip constraint sg k w T - 2 pi flips in [-margin, margin] in _build's g.
 _FLIP_ROW = 5
+# Row of the release TCP height p_WG z in arm_tcp_z_m in _build's g.
+_TCP_ROW = 8
 
 
 def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
@@ -210,21 +227,31 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     settle = landing_model.CALIBRATION['settle_offset_m']
     vmax = np.asarray(scenario.velocity_limits, float)
     water = WF.water_split(scenario)
-    terms, flips_deg = WF.RIGID, []
-    for _ in range(WF.WATER_MAX_ITERATIONS if water is not None else 1):
-        w_vec = terms.as_vector(params.com_z_m)
-        best = _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed, settle,
-                                r_vec + w_vec, vmax)
+    half = 0.5 * min(scenario.target_platform.size_xyz[:2])
+    rejected = False
+    for starts, used_bias in _passes(opts):
+        terms, flips_deg = WF.RIGID, []
+        for _ in range(WF.WATER_MAX_ITERATIONS if water is not None else 1):
+            w_vec = terms.as_vector(params.com_z_m)
+            best = _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed, settle,
+                                    r_vec + w_vec, vmax, a_bias=used_bias, starts=starts)
+            if best is None:
+                break
+            q = REL.unpack_solution(best[1][:8], rho_t)
+            planned = terms.rotation_scale * abs(q['w']) * q['T']     # the flip this solve assumed
+            terms = WF.water_terms(water, q['w'], q['T'])             # ... and the water's at its (w, T)
+            if water is None:
+                break
+            flips_deg.append(math.degrees(terms.rotation_rad))
+            if abs(terms.rotation_rad - planned) < WF.WATER_ITERATION_TOL_RAD:
+                break
         if best is None:
+            continue
+        if _lands(best[1], terms, water, params, opts, p_t[2], rho_t, flips, half)[0]:
             break
-        q = REL.unpack_solution(best[1][:8], rho_t)
-        planned = terms.rotation_scale * abs(q['w']) * q['T']     # the flip this solve assumed
-        terms = WF.water_terms(water, q['w'], q['T'])             # ... and the water's at its (w, T)
-        if water is None:
-            break
-        flips_deg.append(math.degrees(terms.rotation_rad))
-        if abs(terms.rotation_rad - planned) < WF.WATER_ITERATION_TOL_RAD:
-            break
+        rejected, best = True, None        # the next pass, or the rejection below
+    if best is None and rejected:
+        raise REL.ReleaseInfeasible('infeasible: the exact landing check rejects the optimum')
     if best is None:
         why = ''
         if water is not None and flips_deg:
@@ -235,7 +262,6 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
             f'infeasible: no release the arm can produce within {opts["velocity_fraction"]:.0%} '
             f'of its joint velocity limits reaches {rho_t:.2f} m at height {p_t[2]:.2f} m '
             f'with {flips} {opts["flip_sense"]} flip(s){why}')
-    half = 0.5 * min(scenario.target_platform.size_xyz[:2])
     aim = None
     if robust:
         best, terms, aim = _robust_choice(best, terms, water, scenario, params, opts, p_t, psi, rho_t, flips,
@@ -249,11 +275,7 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     k, hc_T, w_sc = terms.as_vector(params.com_z_m)
     params_T = dataclasses.replace(params, com_z_m=hc_T)
     q_T = dict(q, w=k * q['w'])
-    if water is None:
-        ok, margin = REL.landing_ok(0.0, q['z0'], q['th0'], q['w'], q['vs'], q['vz'], p_t[2],
-                                    q['dist'], params, opts, q['T'], flips, half)
-    else:
-        ok, margin = _landing_ok_water(q_T, w_sc / k, params, params_T, opts, p_t[2], flips, half)
+    ok, margin = _lands(xv, terms, water, params, opts, p_t[2], rho_t, flips, half)
     if not ok:
         raise REL.ReleaseInfeasible('infeasible: the exact landing check rejects the optimum')
     a = q['th0'] + q_T['w'] * q['T'] - sg * REL.TWO_PI * flips
@@ -284,14 +306,44 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
                    X_WG=X_WG, p_WG=X_WG[:3, 3].copy(), v_WG=v_WG, w_WG=cmd.w_WB.copy(),
                    q_release=xv[8:15].copy(), qd_release=xv[15:22].copy(),
                    joint_velocity_ratio=ratio, lateral_offset_m=q['e'],
-                   flip_sense=opts['flip_sense'], landing_margin=margin)
+                   flip_sense=opts['flip_sense'], landing_margin=margin,
+                   impact_bias_rad=aim['impact_bias_deg'] * math.pi / 180 if aim else used_bias,
+                   release_starts=starts)
     return rs
 
 
-def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed, settle, p_extra, vmax):
+def _lands(xv, terms, water, params, opts, z_t, rho_t, flips, half):
+    """The exact landing check of the NLP solution xv with the water terms:
+    (ok, margin) of flight_nlp.landing_ok (rigid) or _landing_ok_water."""
+    q = REL.unpack_solution(xv[:8], rho_t)
+    if water is None:
+        return REL.landing_ok(0.0, q['z0'], q['th0'], q['w'], q['vs'], q['vz'], z_t,
+                              q['dist'], params, opts, q['T'], flips, half)
+    k, hc_T, w_sc = terms.as_vector(params.com_z_m)
+    params_T = dataclasses.replace(params, com_z_m=hc_T)
+    return _landing_ok_water(dict(q, w=k * q['w']), w_sc / k, params, params_T, opts, z_t, flips, half)
+
+
+def _passes(opts) -> list:
+    """(starts, impact aim) of the release solves tried in order until one
+    solves: the NLP's own starts with the attempt's aim (the planner as it was:
+    where that solves nothing below changes), then the physical bound's starts
+    (bound_seeds.py) with that aim and with each fallback aim."""
+    b0 = opts['impact_bias_rad']
+    later = 'bound' if opts['bound_seeds'] else 'own'
+    out = [('own', b0)]
+    if opts['bound_seeds']:
+        out.append(('bound', b0))
+    out.extend((later, float(b)) for b in opts['fallback_impact_bias_rad'])
+    return out
+
+
+def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed, settle, p_extra, vmax,
+                     a_bias=None, starts='own'):
     """The better of the two bottle yaws (B and B Rz(pi)): (cost, x, joint
     velocity ratio, yaw sign), or None when neither solves. p_extra: the
-    residual and water parameters of the NLP."""
+    residual and water parameters of the NLP; a_bias: the impact aim (rad, None: opts');
+    starts: 'own' or 'bound' (_solve_one)."""
     best = None
     for yaw_sign in (1.0, -1.0):
         key = (REL.options_key(opts), repr(params), yaw_sign, scenario.profile_name)
@@ -307,10 +359,11 @@ def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed
             # first use at this height: solve a few canonical targets (azimuth 0)
             # so later targets start from a turned neighbour (see _solve_one)
             for rho_c in opts['warmup_distances_m']:
+                # (their own starts only: the library the targets start from stays as it was)
                 _solve_one(entry, scenario, opts, rho_c, p_t[2], flips, 0.0, yaw_sign, q_seed,
                            settle, lib, p_extra[:3] + _rigid_water(params))
         sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed,
-                         settle, lib, p_extra)
+                         settle, lib, p_extra, a_bias=a_bias, starts=starts)
         if sol is not None:
             f_val, xv = sol
             ratio = float(np.max(np.abs(xv[15:22]) / vmax))
@@ -415,32 +468,42 @@ def _rigid_water(params) -> tuple:
 
 
 def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib,
-               p_extra=None, a_bias=None, flip_extra_rad=0.0):
+               p_extra=None, a_bias=None, flip_extra_rad=0.0, starts='own'):
     """Solve the arm-aware NLP for one target; start from the two library
     solutions nearest in distance (turned by the azimuth difference: the
     scene is symmetric about the base z-axis, so a release for a target at the
     same distance, turned with joint 1, is feasible), then from seeds.
     p_extra: the residual (3) and water (3) parameters (None: zero residual,
     rigid bottle); a_bias: the impact bias (rad; None: opts'); flip_extra_rad:
-    the flip demanded above the attempt's bound (rad). Returns (cost, x) or
-    None; appends successes to lib."""
+    the flip demanded above the attempt's bound (rad); starts: after the two
+    library neighbours 'own' = the planar NLP's release through reach.py's IK
+    search (_seed_guesses), 'bound' = the physical bound's optimum with the
+    attempt's margins (bound_seeds.py). Returns (cost, x) or None; appends
+    successes to lib."""
     near = sorted(lib, key=lambda e_: abs(e_[0] - rho_t))[:2]
+
+    if p_extra is None:
+        p_extra = (0.0, 0.0, 0.0, 1.0, scenario.bottle.com_z_m, 1.0)
 
     def guesses():
         for rho_l, psi_l, xv_l in near:
             yield _rotate_guess((xv_l, psi_l), psi)
-        yield from _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed)
+        if starts == 'own':
+            yield from _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed)
+        else:
+            yield from BS.seed_guesses(scenario, rho_t, z_t, flips, psi, yaw_sign, p_extra[:3],
+                                       BS.planner_margins(opts['flip_margin_rad'] + flip_extra_rad,
+                                                          opts['angle_margin_rad']))
     for x0 in guesses():
-        if p_extra is None:
-            p_extra = (0.0, 0.0, 0.0, 1.0, scenario.bottle.com_z_m, 1.0)
-        lbg = entry['lbg']
+        lbg, ubg = list(entry['lbg']), list(entry['ubg'])
         if flip_extra_rad:
-            lbg = list(lbg)
             lbg[_FLIP_ROW] += float(flip_extra_rad)
+        if starts == 'bound':
+            lbg[_TCP_ROW], ubg[_TCP_ROW] = opts['bound_arm_tcp_z_m']
         res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, opts['impact_bias_rad'] if a_bias is None else a_bias,
                                         settle, psi, *p_extra],
                               lbx=entry['lbx'], ubx=entry['ubx'], lbg=lbg,
-                              ubg=entry['ubg'])
+                              ubg=ubg)
         if entry['solver'].stats()['success']:
             xv = np.asarray(res['x']).ravel()
             lib.append((rho_t, psi, list(xv)))

@@ -102,10 +102,14 @@ def window_interpolants(scenario):
     """CasADi linear interpolants (lo, hi) of window_for over WINDOW_GRID,
     widened by WINDOW_SLACK_RAD (optimistic between grid points)."""
     tab = window_for(scenario)
-    grid = [list(g) for g in WINDOW_GRID]
     # CasADi wants the first grid axis fastest: Fortran order
-    lo = ca.interpolant('win_lo', 'linear', grid, (tab['lo'] - WINDOW_SLACK_RAD).ravel(order='F'))
-    hi = ca.interpolant('win_hi', 'linear', grid, (tab['hi'] + WINDOW_SLACK_RAD).ravel(order='F'))
+    return _interpolants(tab, -WINDOW_SLACK_RAD)
+
+
+def _interpolants(tab, inset_rad):
+    grid = [list(g) for g in WINDOW_GRID]
+    lo = ca.interpolant('win_lo', 'linear', grid, (tab['lo'] + inset_rad).ravel(order='F'))
+    hi = ca.interpolant('win_hi', 'linear', grid, (tab['hi'] - inset_rad).ravel(order='F'))
     return lo, hi
 
 
@@ -166,6 +170,7 @@ def _solver(scenario, key):
     if key in _SOLVERS:
         return _SOLVERS[key]
     grasp, residual, platform_half = key[1], key[3], key[6]
+    flip_tol, window_inset = key[7], key[8]
     params = BottleParams.from_scenario(scenario)
     model = rm.pinocchio_model(scenario)
     kin = CasadiKinematics(model)
@@ -197,14 +202,14 @@ def _solver(scenario, key):
         add(ca.dot(R_G[:, 1], e['d']), 0.0, 0.0)              # flip axis along +-y_G
         add(R_G[2, 1], 0.0, 0.0)
     add(a - (e['th0'] + e['w'] * T + TWO_PI), 0.0, 0.0)       # one backflip
-    add(-e['w'] * T, TWO_PI - FLIP_TOLERANCE_RAD, TWO_PI + FLIP_TOLERANCE_RAD)
+    add(-e['w'] * T, TWO_PI - flip_tol, TWO_PI + flip_tol)
     add(z_e - z_t, 0.0, 0.0)                                   # rim on the platform plane
     add(e['vz'] - g0 * T, -ca.inf, 0.0)                        # ... while falling
     add(s_e + settle - e['dist'], -platform_half, platform_half)
     vx_l = ca.fmin(ca.fmax(e['vs'], WINDOW_GRID[0][0]), WINDOW_GRID[0][-1])
     vz_l = ca.fmin(ca.fmax(e['vz'] - g0 * T, WINDOW_GRID[1][0]), WINDOW_GRID[1][-1])
     w_l = ca.fmin(ca.fmax(e['w'], WINDOW_GRID[2][0]), WINDOW_GRID[2][-1])
-    f_lo, f_hi = window_interpolants(scenario)
+    f_lo, f_hi = _interpolants(window_for(scenario), window_inset)
     feat = ca.vertcat(vx_l, vz_l, w_l)
     add(a - f_lo(feat), 0.0, ca.inf)                           # inside the stable window
     add(f_hi(feat) - a, 0.0, ca.inf)
@@ -224,12 +229,29 @@ def _solver(scenario, key):
     return _SOLVERS[key]
 
 
-def _key(scenario, grasp, residual):
+@dataclass(frozen=True)
+class Margins:
+    """Tighter demands than the physics' for a bound with the planner's margins
+    (None: the physical bound's own): the flip |w| T within 360 +- flip_tolerance
+    deg, the landing angle at least window_inset inside the exact stable window
+    (the physical bound: -WINDOW_SLACK_RAD, i.e. widened), the settled base centre
+    within position_half_m of the target along d (physical: the platform half
+    width less the base radius)."""
+
+    flip_tolerance_rad: float = FLIP_TOLERANCE_RAD
+    window_inset_rad: float = -WINDOW_SLACK_RAD
+    position_half_m: float | None = None
+
+
+def _key(scenario, grasp, residual, margins=None):
     b = scenario.bottle
+    m = margins or Margins()
     half = 0.5 * min(scenario.target_platform.size_xyz[:2]) - b.body_radius_m
+    if m.position_half_m is not None:
+        half = min(half, float(m.position_half_m))
     return (scenario.robot.key(), grasp, scenario.bottle.key(), tuple(float(v) for v in residual),
             scenario.sim.gravity_m_s2, (b.mass_kg, tuple(b.inertia_com_kg_m2), b.com_z_m, b.body_radius_m),
-            half)
+            half, float(m.flip_tolerance_rad), float(m.window_inset_rad))
 
 
 def default_residual():
@@ -254,17 +276,18 @@ def seeds(scenario, n_random: int, rng) -> list:
 
 def min_velocity_ratio(scenario, distance_m: float, height_m: float, grasp: str = 'cap',
                        residual=None, n_random: int = 12, warm: list | None = None,
-                       seed: int = 0) -> BoundResult:
+                       seed: int = 0, margins: Margins | None = None) -> BoundResult:
     """The least joint-velocity ratio of any one-backflip release landing a
     target at distance_m (from the base axis, azimuth 0: the bound is azimuth
     independent, see the module docstring) on a platform top at height_m, with
     grasp 'cap' or 'free'. residual: (along m/s, up m/s, flip rad/s) added to
     the held state (None: planner.yaml's). warm: extra start points (full
-    decision vectors, e.g. a neighbour's BoundResult.info['x'])."""
+    decision vectors, e.g. a neighbour's BoundResult.info['x']). margins: a
+    Margins for the bound under the planner's margins (None: the physical one)."""
     if grasp not in GRASPS:
         raise ValueError(f"grasp must be one of {GRASPS}, got {grasp!r}")
     res = default_residual() if residual is None else tuple(float(v) for v in residual)
-    key = _key(scenario, grasp, res)
+    key = _key(scenario, grasp, res, margins)
     solver, lbx, ubx, lbg, ubg, model = _solver(scenario, key)
     vmax = np.asarray(scenario.velocity_limits, float)
     rng = np.random.default_rng(seed)
@@ -420,6 +443,6 @@ def speed_certificate(scenario, distance_m: float, height_m: float) -> dict:
     return dict(v_max_m_s=v, range_m=rng, impossible=distance_m > rng)
 
 
-__all__ = ['BoundResult', 'GRASPS', 'min_velocity_ratio', 'evaluate', 'rotate_solution', 'NO_WINDOW', 'WINDOW_GRID',
+__all__ = ['BoundResult', 'GRASPS', 'Margins', 'min_velocity_ratio', 'evaluate', 'rotate_solution', 'NO_WINDOW', 'WINDOW_GRID',
            'WINDOW_SLACK_RAD', 'FLIP_TOLERANCE_RAD',
            'window_table', 'window_for', 'window_interpolants', 'exact_window', 'speed_certificate', 'default_residual', 'seeds']
