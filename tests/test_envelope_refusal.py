@@ -47,7 +47,9 @@ def test_outside_target_refused_with_the_nearest_distance(planner):
         resp.message
     assert 'nearest reachable:' in resp.message, resp.message
     # the nearest reachable distance named is one the release stage reaches: planned
+    # (z -0.2 joins the cells at -0.3 and 0: the farther edge of the two)
     nearest = float(resp.message.split('nearest reachable:')[1].split('m')[0])
+    hi = max(table.interval(h, 0.0)[1] for h in (-0.3, 0.0))
     assert hi - 0.01 <= nearest <= hi
     resp = planner.call(PlanRelease, '/plan_release', _target(PlanRelease.Request(), nearest, 0.0, -0.2),
                         timeout=180)
