@@ -327,3 +327,18 @@ def test_opening_pads_drop_their_contacts_and_anchors(world):
     world.step(int(round(0.06 / world.dt)))   # the fingers close again on the (slightly fallen) cap ...
     assert 'finger' in world.bottle_contacts()
     assert world.gripper.width() > 0.018   # ... and stop on it: the pairs collide again (cap 20 mm)
+
+
+def test_controller_runs_at_its_rate_under_faster_physics(world):
+    """sim.physics_rate_hz 2000, control_rate_hz 1000: the computed torque is
+    held over two physics steps (the KUKA's 1 kHz loop), then recomputed."""
+    assert world.control_every == 2 and abs(world.dt - 0.0005) < 1e-12
+    world.reset()
+    q0, _ = world.arm_state()
+    z = np.zeros(7)
+    taus = []
+    for k in range(6):
+        world.control_step(q0 + 0.05 * (k + 1), z, z)    # a reference that moves every step
+        taus.append(world.tau_applied.copy())
+    assert np.array_equal(taus[0], taus[1]) and np.array_equal(taus[2], taus[3])
+    assert not np.allclose(taus[1], taus[2], atol=1e-6) and not np.allclose(taus[3], taus[4], atol=1e-6)
