@@ -72,7 +72,9 @@ def variant_config(name: str):
         return replace(cfg, release_configuration=name)
     if name == 'local_heights':
         return replace(cfg, release_configuration='local', release_warm_start_other_heights=True)
-    raise SystemExit(f'unknown variant {name!r} (known: search, local, local_heights)')
+    if name == 'fast':
+        return replace(cfg, plan_library=True)
+    raise SystemExit(f'unknown variant {name!r} (known: search, local, local_heights, fast)')
 
 
 def plan_row(ps: PlannerServices, target) -> dict:
@@ -84,6 +86,8 @@ def plan_row(ps: PlannerServices, target) -> dict:
     wall = time.perf_counter() - t0
     d, rs = plan.swing.diagnostics, plan.release
     return {'ok': True, 'time_s': wall, 'release_time_s': plan.info['release_solve_time'],
+            'path': plan.info.get('path', 'nlp'), 'fast_path_failed': (plan.info.get('fast_path_failed') or '')[:300],
+            'library_entry': d.get('library_entry'), 'start_offset': d.get('start_offset'),
             'swing_time_s': plan.info['swing_solve_time'], 'attempt': plan.info['attempt'],
             'attempts_failed': len(plan.info['attempts_failed']),
             'ipopt_iterations': d.get('ipopt_iterations'), 'n_solves': d.get('n_solves'),
@@ -118,6 +122,9 @@ def stats(rows: list, key='time_s') -> dict:
     if len(t):
         out.update(median_s=float(np.median(t)), p95_s=float(np.percentile(t, 95)), max_s=float(t.max()),
                    mean_s=float(t.mean()))
+    if ok and 'path' in ok[0]:
+        out['n_library'] = sum(r['path'] == 'library' for r in ok)
+        out['n_fallback'] = sum(r['path'] != 'library' and bool(r.get('fast_path_failed')) for r in ok)
     if ok:
         to = np.array([r[key] for r in ok])
         out.update(median_ok_s=float(np.median(to)), p95_ok_s=float(np.percentile(to, 95)))
@@ -126,8 +133,8 @@ def stats(rows: list, key='time_s') -> dict:
             if k in ok[0]:
                 out[k] = float(f(r[k] for r in ok))
         if 'ipopt_iterations' in ok[0]:
-            out['median_ipopt_iterations'] = float(np.median([r['ipopt_iterations'] for r in ok]))
-            out['median_release_configuration_time_s'] = float(np.median([r['release_configuration_time_s']
+            out['median_ipopt_iterations'] = float(np.median([r['ipopt_iterations'] or 0 for r in ok]))
+            out['median_release_configuration_time_s'] = float(np.median([r['release_configuration_time_s'] or 0
                                                                           for r in ok]))
             out['median_release_time_s'] = float(np.median([r['release_time_s'] for r in ok]))
     return out
@@ -145,7 +152,8 @@ def run_set(targets, services, sc, paper: bool, label: str) -> dict:
             r = plan_row(services[n], tgt)
             r['target'] = tgt
             rows[n].append(r)
-            line.append(f'{n} {"ok" if r["ok"] else "FAIL"} {r["time_s"]:.2f}s')
+            tag = '' if not r.get('path') else ('/lib' if r['path'] == 'library' else '/nlp')
+            line.append(f'{n} {"ok" if r["ok"] else "FAIL"}{tag} {r["time_s"]:.2f}s')
         if paper:
             r = paper_row(sc, tgt)
             r['target'] = tgt
@@ -161,7 +169,7 @@ def print_table(res: dict, title: str, base: str):
     print(f'\n{title}')
     s = res['summary']
     print(f'{"planner":>20} {"ok":>6} {"median s":>9} {"p95 s":>7} {"max s":>7} {"x med":>6} {"x p95":>6} '
-          f'{"iters":>6} {"vel":>6} {"torque":>6} {"grasp":>6} {"clear mm":>8}')
+          f'{"iters":>6} {"vel":>6} {"torque":>6} {"grasp":>6} {"clear mm":>8} {"library":>7} {"fallbk":>6}')
     b = s.get(base, {})
     for n, v in s.items():
         rm = b.get('median_s', float('nan')) / v['median_s'] if v.get('median_s') else float('nan')
@@ -169,7 +177,8 @@ def print_table(res: dict, title: str, base: str):
         print(f'{n:>20} {v["n_ok"]:>3}/{v["n"]:<2} {v.get("median_s", float("nan")):9.3f} {v.get("p95_s", float("nan")):7.3f} '
               f'{v.get("max_s", float("nan")):7.3f} {rm:6.2f} {rp:6.2f} {v.get("median_ipopt_iterations", float("nan")):6.0f} '
               f'{v.get("max_velocity_ratio", float("nan")):6.3f} {v.get("max_torque_ratio", float("nan")):6.3f} '
-              f'{v.get("max_grasp_ratio", float("nan")):6.3f} {1e3 * v.get("min_clearance_m", float("nan")):8.1f}')
+              f'{v.get("max_grasp_ratio", float("nan")):6.3f} {1e3 * v.get("min_clearance_m", float("nan")):8.1f} '
+              f'{v.get("n_library", "-"):>7} {v.get("n_fallback", "-"):>6}')
     print(f'(x med, x p95: {base} time / this time)')
 
 

@@ -71,6 +71,9 @@ class PlannerConfig:
     # A platform height new to the release NLP: warm-started from the nearest solved
     # height (True) or from canonical targets solved there first (False; arm_nlp.py)
     release_warm_start_other_heights: bool = False
+    # The fast path (plan_library.py): a library throw deformed onto the target and
+    # verified, the NLP the fallback; off, or no matching library: the NLP alone
+    plan_library: bool = False
     source: str = ''           # the file(s) it came from
 
     def release_call_options(self, attempt) -> dict:
@@ -106,7 +109,8 @@ _TARGET_KEYS = {'min_distance_m': (float, True), 'max_distance_m': (float, True)
                 'max_azimuth_deg': (float, True), 'min_height_m': (float, True), 'max_height_m': (float, True)}
 _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
 _THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False),
-               'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False)}
+               'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False),
+               'plan_library': (bool, False)}
 RELEASE_CONFIGURATIONS = ('search', 'local')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
@@ -188,7 +192,7 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                          max_plan_time_s=budget, swing_max_cpu_time_s=None if cpu is None else float(cpu),
                          release_configuration=conf,
                          release_warm_start_other_heights=bool(throw.get('release_warm_start_other_heights') or False),
-                         source=source)
+                         plan_library=bool(throw.get('plan_library') or False), source=source)
 
 
 def _check_mapping(d, keys: dict, prefix: str, source: str) -> None:

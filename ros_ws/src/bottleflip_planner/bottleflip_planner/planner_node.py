@@ -84,6 +84,9 @@ class PlannerNode(Node):
                                    f'{self.core.envelope_message}')
         else:
             self.get_logger().warn(self.core.envelope_message)
+        if self.core.library_message:
+            (self.get_logger().info if self.core.library is not None else self.get_logger().warn)(
+                self.core.library_message)
         if self.core.start.error:
             self.get_logger().error(f'default post-grasp configuration unavailable: {self.core.start.error}')
         if self.get_parameter('warm_up').value:

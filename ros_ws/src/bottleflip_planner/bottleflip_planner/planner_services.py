@@ -129,6 +129,11 @@ class PlannerServices:
         self.config = config
         self.start = default_start(scenario)
         self.envelope, self.envelope_message = envelope_for(scenario, config)
+        # the /plan_throw fast path (throw.plan_library): None and why when off or no library matches
+        self.library, self.library_message = None, ''
+        if config.plan_library:
+            from bottleflip_planner import plan_library
+            self.library, self.library_message = plan_library.library_for(scenario, config)
 
     def warm_up(self) -> float:
         """Plan one throw to the scenario's target from the default start (builds

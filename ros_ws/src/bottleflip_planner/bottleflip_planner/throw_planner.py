@@ -12,6 +12,7 @@ backend alike. No ROS import.
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -24,6 +25,9 @@ from bottleflip_core.throw_correction import ThrowCorrection, aim_point
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
 from bottleflip_planner.release import ReleaseInfeasible, ReleaseResidual, commanded_release, plan_release_arm
 from bottleflip_planner.swing import SwingInfeasible, SwingOptions, plan_swing
+
+
+_LOG = logging.getLogger(__name__)
 
 
 class ThrowInfeasible(ValueError):
@@ -86,6 +90,11 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     check_target(p_W_target, cfg.targets)
     p = np.asarray(p_W_target, float)
     reasons = []
+    fast_reason = None
+    if cfg.plan_library:      # the fast path (plan_library.py); the NLP below is its fallback
+        fast, fast_reason = _fast_path(scenario, p, flips, q_start, X_GB, cfg, t0)
+        if fast is not None:
+            return fast
     release_time = swing_time = 0.0
     swing_budget = {} if cfg.swing_max_cpu_time_s is None else {'max_cpu_time_s': cfg.swing_max_cpu_time_s}
     swing_budget['release_configuration_search'] = cfg.release_configuration == 'search'
@@ -115,9 +124,31 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
         info = {'attempt': name, 'release_solve_time': release_time, 'swing_solve_time': swing_time,
                 'release_pad_force_n': sw.diagnostics.get('release_pad_force_n'),
                 'release_pad_torque_G_nm': sw.diagnostics.get('release_pad_torque_G_nm'),
-                'solve_time': time.perf_counter() - t0, 'attempts_failed': list(reasons)}
+                'solve_time': time.perf_counter() - t0, 'attempts_failed': list(reasons),
+                'path': 'nlp', 'fast_path_failed': fast_reason}
         return ThrowPlan(rs, sw, info)
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
+
+
+def _fast_path(scenario, p, flips, q_start, X_GB, cfg, t0):
+    """(ThrowPlan or None, why not): the library throw deformed onto this one
+    and verified (plan_library.fast_plan_throw); None when there is no
+    matching library or no deformed swing passes (logged)."""
+    from bottleflip_planner import plan_library
+    from bottleflip_planner.swing import default_X_GB
+    library, message = plan_library.library_for(scenario, cfg)
+    if library is None:
+        return None, message
+    try:
+        rs, sw, info = plan_library.fast_plan_throw(library, scenario, p, flips, q_start,
+                                                    default_X_GB() if X_GB is None else X_GB, cfg)
+    except plan_library.FastPathFailed as e:
+        _LOG.info('plan library fast path: %s; solving the NLP', e)
+        return None, str(e)
+    info.update({'path': 'library', 'solve_time': time.perf_counter() - t0, 'attempts_failed': [],
+                 'release_pad_force_n': sw.diagnostics.get('release_pad_force_n'),
+                 'release_pad_torque_G_nm': sw.diagnostics.get('release_pad_torque_G_nm')})
+    return ThrowPlan(rs, sw, info), None
 
 
 __all__ = ['plan_throw', 'plan_swing_for_release', 'corrected_inputs', 'ThrowPlan', 'ThrowInfeasible', 'TargetError']

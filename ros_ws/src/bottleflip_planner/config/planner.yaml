@@ -42,6 +42,11 @@ throw:
   # "Planning time").
   # release_configuration: search
   # release_warm_start_other_heights: false
+  # The fast path (bottleflip_planner/plan_library.py, issue 15): a solved throw of the plan
+  # library (config/plan_library/, bench/build_plan_library.py) turned and deformed onto the
+  # target, verified by the swing's dense check; the NLP is the fallback. Measured by
+  # bench/bench_plan.py --variants search,fast (docs/ARCHITECTURE.md, "Planning time").
+  # plan_library: false
   attempts:
     - name: arm vf 0.97 flip 306
       release_velocity_fraction: 0.97   # of the joint velocity limits at release

@@ -792,6 +792,39 @@ def _plan_swing_once(scenario, q_start: np.ndarray, release: ReleaseState, X_GB:
     raise SwingInfeasible(last_reason or 'no release configuration candidate')
 
 
+def swing_problem(scenario, X_GB=None, options: SwingOptions | None = None) -> _SwingProblem:
+    """The cached swing problem plan_swing uses for this scenario, grasp X_GB
+    (4x4, B in G; None = nominal) and options (its model, limits, collision and
+    flight-clearance functions; the NLP itself is built with it, once)."""
+    X_GB = default_X_GB() if X_GB is None else np.asarray(X_GB, float)
+    return _problem(scenario, X_GB, options or SwingOptions())
+
+
+def verify_swing(problem: _SwingProblem, traj: JointTrajectoryData, t_release: float, release: ReleaseState,
+                 X_WG, v_WG, w_WG, opts: SwingOptions) -> tuple:
+    """Every check plan_swing applies to a solved swing, on any trajectory:
+    the dense check (joint position, velocity, acceleration, torque limits,
+    grasp wrench, clearance, every opts.check_dt_s), the arm after release
+    against the flight of `release` (the commanded state, W), and the TCP
+    state at t_release against (X_WG 4x4, v_WG m/s, w_WG rad/s; within
+    opts.release_*_tol). Returns (diagnostics dict, [(limit name, amount)]
+    of every violated limit; empty = plan_swing would accept it)."""
+    res = dense_check(problem, traj, t_release, opts.check_dt_s)
+    res.update(problem.flight(traj, t_release, release, opts.coast_s, opts.flight_check_dt_s,
+                              opts.flight_check_horizon_s))
+    bad = _violations(res, problem, opts)
+    q, qd, qdd = traj.sample(t_release)
+    res.update(_release_errors(problem, q, qd, qdd, X_WG, v_WG, w_WG))
+    for name, key, tol in (('release position', 'release_position_error_m', opts.release_pos_tol_m),
+                           ('release orientation', 'release_rotation_error_rad', opts.release_rot_tol_rad),
+                           ('release velocity', 'release_velocity_error_m_s', opts.release_vel_tol),
+                           ('release angular velocity', 'release_angular_velocity_error_rad_s',
+                            opts.release_vel_tol)):
+        if res[key] > tol:
+            bad.append((name, res[key] - tol))
+    return res, bad
+
+
 def _release_errors(p, q, qd, qdd, X_WG, v, w):
     d = p.model.createData()
     fid = p.model.getFrameId(rm.TCP_FRAME)
