@@ -10,6 +10,9 @@ is ready), it times:
     `search` = throw.release_configuration: search (the global release
     configuration search before the swing NLP, the planner before issue 15),
     `local` = the release configuration refined locally from a few seeds,
+    `fast` = the plan-library fast path in front of the NLP (throw.plan_library,
+    bottleflip_planner/plan_library.py; the rows say which path planned and why
+    the library did not: `path`, `fast_path_failed`),
     `local_heights` = local, and a platform height new to the release NLP
     warm-started from the nearest solved height (throw.release_warm_start_other_heights;
     the release NLP's warm-start library is per option set, so it is not shared
@@ -32,6 +35,8 @@ Usage: nice -n 10 python bench/bench_plan.py [--n 12] [--seed 2] [--tune-seed 1]
        [--variants search,local] [--no-paper]
 Writes bench/results/plan.json and prints a table.
 Cold start (a fresh process): python bench/bench_plan.py --startup search --out bench/results/plan_startup.json
+Fast path against the planner (issue 15): nice -n 10 python bench/bench_plan.py --n 20 --seed 2
+       --variants search,fast --out bench/results/plan_fast.json
 """
 from __future__ import annotations
 
