@@ -159,8 +159,8 @@ sim:
   # Physics at 2 kHz, the arm controller at the KUKA's 1 kHz (torque held over two
   # physics steps). At 1 kHz the held cap slipped in the pads in the last 50 ms of a
   # fast swing, and how much was numerically chaotic (pad friction 1.0 vs 0.999:
-  # up to 0.5 rad/s of pitch rate at the release); at 2 kHz the same saved swings
-  # release within 0.05 rad/s of the plan (docs/ARCHITECTURE.md).
+  # up to 0.5 rad/s of pitch rate at the release); at 2 kHz the release pitch-rate
+  # sd over 40 throws is 0.028 rad/s against 0.077 (docs/ARCHITECTURE.md).
   physics_rate_hz: 2000
   control_rate_hz: 1000
   joint_state_rate_hz: 100
