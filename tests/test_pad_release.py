@@ -8,7 +8,8 @@ the turning gripper left tilted by up to 60 deg, and the cap leaving the pads
 along z_G was pushed back by such a stale point (bottleflip_sim/world.py,
 World._pad_contacts_on_open). With the pads' cached contacts dropped when they
 open (scenario gripper.pad_contact_reset, the default) the same swing releases
-cleanly. Without it the hook is still there: that run pins the cause.
+cleanly, at the campaign's 1 kHz physics and at today's 2 kHz. Without it, at
+1 kHz, the hook is still there: that run pins the cause.
 """
 import json
 import os
@@ -22,13 +23,14 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, 'data', 'late_separation_plan')
 
 
-def run_saved_throw(tmp_path, pad_contact_reset: bool) -> dict:
+def run_saved_throw(tmp_path, pad_contact_reset: bool, physics_rate_hz: int) -> dict:
     with open(DATA + '.json') as f:
         rec = json.load(f)
     plan = ce.load_plan(DATA + '.pkl')
     assert ce.plan_digest(plan) == rec['plan_digest']
-    scen = tmp_path / f'reset_{pad_contact_reset}.yaml'
-    scen.write_text(f'gripper:\n  pad_contact_reset: {str(pad_contact_reset).lower()}\n')
+    scen = tmp_path / f'reset_{pad_contact_reset}_{physics_rate_hz}.yaml'
+    scen.write_text(f'gripper:\n  pad_contact_reset: {str(pad_contact_reset).lower()}\n'
+                    f'sim:\n  physics_rate_hz: {physics_rate_hz}\n')
     setup = ce.make_setup(scenario_path=str(scen))
     saved = ib.plan_throw
     ib.plan_throw = lambda *a, **k: plan
@@ -38,12 +40,13 @@ def run_saved_throw(tmp_path, pad_contact_reset: bool) -> dict:
         ib.plan_throw = saved
 
 
-@pytest.mark.parametrize('reset', [True, False])
-def test_saved_wide_azimuth_throw_separates_when_the_pads_open(tmp_path, reset):
-    out = run_saved_throw(tmp_path, reset)
+@pytest.mark.parametrize('reset,rate', [(True, 1000), (False, 1000), (True, 2000)])
+def test_saved_wide_azimuth_throw_separates_when_the_pads_open(tmp_path, reset, rate):
+    # The campaign ran at 1 kHz physics (the default then); 2 kHz is the default now.
+    out = run_saved_throw(tmp_path, reset, rate)
     dt_ms = out['release_error']['dt_s'] * 1e3
     if reset:
-        # Separation = the last bottle-robot touch (surfaces within 0.1 mm) after the
+        # Separation = the last bottle-robot touch (surfaces meeting, or force) after the
         # open command; the open command leads the planned release by the gripper's
         # latency, so a clean release is a few ms either side of 0.
         assert dt_ms < 5.0, out['message']

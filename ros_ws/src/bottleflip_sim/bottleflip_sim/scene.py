@@ -45,8 +45,10 @@ def _inv(X: np.ndarray) -> np.ndarray:
 
 
 # A bottle-robot contact point whose surfaces are farther apart than this (m)
-# is not a touch (bottle_contacts).
-ROBOT_TOUCH_DISTANCE_M = 1e-4
+# and that carries no normal force is not a touch (bottle_contacts). 0: only
+# surfaces that meet; at 2 kHz a cap leaving an opening pad passed within
+# 0.1 mm of it at 0 N and was scored as hitting the robot.
+ROBOT_TOUCH_DISTANCE_M = 0.0
 
 class Scene:
     """PyBullet scene of one scenario (headless p.DIRECT unless gui).
@@ -292,15 +294,15 @@ class Scene:
         """What the bottle touches now: subset of {'robot', 'finger', 'arm',
         'target', 'start', 'floor'} ('robot' = any robot link, 'finger' = a
         finger link, 'arm' = any other robot link). A robot contact point counts
-        when its surfaces are within ROBOT_TOUCH_DISTANCE_M (PyBullet also lists
-        points up to its contact threshold apart, such as the pads 0.2 mm off the
-        cap 1 ms after they start to open)."""
+        when its surfaces are within ROBOT_TOUCH_DISTANCE_M or it carries force
+        (PyBullet also lists points up to its contact threshold apart, such as
+        the pads 0.2 mm off the cap 1 ms after they start to open)."""
         out = set()
         for cp in p.getContactPoints(bodyA=self.bottle, physicsClientId=self.client):
             other, link = cp[2], cp[4]
             if other == self.robot:
-                if cp[8] > ROBOT_TOUCH_DISTANCE_M:
-                    continue        # a cached point of pads that have opened, not a touch
+                if cp[8] > ROBOT_TOUCH_DISTANCE_M and cp[9] <= 0.0:
+                    continue        # a point apart and carrying no force: not a touch
                 out.add('robot')
                 out.add('finger' if link in self.finger_link_ids else 'arm')
             elif other == self.target_platform:
