@@ -28,7 +28,7 @@ def test_packaged_settings_are_the_ones_plan_throw_used():
     cfg = default_planner_config()
     assert cfg is default_planner_config()          # loaded once
     assert cfg.targets == TargetLimits(1.0, 4.0, math.radians(90.0), -0.6, 0.6)
-    assert cfg.release_residual == ReleaseResidual(0.058, -0.109, 0.035)
+    assert cfg.release_residual == ReleaseResidual(0.061, -0.110, 0.023)   # calibrated at 2 kHz physics
     assert cfg.max_plan_time_s == 20.0
     assert cfg.swing_max_cpu_time_s is None         # the swing's own default
     # the three release attempts, with exactly the options they had as code
