@@ -232,14 +232,14 @@ def test_bad_resets_rejected_and_world_unchanged(world):
 def test_rate_paces_sim_time_against_wall_time(world):
     import time
     world.reset()
-    world.set_rate(2.0)                 # 2x real time: 0.5 s sim needs >= 0.25 s wall
+    world.set_rate(1.0)                 # real time: 0.5 s sim needs >= 0.5 s wall
     try:
         t = time.perf_counter()
         world.step(int(round(0.5 / world.dt)))
         wall = time.perf_counter() - t
     finally:
         world.set_rate(0.0)
-    assert wall >= 0.245               # (the last 2 ms may be left un-slept)
+    assert wall >= 0.495               # (the last 2 ms may be left un-slept)
     t = time.perf_counter()
     world.step(int(round(0.5 / world.dt)))     # as fast as possible: no sleeping
     assert time.perf_counter() - t < wall
