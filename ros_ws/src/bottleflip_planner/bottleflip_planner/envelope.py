@@ -246,25 +246,35 @@ def envelope_key(scenario, config) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def packaged_dir() -> str:
-    """config/envelope of the package: beside the source tree (as
+def package_data_dir(name: str) -> str:
+    """config/<name> of the package: beside the source tree (as
     config_files.packaged_config_path), else the install space's share/."""
-    src = os.path.join(_HERE, '..', 'config', 'envelope')
+    src = os.path.join(_HERE, '..', 'config', name)
     if os.path.isdir(src):
         return os.path.realpath(src)
     try:
         from ament_index_python.packages import get_package_share_directory
-        return os.path.join(get_package_share_directory(PACKAGE), 'config', 'envelope')
+        return os.path.join(get_package_share_directory(PACKAGE), 'config', name)
     except Exception:  # noqa: BLE001 - ament index absent outside a ROS environment
         return os.path.realpath(src)
+
+
+def cache_subdir(name: str) -> str:
+    """$BOTTLEFLIP_CACHE_DIR/<name> (default ~/.cache/bottleflip/<name>)."""
+    base = os.environ.get('BOTTLEFLIP_CACHE_DIR') or os.path.join(os.path.expanduser('~'), '.cache',
+                                                                   'bottleflip')
+    return os.path.join(base, name)
+
+
+def packaged_dir() -> str:
+    """config/envelope of the package."""
+    return package_data_dir('envelope')
 
 
 def cache_dir() -> str:
     """Where tables built for other settings go: $BOTTLEFLIP_CACHE_DIR/envelope
     (default ~/.cache/bottleflip/envelope)."""
-    base = os.environ.get('BOTTLEFLIP_CACHE_DIR') or os.path.join(os.path.expanduser('~'), '.cache',
-                                                                   'bottleflip')
-    return os.path.join(base, 'envelope')
+    return cache_subdir('envelope')
 
 
 def load_envelope(scenario, config, directories=None):

@@ -52,12 +52,12 @@ import pinocchio as pin
 from bottleflip_core import robot_model as rm
 from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import JointTrajectoryData, quintic_hermite
+from bottleflip_planner.envelope import cache_subdir, package_data_dir
 from bottleflip_planner.swing.grasp_wrench import grasp_wrench_G
 from bottleflip_planner.swing.swing_nlp import (SwingOptions, SwingPlan, ballistic_point_W, swing_problem,
                                                 tcp_release_target, verify_swing)
 
 FORMAT = 1
-PACKAGE = 'bottleflip_planner'
 _HERE = os.path.dirname(os.path.abspath(__file__))
 # What the library's swings depend on: the release and swing planners, the
 # kinematics and this module (a change makes the library stale).
@@ -111,19 +111,11 @@ def library_key(scenario, config) -> str:
 
 def packaged_dir() -> str:
     """config/plan_library of the package (source tree, else the install space's share/)."""
-    src = os.path.join(_HERE, '..', 'config', 'plan_library')
-    if os.path.isdir(src):
-        return os.path.realpath(src)
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return os.path.join(get_package_share_directory(PACKAGE), 'config', 'plan_library')
-    except Exception:  # noqa: BLE001 - ament index absent outside a ROS environment
-        return os.path.realpath(src)
+    return package_data_dir('plan_library')
 
 
 def cache_dir() -> str:
-    base = os.environ.get('BOTTLEFLIP_CACHE_DIR') or os.path.join(os.path.expanduser('~'), '.cache', 'bottleflip')
-    return os.path.join(base, 'plan_library')
+    return cache_subdir('plan_library')
 
 
 def entries_checksum(entries: list) -> str:
