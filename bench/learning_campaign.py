@@ -54,6 +54,7 @@ def run(args) -> None:
                                 args.throws_per_world)
     os.makedirs(args.out, exist_ok=True)
     setups = {m: engines.make_setup(randomize=spec.to_dict(), learn=(m == 'learn'),
+                                    identify_payload=args.identify_payload, plan_water=args.plan_water,
                                     learn_state_dir=os.path.join(args.out, 'learning_state'))
               for m in MODES}
     done = {m: {r['index'] for r in read(args.out, m)} for m in MODES}
@@ -228,10 +229,16 @@ def main(argv=None):
     ap.add_argument('--seed', type=int, default=41)
     ap.add_argument('--water-model', choices=['rigid', 'slosh'], default='rigid')
     ap.add_argument('--fill-range', type=float, nargs=2, default=None)
+    ap.add_argument('--identify-payload', action='store_true',
+                    help='identify the bottle mass and COM height after the lift (bench/evaluate.py --identify-payload)')
+    ap.add_argument('--plan-water', action='store_true',
+                    help='with --identify-payload: plan with the water at the identified fill')
     ap.add_argument('--late-from', type=int, default=5, help='0-based throw position from which "late" counts')
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'learning', 'rigid'))
     ap.add_argument('--report', action='store_true', help='only rebuild summary, plot and report from the records')
     args = ap.parse_args(argv)
+    if args.plan_water and not args.identify_payload:
+        ap.error('--plan-water needs --identify-payload (the fill comes from the identified mass)')
     if not args.report:
         run(args)
     s = report(args.out, args.late_from)
