@@ -69,23 +69,20 @@ def main() -> None:
     scene_mod.Scene.bottle_contacts = bottle_contacts
     om.ThrowMonitor.release, om.ThrowMonitor.update = on_release, on_update
     setup = ce.make_setup()
-    from bottleflip_executive import inprocess_backend as ib
-    plan_throw = ib.plan_throw
     for i in args.index:
         r = recs[i]
         state['t0'] = None
         saved = ce.plan_path(os.path.join(os.path.dirname(args.records), 'plans'), i)
+        plan = None
         if os.path.exists(saved) and not args.replan:
             plan = ce.load_plan(saved)
             if ce.plan_digest(plan) != r.get('plan_digest'):
                 raise SystemExit(f'{saved}: plan digest {ce.plan_digest(plan)} is not the record\'s {r.get("plan_digest")}')
             print(f'(executing the saved plan {saved}, digest {r.get("plan_digest")})')
-            ib.plan_throw = lambda *a, _plan=plan, **k: _plan
-        else:
-            ib.plan_throw = plan_throw
         print(f'== throw {i}: target {np.round(r["target"], 3).tolist()}, campaign outcome '
               f'{r["failure_reason"] or "success"}')
-        out = ce.run_throw_task(ce.ThrowTask(i, seed0 * 100003 + i, tuple(r['target'])), setup)
+        task = ce.ThrowTask(i, seed0 * 100003 + i, tuple(r['target']))
+        out = ce.run_throw_task(task, setup) if plan is None else ce.run_saved_plan(task, setup, plan)
         print(f'replayed: {out["failure_reason"] or "success"}: {out["message"]}; '
               f'separation {out.get("release_error", {}).get("dt_s", float("nan")) * 1e3:.0f} ms after the command')
 

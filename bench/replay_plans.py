@@ -26,7 +26,6 @@ import numpy as np
 import _paths  # noqa: F401  (workspace packages on sys.path)
 
 from bottleflip_executive import campaign_engines as ce  # noqa: E402
-from bottleflip_executive import inprocess_backend as ib  # noqa: E402
 
 
 def main() -> None:
@@ -46,28 +45,23 @@ def main() -> None:
         raise SystemExit(f'{plan_dir}: no saved plans (run evaluate.py with --save-plans)')
     setups = {s: ce.make_setup(scenario_path='' if s == '-' else s) for s in a.scenarios}
     rows = []
-    plan_throw = ib.plan_throw
-    try:
-        for i in idx:
-            r = recs[i]
-            plan = ce.load_plan(ce.plan_path(plan_dir, i))
-            ib.plan_throw = lambda *args, _p=plan, **kw: _p
-            row = {'index': i, 'target': r['target'], 'campaign': r['failure_reason'] or 'ok', 'runs': {}}
-            for s, setup in setups.items():
-                out = ce.run_throw_task(ce.ThrowTask(i, seed0 * 100003 + i, tuple(r['target'])), setup)
-                cmd, pl = out.get('release_command_state'), out.get('release_planned')
-                dw = (float(np.linalg.norm(cmd['w_WB']) - np.linalg.norm(pl['w_WB']))
-                      if cmd and pl else float('nan'))
-                sep = out.get('release_error', {}).get('dt_s', float('nan'))
-                row['runs'][s] = {'outcome': out['failure_reason'] or 'ok', 'command_pitch_rate_error_rad_s': dw,
-                                  'slip_mm': 1e3 * float(out.get('slip_translation_m', float('nan'))),
-                                  'separation_ms': 1e3 * float(sep)}
-                print(f'throw {i:3d} {os.path.basename(s):24s} {row["runs"][s]["outcome"]:16s} dw {dw:+.2f} rad/s  '
-                      f'slip {row["runs"][s]["slip_mm"]:.1f} mm  separation {1e3 * sep:.0f} ms  '
-                      f'(campaign: {row["campaign"]})', flush=True)
-            rows.append(row)
-    finally:
-        ib.plan_throw = plan_throw
+    for i in idx:
+        r = recs[i]
+        plan = ce.load_plan(ce.plan_path(plan_dir, i))
+        row = {'index': i, 'target': r['target'], 'campaign': r['failure_reason'] or 'ok', 'runs': {}}
+        for s, setup in setups.items():
+            out = ce.run_saved_plan(ce.ThrowTask(i, seed0 * 100003 + i, tuple(r['target'])), setup, plan)
+            cmd, pl = out.get('release_command_state'), out.get('release_planned')
+            dw = (float(np.linalg.norm(cmd['w_WB']) - np.linalg.norm(pl['w_WB']))
+                  if cmd and pl else float('nan'))
+            sep = out.get('release_error', {}).get('dt_s', float('nan'))
+            row['runs'][s] = {'outcome': out['failure_reason'] or 'ok', 'command_pitch_rate_error_rad_s': dw,
+                              'slip_mm': 1e3 * float(out.get('slip_translation_m', float('nan'))),
+                              'separation_ms': 1e3 * float(sep)}
+            print(f'throw {i:3d} {os.path.basename(s):24s} {row["runs"][s]["outcome"]:16s} dw {dw:+.2f} rad/s  '
+                  f'slip {row["runs"][s]["slip_mm"]:.1f} mm  separation {1e3 * sep:.0f} ms  '
+                  f'(campaign: {row["campaign"]})', flush=True)
+        rows.append(row)
     totals = {s: sum(1 for row in rows if row['runs'][s]['outcome'] == 'ok') for s in a.scenarios}
     print('successes: ' + ', '.join(f'{os.path.basename(s)} {n}/{len(rows)}' for s, n in totals.items()))
     if a.out:

@@ -17,7 +17,6 @@ import os
 import pytest
 
 from bottleflip_executive import campaign_engines as ce
-from bottleflip_executive import inprocess_backend as ib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, 'data', 'late_separation_plan')
@@ -32,12 +31,7 @@ def run_saved_throw(tmp_path, pad_contact_reset: bool, physics_rate_hz: int) -> 
     scen.write_text(f'gripper:\n  pad_contact_reset: {str(pad_contact_reset).lower()}\n'
                     f'sim:\n  physics_rate_hz: {physics_rate_hz}\n')
     setup = ce.make_setup(scenario_path=str(scen))
-    saved = ib.plan_throw
-    ib.plan_throw = lambda *a, **k: plan
-    try:
-        return ce.run_throw_task(ce.ThrowTask(rec['index'], rec['seed'], tuple(rec['target'])), setup)
-    finally:
-        ib.plan_throw = saved
+    return ce.run_saved_plan(ce.ThrowTask(rec['index'], rec['seed'], tuple(rec['target'])), setup, plan)
 
 
 @pytest.mark.parametrize('reset,rate', [(True, 1000), (False, 1000), (True, 2000)])

@@ -162,3 +162,16 @@ def pinocchio_model(scenario: Scenario, fingers_m: float | None = 0.01):
         lock.append(jid)
     return pin.buildReducedModel(full, lock, q)
 
+
+
+def tcp_state(model, q, qd, data=None):
+    """(X_WG 4x4, v_WG m/s, w_WG rad/s) of the TCP frame of a pinocchio_model
+    at joint positions q (rad) and velocities qd (rad/s), the twist in the
+    world frame at the TCP origin."""
+    import pinocchio as pin
+    d = model.createData() if data is None else data
+    fid = model.getFrameId(TCP_FRAME)
+    pin.forwardKinematics(model, d, np.asarray(q, float), np.asarray(qd, float))
+    pin.updateFramePlacements(model, d)
+    V = pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
+    return d.oMf[fid].homogeneous.copy(), V.linear.copy(), V.angular.copy()

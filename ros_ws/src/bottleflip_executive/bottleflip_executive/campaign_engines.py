@@ -356,6 +356,18 @@ def load_plan(path: str):
         return pickle.load(f)
 
 
+def run_saved_plan(task: ThrowTask, setup: WorkerSetup, plan) -> dict:
+    """run_throw_task, executing the saved ThrowPlan `plan` (load_plan) instead of
+    planning: the same swing replayed exactly, in this setup's world (the tools
+    that study a failed throw, and the tests that pin one)."""
+    backend = worker_backend(setup)
+    backend.saved_plan = plan
+    try:
+        return run_throw_task(task, setup)
+    finally:
+        backend.saved_plan = None
+
+
 def lost_throw_record(task: ThrowTask, profile: str, phase: str, reason: str, message: str,
                       wall_time_s: float = 0.0, **extra) -> dict:
     """The record of a throw whose worker never returned one (it died, or the

@@ -73,6 +73,8 @@ class InProcessBackend:
         # capture_impact: the scene camera also takes frames just before the planned impact
         # (impact_view.frame_times; rendered inside the 1 kHz loop; observe_impact).
         self.capture_impact = False
+        # A ThrowPlan to execute instead of planning (campaign_engines.run_saved_plan), or None.
+        self.saved_plan = None
 
     def use_world(self, world_seed: int | None, spec=None) -> dict | None:
         """Simulate randomised world `world_seed` (world_randomizer.draw_world
@@ -205,6 +207,10 @@ class InProcessBackend:
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
         p_aim, cfg = self.planning_inputs(p)
         self.last['p_W_aim'] = p_aim
+        if self.saved_plan is not None:
+            # A saved plan executed again exactly (campaign_engines.run_saved_plan): no planning.
+            self.last['throw_plan'] = self.saved_plan
+            return self.saved_plan
         try:
             plan = plan_throw(self.plan_scenario(), p_aim, flips, q_start, X_GB, cfg)
         except (TargetError, ThrowInfeasible) as e:

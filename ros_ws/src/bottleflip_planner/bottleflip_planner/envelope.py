@@ -214,14 +214,20 @@ RELEASE_SOURCES = ('arm_nlp.py', 'flight_nlp.py', 'flight.py', 'landing.py', 're
                    'bound_seeds.py', 'frontier.py')
 
 
+def files_digest(root: str, names) -> str:
+    """Digest of source files `names` (paths relative to `root`, names included):
+    the part of a cached table's key that makes it stale when its code changes."""
+    h = hashlib.sha256()
+    for name in names:
+        with open(os.path.join(root, name), 'rb') as f:
+            h.update(name.encode() + b'\0' + f.read())
+    return h.hexdigest()[:16]
+
+
 @functools.lru_cache(maxsize=1)
 def source_digest() -> str:
     """Digest of the release planner's source files (a change makes tables stale)."""
-    h = hashlib.sha256()
-    for name in RELEASE_SOURCES:
-        with open(os.path.join(_HERE, 'release', name), 'rb') as f:
-            h.update(name.encode() + b'\0' + f.read())
-    return h.hexdigest()[:16]
+    return files_digest(os.path.join(_HERE, 'release'), RELEASE_SOURCES)
 
 
 def _rigid_bottle_key(bottle) -> str:

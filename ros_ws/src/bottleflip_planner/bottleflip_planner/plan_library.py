@@ -52,7 +52,7 @@ import pinocchio as pin
 from bottleflip_core import robot_model as rm
 from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import JointTrajectoryData, quintic_hermite
-from bottleflip_planner.envelope import cache_subdir, package_data_dir
+from bottleflip_planner.envelope import cache_subdir, files_digest, package_data_dir
 from bottleflip_planner.swing.grasp_wrench import grasp_wrench_G
 from bottleflip_planner.swing.swing_nlp import (SwingOptions, SwingPlan, ballistic_point_W, swing_problem,
                                                 tcp_release_target, verify_swing)
@@ -88,11 +88,7 @@ class FastPathFailed(RuntimeError):
 # ---------------------------------------------------------------------------
 # keys, files
 def source_digest() -> str:
-    h = hashlib.sha256()
-    for rel in SOURCES:
-        with open(os.path.join(_HERE, rel), 'rb') as f:
-            h.update(rel.encode() + b'\0' + f.read())
-    return h.hexdigest()[:16]
+    return files_digest(_HERE, SOURCES)
 
 
 def library_key(scenario, config) -> str:

@@ -30,15 +30,6 @@ def setup():
     return sc, cfg, lib, default_start(sc)
 
 
-def _tcp(model, q, qd):
-    d = model.createData()
-    fid = model.getFrameId(rm.TCP_FRAME)
-    pin.forwardKinematics(model, d, q, qd)
-    pin.updateFramePlacements(model, d)
-    V = pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
-    return d.oMf[fid].homogeneous.copy(), V.linear.copy(), V.angular.copy()
-
-
 def test_packaged_library_is_current_and_covers_the_envelope(setup):
     sc, cfg, lib, _ = setup
     assert lib.key == PL.library_key(sc, cfg)
@@ -54,12 +45,12 @@ def test_rotated_library_throw_releases_the_rotated_state(setup):
     sc, _, lib, _ = setup
     model = rm.pinocchio_model(sc)
     for e in lib.entries[::7]:
-        X, v, w = _tcp(model, e.q[e.k_release], e.qd[e.k_release])
+        X, v, w = rm.tcp_state(model, e.q[e.k_release], e.qd[e.k_release])
         # the stored state is the one the knot produces (the NLP's release, 1e-6)
         assert np.abs(X - e.X_WG).max() < 1e-5 and np.abs(v - e.v_WG).max() < 1e-4
         for psi in (-1.4, -0.5, 0.7, 1.5):
             Q, QD, _, X_t, v_t, w_t = PL.turned_entry(e, psi)
-            X2, v2, w2 = _tcp(model, Q[e.k_release], QD[e.k_release])
+            X2, v2, w2 = rm.tcp_state(model, Q[e.k_release], QD[e.k_release])
             R = PL.rot_z4(psi)
             assert np.abs(X2 - R @ X).max() < 1e-9
             assert np.abs(v2 - R[:3, :3] @ v).max() < 1e-9 and np.abs(w2 - R[:3, :3] @ w).max() < 1e-9
@@ -95,7 +86,7 @@ def test_fast_plan_between_grid_points_matches_the_release_and_passes_every_chec
     rel = replace(commanded_release(rs, cfg.release_residual), X_WB=sw.X_WB_release)
     X_WG, v, w = tcp_release_target(rel, st.X_GB)
     q, qd, _ = sw.traj.sample(sw.t_release)
-    X, v2, w2 = _tcp(rm.pinocchio_model(sc), q, qd)
+    X, v2, w2 = rm.tcp_state(rm.pinocchio_model(sc), q, qd)
     o = SwingOptions()
     assert np.linalg.norm(X[:3, 3] - X_WG[:3, 3]) < o.release_pos_tol_m
     assert np.linalg.norm(pin.log3(X[:3, :3].T @ X_WG[:3, :3])) < o.release_rot_tol_rad

@@ -7,7 +7,6 @@ import time
 from dataclasses import replace
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from bottleflip_core import robot_model as rm
@@ -35,16 +34,6 @@ def setup():
     return start, opts_local, problem, rels
 
 
-def _tcp_state(q, qd):
-    model = rm.pinocchio_model(SC)
-    d = model.createData()
-    fid = model.getFrameId(rm.TCP_FRAME)
-    pin.forwardKinematics(model, d, q, qd)
-    pin.updateFramePlacements(model, d)
-    V = pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
-    return d.oMf[fid].homogeneous.copy(), V.linear.copy(), V.angular.copy()
-
-
 def test_local_configuration_holds_the_release_with_no_more_velocity_than_the_search(setup):
     start, opts_local, p, rels = setup
     opts_search = replace(opts_local, release_configuration_search=True)
@@ -59,7 +48,7 @@ def test_local_configuration_holds_the_release_with_no_more_velocity_than_the_se
         t_search += t2 - t1
         assert local and search
         best = local[0]
-        X_WG, v, w = _tcp_state(best[7], best[8])
+        X_WG, v, w = rm.tcp_state(rm.pinocchio_model(SC), best[7], best[8])
         # the candidate holds the release it names exactly (pose 1e-6, twist 1e-6)
         assert np.abs(X_WG - best[4]).max() < 1e-6
         assert np.abs(v - best[5]).max() < 1e-6 and np.abs(w - best[6]).max() < 1e-6
