@@ -73,11 +73,16 @@ def grasp_wrench_G(R_WG, a_WG, w_WG, alpha_WG, X_GB, mass_kg, p_Bcm, I_Bcm,
     R_WG: TCP orientation; a_WG: classical acceleration of the TCP origin
     (m/s^2, W); w_WG, alpha_WG: angular velocity/acceleration (rad/s, rad/s^2,
     W); X_GB: grasp (4x4); p_Bcm: COM in B (m); I_Bcm: 3x3 inertia about the
-    COM in B axes (kg m^2). Accepts numpy arrays or CasADi expressions."""
-    sym = not isinstance(R_WG, np.ndarray) or not isinstance(a_WG, np.ndarray)
+    COM in B axes (kg m^2). Accepts numpy arrays or CasADi expressions.
+    The mass and p_Bcm may also be CasADi symbols (the swing NLP's bottle parameters)."""
+    sym_bottle = isinstance(p_Bcm, (ca.SX, ca.MX)) or isinstance(mass_kg, (ca.SX, ca.MX))
+    sym = sym_bottle or not isinstance(R_WG, np.ndarray) or not isinstance(a_WG, np.ndarray)
     X_GB = np.asarray(X_GB, float)
     R_GB = X_GB[:3, :3]
-    r_G = R_GB @ np.asarray(p_Bcm, float) + X_GB[:3, 3]        # COM from the TCP, in G
+    if isinstance(p_Bcm, (ca.SX, ca.MX)):
+        r_G = ca.mtimes(ca.DM(R_GB), ca.reshape(p_Bcm, 3, 1)) + ca.DM(X_GB[:3, 3])
+    else:
+        r_G = R_GB @ np.asarray(p_Bcm, float) + X_GB[:3, 3]        # COM from the TCP, in G
     I_G = R_GB @ np.asarray(I_Bcm, float) @ R_GB.T
     RT = R_WG.T
     a = RT @ a_WG
@@ -86,7 +91,7 @@ def grasp_wrench_G(R_WG, a_WG, w_WG, alpha_WG, X_GB, mass_kg, p_Bcm, I_Bcm,
     g = RT @ np.asarray(gravity_W, float)
     cross = (lambda x, y: ca.cross(x, y)) if sym else np.cross
     if sym:
-        r_G, I_G = ca.DM(r_G), ca.DM(I_G)
+        r_G, I_G = (r_G if isinstance(r_G, (ca.SX, ca.MX)) else ca.DM(r_G)), ca.DM(I_G)
         a, w, al, g = (ca.reshape(v, 3, 1) for v in (a, w, al, g))
     a_cm = a + cross(al, r_G) + cross(w, cross(w, r_G))
     F = mass_kg * (a_cm - g)

@@ -54,7 +54,7 @@ from bottleflip_core.trajectory import JointTrajectoryData
 from bottleflip_planner.swing.collision_model import ClearanceFunctions, build_collision_model
 from bottleflip_planner.swing.flight_clearance import FlightClearance
 from bottleflip_planner.swing.grasp_wrench import GraspCapacity, grasp_utilisation_squared, grasp_wrench_G
-from bottleflip_planner.kinematics import CasadiKinematics, bottle_payload
+from bottleflip_planner.kinematics import CasadiKinematics
 from bottleflip_core.release_state import ReleaseState
 from bottleflip_core.rotations import rotation_about
 
@@ -173,14 +173,15 @@ def ballistic_point_W(release: ReleaseState, p_B: np.ndarray, t: float,
 
 
 class _SwingProblem:
-    """The cached NLP for one (scenario profile, grasp, options)."""
+    """The cached NLP for one (scenario profile, grasp, options). The held
+    bottle's mass and COM height are NLP parameters (the last two of params()):
+    an identified bottle reuses the NLP of the nominal one (_BottleProblem)."""
 
     def __init__(self, scenario, X_GB, opts: SwingOptions):
         self.opts = opts
         self.scenario = scenario.copy()
         self.model = rm.pinocchio_model(scenario)
         self.kin = CasadiKinematics(self.model)
-        self.kin_b = CasadiKinematics(self.model, bottle_payload(scenario, X_GB))
         self.X_GB = np.asarray(X_GB, float)
         cap = GraspCapacity.from_scenario(scenario, X_GB)
         # The twist about the pad normal (x_G) is the weak axis: PyBullet's pad-cap contact
@@ -230,7 +231,9 @@ class _SwingProblem:
         P_w = ca.SX.sym('w', 3)
         P_cap = ca.SX.sym('cap', 3, 2)
         P_marg = ca.SX.sym('marg', 4)   # clearance margin, torque fraction, grasp u^2 max, vel fraction
-        p = ca.vertcat(P_q0, ca.vec(P_R), P_p, P_v, P_w, ca.vec(P_cap), P_marg)
+        P_bot = ca.SX.sym('bottle', 2)  # held bottle: mass (kg), COM height on its axis (m)
+        p = ca.vertcat(P_q0, ca.vec(P_R), P_p, P_v, P_w, ca.vec(P_cap), P_marg, P_bot)
+        m_b, p_Bcm = P_bot[0], ca.vertcat(0.0, 0.0, P_bot[1])
         self.np_ = p.shape[0]
         g, lbg, ubg, labels = [], [], [], []
 
@@ -245,11 +248,17 @@ class _SwingProblem:
         hs = self.interval_lengths(h1, h2)
         vmax, amax = ca.DM(self.vmax), ca.DM(self.amax)
         cost = 0
-        rnea_b = self.kin_b.inverse_dynamics()
         rnea = self.kin.inverse_dynamics()
         pose = self.kin.frame_pose(rm.TCP_FRAME)
         vel = self.kin.frame_velocity(rm.TCP_FRAME)
         acc = self.kin.frame_acceleration(rm.TCP_FRAME)
+        qs_, vs_ = ca.SX.sym('q', n), ca.SX.sym('qd', n)
+        J_tcp = ca.Function('J_tcp', [qs_], [ca.jacobian(ca.vertcat(*vel(qs_, vs_)), vs_)])
+
+        def held_torque(q, v, a, R, F, nG):
+            # Joint torques holding the bottle: the arm's own plus J^T of the pads' wrench on
+            # the bottle (F, nG about the TCP in G; its reaction loads the gripper).
+            return rnea(q, v, a) + ca.mtimes(J_tcp(q).T, ca.vertcat(ca.mtimes(R, F), ca.mtimes(R, nG)))
         add(Q[:, 0] - P_q0, 0, 0, 'start configuration')
         add(QD[:, 0], 0, 0, 'start at rest')
         add(QDD[:, 0], 0, 0, 'start at rest')
@@ -270,7 +279,7 @@ class _SwingProblem:
                 R, _ = pose(qm)
                 lin, ang = vel(qm, vm)
                 a_lin, a_ang = acc(qm, vm, am)
-                F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
+                F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, m_b, p_Bcm, self.I_Bcm)
                 add(grasp_utilisation_squared(F, nG, self.cap) - P_marg[2], -np.inf, 0,
                     'grasp wrench (slip)')
             an0, an1 = a0 / amax, a1 / amax
@@ -282,21 +291,24 @@ class _SwingProblem:
             add(vk / vmax - P_marg[3], -np.inf, 0, 'joint velocity limit')
             add(vk / vmax + P_marg[3], 0, np.inf, 'joint velocity limit')
             held = k <= self.n1
-            tau = (rnea_b if held else rnea)(qk, vk, ak)
+            if held:
+                R, _ = pose(qk)
+                lin, ang = vel(qk, vk)
+                a_lin, a_ang = acc(qk, vk, ak)
+                F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, m_b, p_Bcm, self.I_Bcm)
+                tau = held_torque(qk, vk, ak, R, F, nG)
+            else:
+                tau = rnea(qk, vk, ak)
             add(tau / ca.DM(self.tmax) - P_marg[1], -np.inf, 0, 'joint torque limit')
             add(tau / ca.DM(self.tmax) + P_marg[1], 0, np.inf, 'joint torque limit')
             d = (self.clear_b if held else self.clear_nb).fn(qk)
             add(self._softmin(d) - P_marg[0], 0, np.inf, 'clearance')
             if held:
-                R, _ = pose(qk)
-                lin, ang = vel(qk, vk)
-                a_lin, a_ang = acc(qk, vk, ak)
                 # Spinning the held bottle about its own axis is useless motion (it is
                 # axisymmetric) and makes the simulated pads creep: penalise and bound it.
                 spin = ca.dot(ang, R[:, 2])
                 add(spin, -o.max_spin_rad_s, o.max_spin_rad_s, 'bottle spin about its axis')
                 cost += o.weight_spin * spin**2 * (h1 if k < self.n1 else 0.0)
-                F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
                 add(grasp_utilisation_squared(F, nG, self.cap) - P_marg[2], -np.inf, 0,
                     'grasp wrench (slip)')
         # Release knot.
@@ -306,8 +318,8 @@ class _SwingProblem:
         R, _ = pose(Q[:, kr])
         lin, ang = vel(Q[:, kr], QD[:, kr])
         a_lin, a_ang = acc(Q[:, kr], QD[:, kr], QDD[:, kr])
-        F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
-        weight_n = self.m_b * 9.81
+        F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, m_b, p_Bcm, self.I_Bcm)
+        weight_n = self.m_b * 9.81      # (the nominal bottle's: a cost scale)
         cost += o.weight_release_force * (ca.sumsqr(F) / weight_n**2 + ca.sumsqr(nG) / (0.1 * weight_n)**2)
         if o.release_pitch_torque_max_nm is not None:
             add(nG[1], -o.release_pitch_torque_max_nm, o.release_pitch_torque_max_nm,
@@ -363,10 +375,12 @@ class _SwingProblem:
         R, _ = pose(qs)
         lin, ang = vel(qs, vs)
         a_lin, a_ang = acc(qs, vs, as_)
-        F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, self.m_b, self.p_Bcm, self.I_Bcm)
-        self.check_fn = ca.Function('check', [qs, vs, as_],
-                                    [rnea_b(qs, vs, as_), rnea(qs, vs, as_),
-                                     grasp_utilisation_squared(F, nG, self.cap)])
+        F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, m_b, p_Bcm, self.I_Bcm)
+        self.check_bottle_fn = ca.Function('check', [qs, vs, as_, P_bot],
+                                           [held_torque(qs, vs, as_, R, F, nG), rnea(qs, vs, as_),
+                                            grasp_utilisation_squared(F, nG, self.cap)])
+        self.bottle = np.array([self.m_b, self.p_Bcm[2]])
+        self.check_fn = self.bound_check_fn(self.bottle)
         self.G_fn = ca.Function('G', [x, p], [G])
 
     # -- packing --------------------------------------------------------------
@@ -383,10 +397,48 @@ class _SwingProblem:
 
     def params(self, q0, X_WG, v_WG, w_WG, caps, margins):
         return np.concatenate([q0, X_WG[:3, :3].T.ravel(), X_WG[:3, 3], v_WG, w_WG,
-                               np.asarray(caps).ravel(), margins])
+                               np.asarray(caps).ravel(), margins, self.bottle])
+
+    def bound_check_fn(self, bottle):
+        """The dense-check function (q, qd, qdd) -> (held torques, free torques, grasp
+        utilisations squared) for the bottle (mass kg, COM height m)."""
+        n = 7
+        q, v, a = ca.MX.sym('q', n), ca.MX.sym('qd', n), ca.MX.sym('qdd', n)
+        return ca.Function('check', [q, v, a], self.check_bottle_fn(q, v, a, ca.DM(np.asarray(bottle, float))))
+
+
+class _BottleProblem:
+    """A _SwingProblem's NLP with one held bottle (its mass and COM height as the NLP
+    parameters, the dense check and the release wrench evaluated with them); every
+    other attribute is the shared problem's."""
+
+    def __init__(self, base: _SwingProblem, mass_kg: float, com_z_m: float):
+        self._base = base
+        self.m_b = float(mass_kg)
+        self.p_Bcm = np.array([0.0, 0.0, float(com_z_m)])
+        self.bottle = np.array([self.m_b, float(com_z_m)])
+        self.check_fn = base.bound_check_fn(self.bottle)
+
+    def params(self, q0, X_WG, v_WG, w_WG, caps, margins):
+        return np.concatenate([self._base.params(q0, X_WG, v_WG, w_WG, caps, margins)[:-2], self.bottle])
+
+    def __getattr__(self, name):
+        return getattr(self._base, name)
 
 
 _PROBLEMS: dict = {}
+_BOTTLE_PROBLEMS: dict = {}
+
+
+def _bottle_shape_key(bottle) -> str:
+    """The bottle's key without what the NLP takes as parameters (mass, COM height) or
+    does not use (the water model: the swing holds the bottle as one rigid body)."""
+    import hashlib
+    import json
+    d = bottle.to_dict()
+    for k in ('mass_kg', 'com_z_m', 'water'):
+        d.pop(k, None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(',', ':'), default=repr).encode()).hexdigest()
 
 
 def _problem(scenario, X_GB, opts) -> _SwingProblem:
@@ -400,11 +452,20 @@ def _problem(scenario, X_GB, opts) -> _SwingProblem:
     if np.linalg.norm(np.asarray(X_GB)[:3, 3] - X_nom[:3, 3]) < 0.005 and min(ang, ang_pi) < np.radians(3):
         X_GB = X_nom if ang <= ang_pi else X_nom @ _rot_z(np.pi)
     sc = scenario
-    key = (sc.robot.key(), sc.gripper.key(), sc.bottle.key(), sc.start_platform.key(),
+    key = (sc.robot.key(), sc.gripper.key(), _bottle_shape_key(sc.bottle), sc.start_platform.key(),
            sc.target_platform.key(), sc.floor.key(), np.asarray(X_GB).round(9).tobytes(), opts)
     if key not in _PROBLEMS:
         _PROBLEMS[key] = _SwingProblem(scenario, X_GB, opts)
-    return _PROBLEMS[key]
+    base = _PROBLEMS[key]
+    bottle = (float(sc.bottle.mass_kg), float(sc.bottle.com_z_m))
+    if bottle == tuple(base.bottle):
+        return base
+    bkey = (key, bottle)
+    if bkey not in _BOTTLE_PROBLEMS:
+        if len(_BOTTLE_PROBLEMS) > 64:      # identified bottles: one per throw; keep the cache small
+            _BOTTLE_PROBLEMS.clear()
+        _BOTTLE_PROBLEMS[bkey] = _BottleProblem(base, *bottle)
+    return _BOTTLE_PROBLEMS[bkey]
 
 
 def _quintic_segment(q0, v0, a0, q1, v1, a1, T, ts):

@@ -1,0 +1,44 @@
+"""The swing NLP's held bottle is a parameter: an identified bottle (another
+mass and COM height) reuses the nominal bottle's NLP, and its torques are the
+rigid-payload inverse dynamics of that bottle."""
+import numpy as np
+
+from bottleflip_core.scenario import load_scenario
+from bottleflip_planner.kinematics import CasadiKinematics, bottle_payload
+from bottleflip_planner.payload_id import planning_scenario
+from bottleflip_planner.swing import swing_nlp as S
+
+SC = load_scenario()
+
+
+def _random_states(model, n, seed):
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    return [(rng.uniform(lo, hi), rng.uniform(-2, 2, 7), rng.uniform(-10, 10, 7)) for _ in range(n)]
+
+
+def test_held_torques_are_the_payload_inverse_dynamics_of_each_bottle():
+    X_GB = S.default_X_GB()
+    opts = S.SwingOptions()
+    base = S._problem(SC, X_GB, opts)
+    other = planning_scenario(SC, SC.bottle.mass_kg * 1.1, SC.bottle.com_z_m + 0.006)
+    view = S._problem(other, X_GB, opts)
+    assert isinstance(view, S._BottleProblem) and view.solver is base.solver   # no second NLP
+    for sc, prob in ((SC, base), (other, view)):
+        rnea_b = CasadiKinematics(prob.model, bottle_payload(sc, X_GB)).inverse_dynamics()
+        for q, qd, qdd in _random_states(prob.model, 5, 3):
+            tau_b, tau_f, _ = (np.asarray(v).ravel() for v in prob.check_fn(q, qd, qdd))
+            ref = np.asarray(rnea_b(q, qd, qdd)).ravel()
+            assert np.abs(tau_b - ref).max() < 1e-8 * max(1.0, np.abs(ref).max()), (tau_b, ref)
+    # the two bottles load the arm differently (a 10 % heavier bottle, COM 6 mm higher)
+    q, qd, qdd = _random_states(base.model, 1, 4)[0]
+    assert np.abs(np.asarray(base.check_fn(q, qd, qdd)[0]) - np.asarray(view.check_fn(q, qd, qdd)[0])).max() > 0.01
+
+
+def test_an_identified_bottle_plans_with_its_own_mass_in_the_nlp_parameters():
+    X_GB = S.default_X_GB()
+    other = planning_scenario(SC, 0.52, 0.034)
+    view = S._problem(other, X_GB, S.SwingOptions())
+    par = view.params(np.zeros(7), np.eye(4), np.zeros(3), np.zeros(3), np.zeros((2, 3)), np.zeros(4))
+    assert par.shape == (view.np_,) and np.allclose(par[-2:], [0.52, 0.034])
+    assert abs(view.m_b - 0.52) < 1e-12 and abs(view.p_Bcm[2] - 0.034) < 1e-12
