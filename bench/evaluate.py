@@ -29,6 +29,7 @@ import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PARTIAL_RECORDS = 'records.partial.jsonl'   # records streamed while a campaign runs
 import _paths  # noqa: E402,F401  (workspace packages on sys.path)
 
 import numpy as np  # noqa: E402
@@ -77,9 +78,16 @@ def run_inprocess(args, tasks):
     records = []
     t0 = time.time()
     progress(0, len(tasks), 0, t0)
+    # Each throw's record as it finishes (an interrupted or crashed campaign keeps them; the
+    # final records.jsonl replaces this file).
+    os.makedirs(args.out, exist_ok=True)
+    partial = os.path.join(args.out, PARTIAL_RECORDS)
+    open(partial, 'w').close()
 
     def on_record(rec):
         records.append(rec)
+        with open(partial, 'a') as f:
+            f.write(json.dumps(rec) + '\n')
         progress(len(records), len(tasks), sum(r['success'] for r in records), t0)
 
     if args.learn:
@@ -262,6 +270,8 @@ def main(argv=None):
     t0 = time.time()
     records = run_inprocess(args, tasks) if args.mode == 'inprocess' else run_ros(args, tasks)
     paths = campaign.write_records(records, args.out)
+    if os.path.exists(os.path.join(args.out, PARTIAL_RECORDS)):
+        os.remove(os.path.join(args.out, PARTIAL_RECORDS))
     summary = campaign.summarize(records)
     if args.randomize_world:
         summary['randomize_world'] = dict(args.randomize_spec, throws_per_world=args.throws_per_world,

@@ -54,7 +54,25 @@ def _arm_functions(scenario):
     return _ARM[key]
 
 
+def _bottle_vector(scenario, opts) -> list:
+    """The bottle's NLP parameters: COM height on its axis (m) and the stable
+    window's fit (flight_nlp.window_fit: hi, then lo coefficients)."""
+    params = BottleParams.from_scenario(scenario)
+    fit = REL.window_fit(params, opts['mu'], REL.flip_sense_sign(opts))
+    return [float(params.com_z_m), *(float(v) for v in fit['hi']), *(float(v) for v in fit['lo'])]
+
+
+def _entry_key(scenario, params: BottleParams, opts: dict, yaw_sign: float) -> tuple:
+    """The cached NLP's key: the bottle's mass and COM height are parameters of
+    the NLP (_bottle_vector), so an identified bottle shares the nominal one's
+    NLP and its warm-start library."""
+    shape = dataclasses.replace(params, mass_kg=0.0, com_z_m=0.0)
+    return (REL.options_key(opts), repr(shape), yaw_sign, scenario.profile_name)
+
+
 def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: float):
+    """The arm-aware release NLP for the bottle's shape (params; its COM height
+    and window fit `fit` only size the parameter vector: they are parameters)."""
     model, fpose, fvel = _arm_functions(scenario)
     names = ('T', 'a_u', 'e', 'z0', 'th0', 'w', 'vs', 'vz')
     T, a_u, e, z0, th0, w, vs, vz = [ca.SX.sym(n) for n in names]
@@ -67,10 +85,13 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     r_al, r_up, r_w = [ca.SX.sym(n) for n in ('r_al', 'r_up', 'r_w')]
     # the sliding water (water_flight.WaterTerms): flip scale, COM height at impact, spin scale at impact
     k_rot, hc_T, w_sc = [ca.SX.sym(n) for n in ('k_rot', 'hc_T', 'w_sc')]
-    p = ca.vertcat(rho_t, z_t, flips, a_bias, settle, psi, r_al, r_up, r_w, k_rot, hc_T, w_sc)
+    # the bottle (_bottle_vector): COM height and the stable window's fit
+    hc = ca.SX.sym('hc')
+    fit_hi, fit_lo = ca.SX.sym('fit_hi', len(fit['hi'])), ca.SX.sym('fit_lo', len(fit['lo']))
+    p = ca.vertcat(rho_t, z_t, flips, a_bias, settle, psi, r_al, r_up, r_w, k_rot, hc_T, w_sc, hc, fit_hi, fit_lo)
     sg = REL.flip_sense_sign(opts)
     g0 = params.gravity_m_s2
-    R, hc = params.base_radius_m, params.com_z_m
+    R = params.base_radius_m
     Lg = opts['p_GB_z_m'] - hc
     Dx, Dy = rho_t - a_u, -e
     dist = ca.sqrt(Dx * Dx + Dy * Dy + 1e-12)
@@ -80,8 +101,8 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     z_e = z0 + vz * T - 0.5 * g0 * T * T - hc_T * ca.cos(a) - R * ca.sin(a)
     vzT = vz - g0 * T
     f = ca.vertcat(*REL.window_features(vs, vzT, w_sc * w))
-    hi = ca.dot(ca.DM(fit['hi']), f)
-    lo = REL.softplus0(ca.dot(ca.DM(fit['lo']), f))
+    hi = ca.dot(fit_hi, f)
+    lo = REL.softplus0(ca.dot(fit_lo, f))
     # world vectors
     u = ca.vertcat(ca.cos(psi), ca.sin(psi), 0)
     nv = ca.vertcat(-ca.sin(psi), ca.cos(psi), 0)
@@ -346,7 +367,7 @@ def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed
     starts: 'own' or 'bound' (_solve_one)."""
     best = None
     for yaw_sign in (1.0, -1.0):
-        key = (REL.options_key(opts), repr(params), yaw_sign, scenario.profile_name)
+        key = _entry_key(scenario, params, opts, yaw_sign)
         if key not in _SOLVERS:
             _SOLVERS[key] = _build(scenario, params, opts, fit, yaw_sign)
         entry = _SOLVERS[key]
@@ -391,7 +412,7 @@ def _robust_choice(best, terms, water, scenario, params, opts, p_t, psi, rho_t, 
     the one whose smallest margin under the scatter is largest. Returns
     (best, water terms, aim record)."""
     yaw_sign = best[3]
-    entry = _SOLVERS[(REL.options_key(opts), repr(params), yaw_sign, scenario.profile_name)]
+    entry = _SOLVERS[_entry_key(scenario, params, opts, yaw_sign)]
     lib = entry['warm'][(flips, round(p_t[2], 2))]
 
     def score(cand, cand_terms):
@@ -494,6 +515,7 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
             yield from BS.seed_guesses(scenario, rho_t, z_t, flips, psi, yaw_sign, p_extra[:3],
                                        BS.planner_margins(opts['flip_margin_rad'] + flip_extra_rad,
                                                           opts['angle_margin_rad']))
+    bottle_p = _bottle_vector(scenario, opts)
     for x0 in guesses():
         lbg, ubg = list(entry['lbg']), list(entry['ubg'])
         if flip_extra_rad:
@@ -501,7 +523,7 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
         if starts == 'bound':
             lbg[_TCP_ROW], ubg[_TCP_ROW] = opts['bound_arm_tcp_z_m']
         res = entry['solver'](x0=x0, p=[rho_t, z_t, flips, opts['impact_bias_rad'] if a_bias is None else a_bias,
-                                        settle, psi, *p_extra],
+                                        settle, psi, *p_extra, *bottle_p],
                               lbx=entry['lbx'], ubx=entry['ubx'], lbg=lbg,
                               ubg=ubg)
         if entry['solver'].stats()['success']:

@@ -1,11 +1,14 @@
-"""The swing NLP's held bottle is a parameter: an identified bottle (another
-mass and COM height) reuses the nominal bottle's NLP, and its torques are the
-rigid-payload inverse dynamics of that bottle."""
+"""The bottle's mass and COM height are parameters of the release and swing
+NLPs: an identified bottle (another mass and COM height) reuses the nominal
+bottle's NLPs, the swing's torques are the rigid-payload inverse dynamics of
+that bottle, and the release holds that bottle's COM where it flies from."""
 import numpy as np
 
 from bottleflip_core.scenario import load_scenario
 from bottleflip_planner.kinematics import CasadiKinematics, bottle_payload
 from bottleflip_planner.payload_id import planning_scenario
+from bottleflip_planner.planner_config import default_planner_config
+from bottleflip_planner.release import arm_nlp
 from bottleflip_planner.swing import swing_nlp as S
 
 SC = load_scenario()
@@ -42,3 +45,28 @@ def test_an_identified_bottle_plans_with_its_own_mass_in_the_nlp_parameters():
     par = view.params(np.zeros(7), np.eye(4), np.zeros(3), np.zeros(3), np.zeros((2, 3)), np.zeros(4))
     assert par.shape == (view.np_,) and np.allclose(par[-2:], [0.52, 0.034])
     assert abs(view.m_b - 0.52) < 1e-12 and abs(view.p_Bcm[2] - 0.034) < 1e-12
+
+
+def test_an_identified_bottle_shares_the_release_nlp_and_flies_from_its_own_com():
+    cfg = default_planner_config()
+    opts = cfg.release_call_options(cfg.attempts[0])
+    target = np.array([2.1, 0.2, 0.0])
+    nominal = arm_nlp.plan_release_arm(SC, target, 1, options=opts)
+    n_nlps = len(arm_nlp._SOLVERS)
+    c = SC.bottle.com_z_m + 0.005
+    other = planning_scenario(SC, SC.bottle.mass_kg * 0.92, c)
+    rs = arm_nlp.plan_release_arm(other, target, 1, options=opts)
+    assert len(arm_nlp._SOLVERS) == n_nlps            # no NLP built for the other bottle
+    tcp_B = []
+    for r, com in ((nominal, SC.bottle.com_z_m), (rs, c)):
+        X_WB = r.X_WB
+        assert np.allclose(X_WB[:3, :3] @ [0.0, 0.0, com] + X_WB[:3, 3], r.p_WBcm, atol=1e-6)
+        tcp_B.append(X_WB[:3, :3].T @ (r.meta['p_WG'] - X_WB[:3, 3]))
+    # the TCP the arm is planned to hold is on the cap, where the grasp puts it, for either
+    # COM (the NLP's TCP-to-COM lever is the bottle's own)
+    X_GB = S.default_X_GB()
+    p_B_tcp = X_GB[:3, :3].T @ -X_GB[:3, 3]          # the TCP in B (on the cap, 0.18 m up the axis)
+    for t in tcp_B:
+        assert np.allclose(t, p_B_tcp, atol=1e-5), (t, p_B_tcp)
+    # a 5 mm higher COM moves the release's COM by millimetres, not more
+    assert 1e-4 < np.linalg.norm(rs.p_WBcm - nominal.p_WBcm) < 0.05
