@@ -74,6 +74,7 @@ def run_inprocess(args, tasks):
                                randomize=args.randomize_spec, identify_payload=args.identify_payload,
                                learn=args.learn, learn_state_dir=os.path.join(args.out, 'learning_state'),
                                plan_water=args.plan_water, save_plans=args.save_plans or '',
+                               calibrate_gripper=args.calibrate_gripper,
                                plan_dir=os.path.join(args.out, 'plans') if args.save_plans else '')
     records = []
     t0 = time.time()
@@ -203,6 +204,10 @@ def main(argv=None):
     ap.add_argument('--fill-mass', choices=['coupled', 'independent'], default='coupled',
                     help='--randomize-world: the bottle weighs empty shell + the drawn water (coupled, default) '
                          'or mass and fill are drawn apart (independent: the campaigns before issue 13 part 2)')
+    ap.add_argument('--calibrate-gripper', action='store_true',
+                    help='in-process: at the start of the grasp approach, close the fingers part way and open '
+                         'them again, measure the open response (dead time, speed) from the finger encoders and '
+                         'send the release open command that much early (gripper_calibration.py)')
     ap.add_argument('--identify-payload', action='store_true',
                     help='in-process: after the lift, identify the bottle mass and COM height from the joint '
                          'torque sensors in three wrist orientations and plan the throw with them')

@@ -110,7 +110,11 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
     rec.update(success=bool(rep.success), phase=rep.phase, message=rep.message,
                phase_durations_s={k: float(v) for k, v in rep.phase_durations.items()},
                perceive_attempts=rep.perceive_attempts, plan=dict(rep.plan_info))
+    if math.isfinite(rep.release_lead_s):
+        rec['release_lead_s'] = float(rep.release_lead_s)
     last = backend.last
+    if last.get('gripper_calibration') is not None:
+        rec['gripper_calibration'] = last.pop('gripper_calibration')
     # Perception error, against the ground truth (evaluation only).
     det = last.get('detection')
     X_WB0 = last.get('X_WB_initial')

@@ -80,6 +80,7 @@ class WorkerSetup:
     randomize: dict = field(default_factory=dict)   # world_randomizer.RandomizeSpec.to_dict() of seeded tasks
     identify_payload: bool = False   # identify the held bottle from joint torques, plan with it
     plan_water: bool = False         # ... and plan with its water sliding, at the fill its mass gives
+    calibrate_gripper: bool = False  # measure the gripper's open response, time the release with it
     # Learn from misses (throw_learning.py): one learner per world (reset when the
     # world changes), its state saved under learn_state_dir after every throw.
     learn: bool = False
@@ -93,7 +94,7 @@ class WorkerSetup:
 
     def key(self) -> str:
         return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides, self.identify_payload,
-                           self.plan_water], sort_keys=True)
+                           self.plan_water, self.calibrate_gripper], sort_keys=True)
 
 
 def _read_mapping(path: str, error) -> dict:
@@ -108,7 +109,8 @@ def _read_mapping(path: str, error) -> dict:
 def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', nice: int = 0,
                planner_config_path: str = '', viewer_port: int = 0, randomize: dict | None = None,
                identify_payload: bool = False, plan_water: bool = False, learn: bool = False,
-               learn_state_dir: str = '', plan_dir: str = '', save_plans: str = '') -> WorkerSetup:
+               learn_state_dir: str = '', plan_dir: str = '', save_plans: str = '',
+               calibrate_gripper: bool = False) -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -132,7 +134,7 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
                         planner_overrides=planner, viewer_port=int(viewer_port), randomize=randomize or {},
                         identify_payload=bool(identify_payload), plan_water=bool(plan_water),
                         learn=bool(learn), learn_state_dir=learn_state_dir, plan_dir=plan_dir,
-                        save_plans=save_plans)
+                        save_plans=save_plans, calibrate_gripper=bool(calibrate_gripper))
     load_setup_scenario(setup)
     return setup
 
@@ -172,7 +174,8 @@ def worker_backend(setup: WorkerSetup):
         backend = _backends[key] = InProcessBackend(load_setup_scenario(setup),
                                                     planner_config=load_setup_planner_config(setup),
                                                     identify_payload=setup.identify_payload,
-                                                    plan_water=setup.plan_water)
+                                                    plan_water=setup.plan_water,
+                                                    calibrate_gripper=setup.calibrate_gripper)
     return backend
 
 

@@ -45,8 +45,14 @@ class InProcessBackend:
 
     def __init__(self, scenario: Scenario, world: World | None = None, gui: bool = False,
                  planner_config: PlannerConfig | None = None, identify_payload: bool = False,
-                 plan_water: bool = False):
+                 plan_water: bool = False, calibrate_gripper: bool = False):
         self.sc = scenario           # the nominal model: planner, perception, executive
+        # calibrate_gripper: at the start of the grasp approach, close the fingers part way and
+        # open them again, measure the open response from the finger encoders and send the
+        # release's open command that much early (gripper_calibration.py); else the scenario's
+        # release latency. measured_release_lead_s: the last calibration's lead (None: none).
+        self.calibrate_gripper = bool(calibrate_gripper)
+        self.measured_release_lead_s = None
         # identify_payload: after the lift, hold the bottle still in three wrist
         # orientations, identify its mass and COM height from the joint torque
         # sensors (planner payload_id.py) and plan the throw with them.
@@ -144,7 +150,11 @@ class InProcessBackend:
         return g
 
     def execute_grasp(self, g) -> None:
-        r = self.world.execute(g.traj, g.gripper_events, is_throw=False)
+        self.measured_release_lead_s = None
+        if self.calibrate_gripper:
+            r = self._grasp_with_calibration(g)
+        else:
+            r = self.world.execute(g.traj, g.gripper_events, is_throw=False)
         self.last['grasp_execution'] = r
         if not r.success:
             raise PhaseFailed('grasp', f'grasp execution failed: {r.message}')
@@ -154,6 +164,43 @@ class InProcessBackend:
             raise PhaseFailed('grasp', f'fingers closed to {min(fingers) * 1e3:.1f} mm: the grasp missed the cap')
         if self.identify:
             self.identify_payload(g.X_GB)
+
+    def _grasp_with_calibration(self, g):
+        """The grasp with the gripper calibration in front (gripper_calibration.py):
+        the finger width read at every control tick (its encoders) during the two
+        calibration commands."""
+        from bottleflip_executive import gripper_calibration as gc
+        try:
+            events, cal, t_end = gc.calibration_events(list(g.gripper_events), self.world.gripper.width(),
+                                                       self.sc.gripper.speed_m_s)
+        except ValueError as e:
+            self.last['gripper_calibration'] = gc.release_lead([gc.OpenResponse(False, str(e))],
+                                                               self.sc.gripper.release_latency_s,
+                                                               self.sc.gripper.speed_m_s).to_dict()
+            return self.world.execute(g.traj, g.gripper_events, is_throw=False)
+        w = self.world
+        t0, ts, widths, k = w.t, [], [], [0]
+        width0 = float(w.gripper.width())
+
+        def sample(world):      # the finger encoders, read at the arm controller's rate
+            if k[0] % world.control_every == 0:
+                ts.append(world.t - t0)
+                widths.append(float(world.gripper.width()))
+            k[0] += 1
+        w.step_hooks.append(sample)
+        try:
+            r = w.execute(g.traj, events, is_throw=False)
+        finally:
+            w.step_hooks.remove(sample)
+        t_ev = [events[i].time_from_start_s for i in cal]
+        ends = t_ev[1:] + [t_end]
+        responses = [gc.estimate_open_response(np.array(ts), np.array(widths), a, b, width0 if i == 0 else None)
+                     for i, (a, b) in enumerate(zip(t_ev, ends))]
+        calib = gc.release_lead(responses, self.sc.gripper.release_latency_s, self.sc.gripper.speed_m_s)
+        self.last['gripper_calibration'] = calib.to_dict()
+        if calib.ok:
+            self.measured_release_lead_s = calib.release_lead_s
+        return r
 
     def identify_payload(self, X_GB) -> PayloadEstimate:
         """Hold the bottle still in the wrist orientations of

@@ -72,6 +72,7 @@ class ThrowReport:
     perceive_attempts: int = 0
     plan_info: dict = field(default_factory=dict)
     total_time: float = 0.0
+    release_lead_s: float = float('nan')    # the release's open command went out this long before it
 
 
 class ThrowBackend(Protocol):
@@ -87,6 +88,8 @@ class ThrowBackend(Protocol):
     def current_q(self) -> np.ndarray: ...
     # -> a grasp plan with .X_GB: bottle in the TCP frame once grasped (4x4, m)
     def plan_grasp(self, cap: CapEstimate, q_start: np.ndarray): ...
+    # (a backend that measured the gripper's open response during the grasp sets
+    # measured_release_lead_s, s; the release then uses it instead of the options')
     def execute_grasp(self, grasp_plan) -> None: ...
     # -> a throw plan with .release (ReleaseState), .info (dict), .t_release (s on its trajectory)
     def plan_throw(self, p_W_target: np.ndarray | None, flips: int, q_start: np.ndarray,
@@ -189,7 +192,9 @@ def run_throw(backend: ThrowBackend, request: ThrowRequest, options: SequenceOpt
         done('plan_throw', t0)
 
         t0 = phase('swing')
-        events = [release_event(throw_plan.t_release, opt.release_lead_s, opt.release_open_width_m)]
+        lead = getattr(backend, 'measured_release_lead_s', None)
+        rep.release_lead_s = opt.release_lead_s if lead is None else float(lead)
+        events = [release_event(throw_plan.t_release, rep.release_lead_s, opt.release_open_width_m)]
         execution = backend.execute_throw(throw_plan, events)
         rep.execution = execution
         rep.outcome = getattr(execution, 'outcome', None)
