@@ -62,6 +62,11 @@ def _bottle_vector(scenario, opts) -> list:
     return [float(params.com_z_m), *(float(v) for v in fit['hi']), *(float(v) for v in fit['lo'])]
 
 
+def _warm_key(flips: int, z_t: float, params: BottleParams) -> tuple:
+    """The warm-start library of one bottle, flip count and platform height."""
+    return (flips, round(z_t, 2), repr(params))
+
+
 def _entry_key(scenario, params: BottleParams, opts: dict, yaw_sign: float) -> tuple:
     """The cached NLP's key: the bottle's mass and COM height are parameters of
     the NLP (_bottle_vector), so an identified bottle shares the nominal one's
@@ -371,9 +376,13 @@ def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed
         if key not in _SOLVERS:
             _SOLVERS[key] = _build(scenario, params, opts, fit, yaw_sign)
         entry = _SOLVERS[key]
-        lib = entry['warm'].setdefault((flips, round(p_t[2], 2)), [])
+        # Warm starts per bottle: another bottle's solutions lead the solver to other local
+        # optima (lateral offset) than the canonical targets' (the planner before the bottle
+        # became a parameter); the canonical warm-up costs 0.1-0.5 s, the NLP build it saves seconds.
+        lib = entry['warm'].setdefault(_warm_key(flips, p_t[2], params), [])
         if not lib and opts['warm_start_other_heights']:
-            others = [(abs(k[1] - p_t[2]), v) for k, v in entry['warm'].items() if k[0] == flips and v]
+            others = [(abs(k[1] - p_t[2]), v) for k, v in entry['warm'].items()
+                      if k[0] == flips and k[2] == repr(params) and v]
             if others:
                 lib.extend(min(others, key=lambda o: o[0])[1][-16:])
         if not lib:
@@ -413,7 +422,7 @@ def _robust_choice(best, terms, water, scenario, params, opts, p_t, psi, rho_t, 
     (best, water terms, aim record)."""
     yaw_sign = best[3]
     entry = _SOLVERS[_entry_key(scenario, params, opts, yaw_sign)]
-    lib = entry['warm'][(flips, round(p_t[2], 2))]
+    lib = entry['warm'][_warm_key(flips, p_t[2], params)]
 
     def score(cand, cand_terms):
         q = REL.unpack_solution(cand[1][:8], rho_t)

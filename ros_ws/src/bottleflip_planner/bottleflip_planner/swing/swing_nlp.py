@@ -319,7 +319,7 @@ class _SwingProblem:
         lin, ang = vel(Q[:, kr], QD[:, kr])
         a_lin, a_ang = acc(Q[:, kr], QD[:, kr], QDD[:, kr])
         F, nG = grasp_wrench_G(R, a_lin, ang, a_ang, self.X_GB, m_b, p_Bcm, self.I_Bcm)
-        weight_n = self.m_b * 9.81      # (the nominal bottle's: a cost scale)
+        weight_n = m_b * 9.81
         cost += o.weight_release_force * (ca.sumsqr(F) / weight_n**2 + ca.sumsqr(nG) / (0.1 * weight_n)**2)
         if o.release_pitch_torque_max_nm is not None:
             add(nG[1], -o.release_pitch_torque_max_nm, o.release_pitch_torque_max_nm,
