@@ -227,10 +227,18 @@ class _Section:
         equal contents, across processes; for caches and records."""
         k = self.__dict__.get('_key')
         if k is None:
-            text = json.dumps(self.to_dict(), sort_keys=True, separators=(',', ':'))
-            k = hashlib.sha256(text.encode()).hexdigest()[:20]
+            k = self.key_without()
             object.__setattr__(self, '_key', k)
         return k
+
+    def key_without(self, *fields: str) -> str:
+        """key() of the contents without the top-level `fields`: for a cache
+        that does not depend on them."""
+        d = self.to_dict()
+        for f in fields:
+            d.pop(f, None)
+        text = json.dumps(d, sort_keys=True, separators=(',', ':'))
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
 
     def __hash__(self) -> int:
         return hash(self.key())

@@ -235,9 +235,7 @@ def _rigid_bottle_key(bottle) -> str:
     the simulator's alone (the planner plans with the bottle's rigid totals),
     so a table holds for any water model and fill (the key of the bottle as it
     was before the water section existed)."""
-    d = bottle.to_dict()
-    d.pop('water', None)
-    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(',', ':')).encode()).hexdigest()[:20]
+    return bottle.key_without('water')
 
 
 def envelope_key(scenario, config) -> str:
