@@ -15,6 +15,9 @@ OUT/report.md.
 
     nice -n 10 python bench/learning_campaign.py --worlds 6 --throws-per-world 10 --seed 41 \
         --water-model rigid --out bench/results/learning/rigid
+
+or both modes at once, one process each (--modes nolearn / --modes learn on
+the same OUT; each mode's worlds and throws are the same either way).
     python bench/learning_campaign.py --report --out bench/results/learning/rigid
 """
 from __future__ import annotations
@@ -55,15 +58,16 @@ def run(args) -> None:
     os.makedirs(args.out, exist_ok=True)
     setups = {m: engines.make_setup(randomize=spec.to_dict(), learn=(m == 'learn'),
                                     identify_payload=args.identify_payload, plan_water=args.plan_water,
+                                    calibrate_gripper=args.calibrate_gripper,
                                     learn_state_dir=os.path.join(args.out, 'learning_state'))
-              for m in MODES}
-    done = {m: {r['index'] for r in read(args.out, m)} for m in MODES}
+              for m in args.modes}
+    done = {m: {r['index'] for r in read(args.out, m)} for m in args.modes}
     by_world: dict = {}
     for t in tasks:
         by_world.setdefault(t.world_seed, []).append(t)
     t0 = time.time()
     for w, wt in by_world.items():
-        for m in MODES:
+        for m in args.modes:
             todo = [t for t in wt if t.index not in done[m]]
             if not todo:
                 continue
@@ -79,7 +83,7 @@ def run(args) -> None:
                           f"{'SUCCESS' if rec['success'] else rec.get('failure_reason')} "
                           f"seen {rec.get('landed_seen', {}).get('status', '-')} "
                           f"corr {json.dumps(rec.get('correction'))}", flush=True)
-    with open(os.path.join(args.out, 'command.txt'), 'w') as f:
+    with open(os.path.join(args.out, 'command.txt'), 'a') as f:
         f.write(' '.join(['python', 'bench/learning_campaign.py'] + sys.argv[1:]) + '\n')
 
 
@@ -233,6 +237,12 @@ def main(argv=None):
                     help='identify the bottle mass and COM height after the lift (bench/evaluate.py --identify-payload)')
     ap.add_argument('--plan-water', action='store_true',
                     help='with --identify-payload: plan with the water at the identified fill')
+    ap.add_argument('--calibrate-gripper', action='store_true',
+                    help="measure the gripper's open response before each throw (bench/evaluate.py "
+                         '--calibrate-gripper)')
+    ap.add_argument('--modes', nargs='+', choices=MODES, default=list(MODES),
+                    help='run only these (two processes, one per mode, at the same time on one OUT: '
+                         'both write their own records file)')
     ap.add_argument('--late-from', type=int, default=5, help='0-based throw position from which "late" counts')
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'learning', 'rigid'))
     ap.add_argument('--report', action='store_true', help='only rebuild summary, plot and report from the records')

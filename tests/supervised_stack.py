@@ -25,6 +25,13 @@ _EXEC_WITH_SIGINT = ('import os, signal, sys; signal.signal(signal.SIGINT, signa
                      'os.execvp(sys.argv[1], sys.argv[1:])')
 
 
+def _past(phase: str, limit: str) -> bool:
+    """`phase` comes after `limit` in a throw (the executive's phase order)."""
+    from bottleflip_executive.throw_sequence import PHASES
+    order = PHASES + ['idle']
+    return order.index(phase) > order.index(limit) if phase in order and limit in order else False
+
+
 @dataclass
 class ThrowResult:
     response: object = None
@@ -102,9 +109,14 @@ class SupervisedStack:
                 String, '/executive/phase', lambda m: self._phases.append(m.data), latched)
 
     def throw(self, seed: int = 0, randomize: bool = False, kill: str = '', at_phase: str = '',
-              timeout: float = 400.0) -> ThrowResult:
+              before_phase: str = '', timeout: float = 400.0) -> ThrowResult:
         """One /throw; with `kill`, SIGKILL that node as soon as /executive/phase
-        says `at_phase`. Returns the answer, the phases seen and the times."""
+        says `at_phase`. With `before_phase`, only while the throw has not yet
+        reached that phase's end: every phase message that arrived is taken in
+        first, and when the latest is past `before_phase` (a loaded machine
+        delivered 'reset' after the throw had left 'perceive') nothing is killed
+        and res.killed stays '' (the caller throws again). Returns the answer,
+        the phases seen and the times."""
         from bottleflip_interfaces.srv import Throw
         self._watch_phase()
         ex = self._executor()
@@ -120,11 +132,16 @@ class SupervisedStack:
             self._phases.clear()
             t0 = time.monotonic()
             fut = cli.call_async(req)
-            t_kill = None
+            t_kill, late = None, False
             end = t0 + timeout
             while not fut.done():
                 ex.spin_once(timeout_sec=0.02)
-                if kill and t_kill is None and at_phase in self._phases:
+                if kill and t_kill is None and not late and at_phase in self._phases:
+                    for _ in range(20):              # take in what is queued: the latest phase decides
+                        ex.spin_once(timeout_sec=0.0)
+                    if before_phase and _past(self._phases[-1], before_phase):
+                        late = True
+                        continue
                     res.killed, res.killed_pid = kill, self.pids()[kill]
                     os.kill(res.killed_pid, signal.SIGKILL)
                     t_kill = time.monotonic()

@@ -24,6 +24,7 @@ import pytest
 from supervised_stack import NODES, SupervisedStack
 
 ANSWER_BOUND_S = 5.0
+LATE_ATTEMPTS = 3    # throws in which the kill may come too late before the test gives up
 # node, the phase it is killed in, the phase the throw then fails in (the one waiting on it)
 KILLS = (('sim', 'grasp', 'grasp'), ('perception', 'reset', 'perceive'))
 
@@ -58,7 +59,16 @@ def test_killed_nodes_are_named_restarted_and_recovered(stack):
     before = stack.pids()
     assert set(before) == set(NODES), stack.output()
     for i, (node, kill_phase, phase) in enumerate(KILLS):
-        res = stack.throw(seed=i, kill=node, at_phase=kill_phase)
+        for attempt in range(LATE_ATTEMPTS):
+            # killed only while the throw still needs the node: on a loaded machine the phase message can
+            # arrive after the throw left the phase that waits on it (CI: a throw past 'perceive' when
+            # 'reset' arrived succeeded without perception); such a throw kills nothing and is repeated
+            res = stack.throw(seed=i + 10 * attempt, kill=node, at_phase=kill_phase, before_phase=phase)
+            if res.killed:
+                break
+            print(f'{node}: the phase {kill_phase} arrived after the throw had passed {phase} '
+                  f'(phases {res.phases}); throwing again')
+        assert res.killed, f'{node} was never killed before {phase} in {LATE_ATTEMPTS} throws: {res.phases}'
         print(f'{node} killed in {kill_phase}: answered after {res.kill_to_answer_s:.2f} s: {res.response.message}')
         _assert_named_answer(res, node, phase)
         out = stack.wait_output(rf'\[start_all\] {node} ready again', timeout=400)

@@ -20,8 +20,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from bottleflip_core import msg_conversions as mc
 
+from bottleflip_core import msg_conversions as mc
+from bottleflip_core.liveliness import LEASE_S
 from bottleflip_core.scene_camera import scene_camera_model
 from bottleflip_core.throw_correction import ThrowCorrection, aim_point
 from bottleflip_core.robot_model import pinocchio_model
@@ -372,6 +373,17 @@ class RosBackend:
                 raise PhaseFailed('perceive', 'perception node died during perceive and was restarted')
             self._check('perceive', 'perception', 'no /perception/detection')
         det = self.inputs.wait_for_detection(self.timeout['perceive'], check)
+        if det is not None and self.watch is not None and self._lost_in_throw('perception'):
+            # Its liveliness lapsed during this throw and the verdict (died, or a flap of the same
+            # process) is still open: a detection now may come from a restarted process that
+            # has not announced itself yet (its alive topic comes last in its start-up; CI: a
+            # perception killed in reset was back 0.3 s later and its detection made the throw
+            # 'succeed'). Wait for the verdict: back or dead, at most the grace and a lease.
+            self.watch.wait_alive('perception', self.watch.grace_s + LEASE_S)
+            check()
+            if self.watch.deaths('perception') > self._deaths['perception']:
+                raise PhaseFailed('perceive', 'perception node died during perceive and was restarted (the '
+                                              'detection came from its new process before it was ready)')
         if det is None:
             return CapEstimate(False, f'no /perception/detection newer than the arm\'s stop within '
                                       f'{self.timeout["perceive"]:.0f} s (is the perception node running?)')

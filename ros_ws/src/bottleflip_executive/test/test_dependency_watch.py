@@ -177,3 +177,45 @@ def test_a_flap_of_a_restarted_node_is_no_death():
     assert w.on_liveliness('sim', 0, 2, 1) == 'lost'          # the new writer lapses for a moment ...
     assert w.on_liveliness('sim', 1, 1, -1) == 'back'         # ... and is back itself
     assert w.deaths('sim') == 1 and w.losses('sim') == 2
+
+
+def _detection_after(be, delay_s):
+    """A fresh OK detection (stamped after the arm's stop) arriving after delay_s."""
+    from bottleflip_interfaces.msg import CapDetection
+    d = CapDetection(status=CapDetection.OK)
+    d.header.stamp.sec = 10
+    d.cap.covariance = [0.0] * 36
+    d.axis.z = 1.0
+    be.inputs.observe_since = 5.0
+    threading.Timer(delay_s, be.inputs.on_detection, (d,)).start()
+
+
+def test_a_detection_from_a_restarted_perception_is_not_taken():
+    """CI: perception killed in reset was back 0.3 s later; its new process sent a
+    detection before its alive topic was up, within the grace of the old one's
+    loss, and the throw went on. Now the detection waits for the verdict: the
+    new writer's return is a death, and perceive fails naming perception."""
+    w = DependencyWatch(grace_s=1.0)
+    for n in ('sim', 'perception', 'planner'):
+        w.on_liveliness(n, 1)
+    be, _ = _backend(w, timeout=5.0)
+    w.on_liveliness('perception', 0, 1, 1)                                # killed: lapsed
+    _detection_after(be, 0.1)                                           # the new process's first detection
+    threading.Timer(0.5, w.on_liveliness, ('perception', 1, 1, 0)).start()   # its alive topic: a new writer
+    t0 = time.monotonic()
+    with pytest.raises(PhaseFailed, match='perception node died during perceive') as e:
+        be.perceive()
+    assert 0.4 <= time.monotonic() - t0 < 1.5 and e.value.phase == 'perceive'
+
+
+def test_a_detection_after_a_flap_of_perception_is_taken():
+    w = DependencyWatch(grace_s=1.0)
+    for n in ('sim', 'perception', 'planner'):
+        w.on_liveliness(n, 1)
+    be, _ = _backend(w, timeout=5.0)
+    w.on_liveliness('perception', 0, 1, 1)                                # a lapse ...
+    _detection_after(be, 0.1)
+    threading.Timer(0.4, w.on_liveliness, ('perception', 1, 0, -1)).start()  # ... of the same writer
+    cap = be.perceive()
+    assert cap.ok, cap.message
+    assert w.deaths('perception') == 0
