@@ -71,6 +71,9 @@ class PlannerConfig:
     # A platform height new to the release NLP: warm-started from the nearest solved
     # height (True) or from canonical targets solved there first (False; arm_nlp.py)
     release_warm_start_other_heights: bool = False
+    # A bottle new to the release NLP (an identified one): warm-started from the first
+    # bottle's solutions at that height (True) or from its own canonical warm-up (False)
+    release_warm_start_from_first_bottle: bool = True
     # The fast path (plan_library.py): a library throw deformed onto the target and
     # verified, the NLP the fallback; off, or no matching library: the NLP alone
     plan_library: bool = False
@@ -83,6 +86,8 @@ class PlannerConfig:
                'target_limits': self.targets}
         if self.release_warm_start_other_heights:
             out['warm_start_other_heights'] = True
+        if not self.release_warm_start_from_first_bottle:
+            out['warm_start_from_first_bottle'] = False
         return out
 
     def with_overrides(self, min_target_distance_m: float | None = None,
@@ -110,6 +115,7 @@ _TARGET_KEYS = {'min_distance_m': (float, True), 'max_distance_m': (float, True)
 _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
 _THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False),
                'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False),
+               'release_warm_start_from_first_bottle': (bool, False),
                'plan_library': (bool, False)}
 RELEASE_CONFIGURATIONS = ('search', 'local')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
@@ -192,6 +198,8 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                          max_plan_time_s=budget, swing_max_cpu_time_s=None if cpu is None else float(cpu),
                          release_configuration=conf,
                          release_warm_start_other_heights=bool(throw.get('release_warm_start_other_heights') or False),
+                         release_warm_start_from_first_bottle=bool(throw.get('release_warm_start_from_first_bottle',
+                                                                            True)),
                          plan_library=bool(throw.get('plan_library') or False), source=source)
 
 

@@ -44,6 +44,10 @@ throw:
   # "Planning time").
   # release_configuration: search
   # release_warm_start_other_heights: false
+  # A bottle new to the release NLP (the identified one of a throw) starts from the first
+  # bottle's solutions at that height (the nominal one's: the target check plans it first);
+  # false: from its own canonical warm-up (bench/bench_identified_release.py, both).
+  # release_warm_start_from_first_bottle: true
   # The fast path (bottleflip_planner/plan_library.py, issue 15): a solved throw of the plan
   # library (config/plan_library/, bench/build_plan_library.py) turned and deformed onto the
   # target, verified by the swing's dense check; the NLP is the fallback. Measured by

@@ -70,3 +70,23 @@ def test_an_identified_bottle_shares_the_release_nlp_and_flies_from_its_own_com(
         assert np.allclose(t, p_B_tcp, atol=1e-5), (t, p_B_tcp)
     # a 5 mm higher COM moves the release's COM by millimetres, not more
     assert 1e-4 < np.linalg.norm(rs.p_WBcm - nominal.p_WBcm) < 0.05
+
+
+def test_a_new_bottle_starts_from_the_first_bottles_releases():
+    """An identified bottle's release to a target the nominal bottle has solved
+    starts from the nominal's solutions (release.arm_nlp warm_start_from_first_bottle):
+    its release configuration stays the nominal's, a few hundredths of a rad
+    away. Its own canonical warm-up found optima ~3 rad away in joint space,
+    releases the swing then often could not reach (bench/results/identified_release.json).
+    The nominal bottle's library is read, not written."""
+    cfg = default_planner_config()
+    opts = cfg.release_call_options(cfg.attempts[0])
+    target = np.array([2.05, -0.45, 0.0])
+    nominal = arm_nlp.plan_release_arm(SC, target, 1, options=opts)
+    libs = {k: len(v) for e in arm_nlp._SOLVERS.values() for k, v in e['warm'].items()}
+    for m, c in ((0.45, 0.024), (0.55, 0.036)):
+        rs = arm_nlp.plan_release_arm(planning_scenario(SC, m, c), target, 1, options=opts)
+        dq = np.abs(np.asarray(rs.meta['q_release']) - np.asarray(nominal.meta['q_release'])).max()
+        assert dq < 0.3, (m, c, dq)
+    after = {k: len(v) for e in arm_nlp._SOLVERS.values() for k, v in e['warm'].items() if k in libs}
+    assert after == libs

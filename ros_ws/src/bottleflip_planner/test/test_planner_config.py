@@ -51,6 +51,8 @@ def test_packaged_settings_are_the_ones_plan_throw_used():
     (lambda r: r['throw']['attempts'][1].update(name='arm vf 0.97 flip 306'), 'unique'),
     (lambda r: r['throw'].update(swing_max_cpu_time_s=-1.0), 'throw.swing_max_cpu_time_s: must be > 0'),
     (lambda r: r['throw'].update(release_configuration='fast'), r"throw.release_configuration: 'fast' not one of"),
+    (lambda r: r['throw'].update(release_warm_start_from_first_bottle='yes'),
+     'throw.release_warm_start_from_first_bottle'),
 ])
 def test_bad_settings_are_refused_naming_the_key(edit, match):
     raw = copy.deepcopy(_raw())
@@ -112,3 +114,15 @@ def test_service_core_refuses_flips_and_uses_its_limits():
         core.plan_throw(np.array([2.0, 0.0, 0.0]), 1, q_start=core.scenario.home_q, X_GB=np.eye(4))
     with pytest.raises(ReleaseInfeasible, match='allowed >= 2.50 m'):
         core.plan_release(np.array([2.0, 0.0, 0.0]), 1)
+
+
+def test_a_new_bottles_release_warm_start_is_a_setting(tmp_path):
+    """throw.release_warm_start_from_first_bottle: on by default (the release
+    options leave the NLP's default), false reaches the release NLP."""
+    cfg = default_planner_config()
+    assert cfg.release_warm_start_from_first_bottle
+    assert 'warm_start_from_first_bottle' not in cfg.release_call_options(cfg.attempts[0])
+    p = tmp_path / 'own.yaml'
+    p.write_text('throw:\n  release_warm_start_from_first_bottle: false\n')
+    off = load_planner_config(str(p))
+    assert off.release_call_options(off.attempts[1])['warm_start_from_first_bottle'] is False

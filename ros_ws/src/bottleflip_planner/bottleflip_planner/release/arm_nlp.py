@@ -204,6 +204,10 @@ ARM_DEFAULTS = {
     # first solving the warmup_distances_m targets there (1.7-3.3 s, docs/ARCHITECTURE.md
     # "Planning time"); the canonical targets still run when no height is solved yet.
     'warm_start_other_heights': False,
+    # A bottle new to the process (an identified one) at a height another bottle has solved:
+    # start from the first bottle's solutions instead of its own canonical warm-up
+    # (_solve_both_yaws; bench/bench_identified_release.py measures both).
+    'warm_start_from_first_bottle': True,
     # Starts from the physical bound's global search with the attempt's margins
     # (bound_seeds.py) when the NLP's own starts solve neither bottle yaw: short throws
     # and platform heights whose canonical targets fail (+0.3 m) have none that
@@ -376,30 +380,58 @@ def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed
         if key not in _SOLVERS:
             _SOLVERS[key] = _build(scenario, params, opts, fit, yaw_sign)
         entry = _SOLVERS[key]
-        # Warm starts per bottle: another bottle's solutions lead the solver to other local
-        # optima (lateral offset) than the canonical targets' (the planner before the bottle
-        # became a parameter); the canonical warm-up costs 0.1-0.5 s, the NLP build it saves seconds.
-        lib = entry['warm'].setdefault(_warm_key(flips, p_t[2], params), [])
+        # Warm starts per bottle: another bottle's solutions in a bottle's own library lead its
+        # solver to other local optima (lateral offset) than the canonical targets' (the planner
+        # before the bottle became a parameter); the canonical warm-up costs 0.1-0.5 s, the NLP
+        # build it saves seconds.
+        wkey = _warm_key(flips, p_t[2], params)
+        lib = entry['warm'].setdefault(wkey, [])
+        roots = entry.setdefault('roots', {})     # (flips, height) -> (bottle, library) of the first there
         if not lib and opts['warm_start_other_heights']:
             others = [(abs(k[1] - p_t[2]), v) for k, v in entry['warm'].items()
                       if k[0] == flips and k[2] == repr(params) and v]
             if others:
                 lib.extend(min(others, key=lambda o: o[0])[1][-16:])
-        if not lib:
+        guesses = lib
+        root = _first_bottle_library(key, wkey) if not lib and opts['warm_start_from_first_bottle'] else None
+        if root:
+            # A bottle new at a height another bottle (the first there: the nominal one, whose
+            # /plan_release check ran first) has solved: start from that bottle's solutions, a
+            # continuation in the bottle's mass and COM height. The canonical warm-up with the new
+            # bottle's own starts found other optima, releases the swing could not reach from the
+            # grasp (12 % of the randomised throws failed to plan: bench/results/identified_release.json).
+            guesses = root
+        elif not lib:
             # first use at this height: solve a few canonical targets (azimuth 0)
             # so later targets start from a turned neighbour (see _solve_one)
             for rho_c in opts['warmup_distances_m']:
                 # (their own starts only: the library the targets start from stays as it was)
                 _solve_one(entry, scenario, opts, rho_c, p_t[2], flips, 0.0, yaw_sign, q_seed,
                            settle, lib, p_extra[:3] + _rigid_water(params))
+            if lib:
+                roots.setdefault(wkey[:2], (wkey[2], lib))
         sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed,
-                         settle, lib, p_extra, a_bias=a_bias, starts=starts)
+                         settle, lib, p_extra, a_bias=a_bias, starts=starts, guess_lib=guesses)
         if sol is not None:
             f_val, xv = sol
             ratio = float(np.max(np.abs(xv[15:22]) / vmax))
             if best is None or f_val < best[0]:
                 best = (f_val, xv, ratio, yaw_sign)
     return best
+
+
+def _first_bottle_library(key: tuple, wkey: tuple) -> list | None:
+    """The solutions of the first bottle solved at wkey's flips and height by
+    the NLP `key`, else by another attempt's NLP of the same bottle shape, yaw
+    and profile (its options differ, its variables are the same: the later
+    attempts of a throw are not planned for the nominal bottle first); None
+    when there is none or that bottle is wkey's own (it warms up as before)."""
+    entries = [_SOLVERS[key]] + [e for k, e in _SOLVERS.items() if k != key and k[1:] == key[1:]]
+    for e in entries:
+        root = e.get('roots', {}).get(wkey[:2])
+        if root:
+            return root[1] if root[0] != wkey[2] else None
+    return None
 
 
 def _margins(q, terms, params, opts, z_t, flips, half, scatter):
@@ -498,7 +530,7 @@ def _rigid_water(params) -> tuple:
 
 
 def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib,
-               p_extra=None, a_bias=None, flip_extra_rad=0.0, starts='own'):
+               p_extra=None, a_bias=None, flip_extra_rad=0.0, starts='own', guess_lib=None):
     """Solve the arm-aware NLP for one target; start from the two library
     solutions nearest in distance (turned by the azimuth difference: the
     scene is symmetric about the base z-axis, so a release for a target at the
@@ -508,9 +540,9 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
     the flip demanded above the attempt's bound (rad); starts: after the two
     library neighbours 'own' = the planar NLP's release through reach.py's IK
     search (_seed_guesses), 'bound' = the physical bound's optimum with the
-    attempt's margins (bound_seeds.py). Returns (cost, x) or None; appends
-    successes to lib."""
-    near = sorted(lib, key=lambda e_: abs(e_[0] - rho_t))[:2]
+    attempt's margins (bound_seeds.py); guess_lib: the library the neighbours
+    come from (None: lib). Returns (cost, x) or None; appends successes to lib."""
+    near = sorted(lib if guess_lib is None else guess_lib, key=lambda e_: abs(e_[0] - rho_t))[:2]
 
     if p_extra is None:
         p_extra = (0.0, 0.0, 0.0, 1.0, scenario.bottle.com_z_m, 1.0)
