@@ -717,6 +717,7 @@ def throw_report_to_response(rep, resp):
     resp.phase_names = list(rep.phase_durations)
     resp.phase_durations = [float(v) for v in rep.phase_durations.values()]
     resp.total_time = float(rep.total_time)
+    resp.release_lead_s = float(rep.release_lead_s)
     return resp
 
 

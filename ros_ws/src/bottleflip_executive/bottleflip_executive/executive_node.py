@@ -86,6 +86,9 @@ PARAMETERS = (   # name, default, description
                                 'throw with them'),
     ('plan_water', False, 'with identify_payload: plan with the water sliding, at the fill the identified mass '
                           'gives'),
+    ('calibrate_gripper', False, "at the start of the grasp, close the fingers part way and open them again, "
+                                 "time their response from /joint_states and release with the measured lead "
+                                 "instead of release_lead_s"),
 )
 
 
@@ -221,6 +224,7 @@ class ExecutiveNode(Node):
             backend.capture_impact = True     # the sim renders the scene camera just before the impact
         backend.identify = bool(p('identify_payload').value)
         backend.plan_water = backend.identify and bool(p('plan_water').value)
+        backend.calibrate_gripper = bool(p('calibrate_gripper').value)
         return backend
 
     def _throw(self, req, resp, backend):
@@ -256,6 +260,10 @@ class ExecutiveNode(Node):
                 self._publish_outcome_and_stop(rep)
         self._learn_from(backend, target, rep)
         mc.throw_report_to_response(rep, resp)
+        cal = backend.gripper_calibration
+        if cal is not None:
+            resp.gripper_calibration = cal.message
+            (self.get_logger().info if cal.ok else self.get_logger().warn)(f'gripper calibration: {cal.message}')
         est = backend.payload_estimate
         if est is not None:
             resp.payload_identified, resp.payload_mass_kg, resp.payload_com_z_m = True, est.mass_kg, est.com_z_B_m

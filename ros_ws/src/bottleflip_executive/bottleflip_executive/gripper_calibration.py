@@ -154,3 +154,27 @@ def release_lead(responses: list, nominal_latency_s: float, nominal_speed_m_s: f
     return GripperCalibration(True, f'gripper dead time {dead * 1e3:.1f} ms, opening speed {speed:.3f} m/s: '
                               f'release lead {lead * 1e3:.1f} ms (nominal {nominal_latency_s * 1e3:.1f} ms)',
                               float(lead), dead, speed, tuple(responses))
+
+
+def stroke_for_rate(rate_hz: float, nominal_speed_m_s: float, samples: int = 6) -> float:
+    """The calibration stroke (m) whose 20-80 % ramp holds `samples` finger
+    readings at rate_hz, at least CALIBRATION_STROKE_M: the in-process
+    encoders are read at the 1 kHz control rate, the ROS executive has the
+    /joint_states finger positions (100 Hz: 42 mm)."""
+    need = samples * float(nominal_speed_m_s) / (0.6 * float(rate_hz))
+    return max(CALIBRATION_STROKE_M, math.ceil(need * 1e3) / 1e3)
+
+
+def calibration_from_samples(t, width, events: list, cal: list, t_end: float, nominal_latency_s: float,
+                             nominal_speed_m_s: float, width_at_start: float | None = None) -> GripperCalibration:
+    """The calibration from the finger widths (t s on the grasp's time axis,
+    width m pad to pad) read while the grasp ran `events` (calibration_events'
+    output: its calibration events at indices cal, the fingers at rest by
+    t_end); width_at_start: the opening at t = 0 (None: the last sample up to
+    it)."""
+    t, width = np.asarray(t, float), np.asarray(width, float)
+    t_ev = [events[i].time_from_start_s for i in cal]
+    ends = t_ev[1:] + [t_end]
+    responses = [estimate_open_response(t, width, a, b, width_at_start if i == 0 else None)
+                 for i, (a, b) in enumerate(zip(t_ev, ends))]
+    return release_lead(responses, nominal_latency_s, nominal_speed_m_s)

@@ -192,11 +192,8 @@ class InProcessBackend:
             r = w.execute(g.traj, events, is_throw=False)
         finally:
             w.step_hooks.remove(sample)
-        t_ev = [events[i].time_from_start_s for i in cal]
-        ends = t_ev[1:] + [t_end]
-        responses = [gc.estimate_open_response(np.array(ts), np.array(widths), a, b, width0 if i == 0 else None)
-                     for i, (a, b) in enumerate(zip(t_ev, ends))]
-        calib = gc.release_lead(responses, self.sc.gripper.release_latency_s, self.sc.gripper.speed_m_s)
+        calib = gc.calibration_from_samples(ts, widths, events, cal, t_end, self.sc.gripper.release_latency_s,
+                                            self.sc.gripper.speed_m_s, width_at_start=width0)
         self.last['gripper_calibration'] = calib.to_dict()
         if calib.ok:
             self.measured_release_lead_s = calib.release_lead_s

@@ -14,6 +14,7 @@ service types, messages converted by bottleflip_core.msg_conversions.
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -241,6 +242,12 @@ class RosBackend:
         self.identify = False
         self.plan_water = False
         self.payload_estimate = None
+        # calibrate_gripper: the grasp starts with the gripper calibration (gripper_calibration.py),
+        # timed with /sim/execute_trajectory's start_time and read from the /joint_states finger
+        # positions; the throw's release then uses the measured lead
+        self.calibrate_gripper = False
+        self.gripper_calibration = None
+        self.measured_release_lead_s = None
 
     def _lost_in_throw(self, dep: str) -> bool:
         return self.watch.losses(dep) > self._losses.get(dep, 0)
@@ -406,12 +413,65 @@ class RosBackend:
         return RosGrasp(resp, X_GB)
 
     def execute_grasp(self, grasp: RosGrasp) -> None:
-        r = self._execute(grasp.resp.trajectory, grasp.resp.gripper_events, False, 'grasp', self.timeout['grasp'])
+        if self.calibrate_gripper:
+            r = self._grasp_with_calibration(grasp)
+        else:
+            r = self._execute(grasp.resp.trajectory, grasp.resp.gripper_events, False, 'grasp',
+                              self.timeout['grasp'])
         if not r.success:
             raise PhaseFailed('grasp', f'grasp execution failed: {r.message}')
         self.payload_estimate = None
         if self.identify:
             self.identify_payload(grasp.X_GB)
+
+    def _grasp_with_calibration(self, grasp: RosGrasp):
+        """The grasp with the gripper calibration in front, as
+        InProcessBackend._grasp_with_calibration: the two calibration commands
+        timed from the execution's start_time (sim), the fingers read from the
+        /joint_states positions (pad to pad = the two finger joints), with a
+        stroke long enough for the joint-state rate (gripper_calibration.stroke_for_rate)."""
+        from bottleflip_executive import gripper_calibration as gc
+        g = self.sc.gripper
+        events = mc.msgs_to_gripper_events(grasp.resp.gripper_events)
+        stroke = gc.stroke_for_rate(self.sc.sim.joint_state_rate_hz, g.speed_m_s)
+        try:
+            events2, cal, t_end = gc.calibration_events(events, self._finger_width(self.inputs.joint_state),
+                                                        g.speed_m_s, stroke)
+        except ValueError as e:
+            self.gripper_calibration = gc.release_lead([gc.OpenResponse(False, str(e))], g.release_latency_s,
+                                                       g.speed_m_s)
+            return self._execute(grasp.resp.trajectory, grasp.resp.gripper_events, False, 'grasp',
+                                 self.timeout['grasp'])
+        self.inputs.record_joint_states(True)
+        try:
+            r = self._execute(grasp.resp.trajectory, mc.gripper_events_to_msgs(events2), False, 'grasp',
+                              self.timeout['grasp'])
+            msgs = []
+            if r.success and math.isfinite(r.start_time):
+                msgs = self.inputs.joint_states_between(r.start_time - 0.05, r.start_time + t_end, 2.0)
+        finally:
+            self.inputs.record_joint_states(False)
+        if not r.success:
+            return r
+        ts = [mc.stamp_to_sec(m.header.stamp) - r.start_time for m in msgs]
+        widths = [self._finger_width(m) for m in msgs]
+        self.gripper_calibration = gc.calibration_from_samples(ts, widths, events2, cal, t_end,
+                                                               g.release_latency_s, g.speed_m_s)
+        if self.gripper_calibration.ok:
+            self.measured_release_lead_s = self.gripper_calibration.release_lead_s
+        return r
+
+    @staticmethod
+    def _finger_width(js) -> float:
+        """Pad-to-pad opening (m) of a /joint_states message: the two finger joints' sum."""
+        if js is None:
+            raise PhaseFailed('grasp', 'gripper calibration: no /joint_states received from the simulator')
+        names = list(js.name)
+        try:
+            return float(sum(js.position[names.index(j)] for j in FINGER_JOINT_NAMES))
+        except (ValueError, IndexError):
+            raise PhaseFailed('grasp', f'gripper calibration: /joint_states lacks the finger joints '
+                                       f'{list(FINGER_JOINT_NAMES)}') from None
 
     def identify_payload(self, X_GB):
         """Hold the bottle still in the wrist orientations of

@@ -66,6 +66,7 @@ class ExecutionResult:
     slip_rotation: float = float('nan')
     outcome: ThrowOutcomeData | None = None
     duration: float = 0.0
+    start_time: float = float('nan')    # sim time of the trajectory's t = 0, s
     torque_saturated_steps: int = 0
     velocity_limited_steps: int = 0
     # Collisions during the motion: steps with robot self-contact (finger-finger

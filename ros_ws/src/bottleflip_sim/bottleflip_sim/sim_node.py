@@ -196,6 +196,7 @@ class SimNode(Node):
             return resp
         resp.success, resp.message = bool(res.success), res.message
         resp.max_tracking_error, resp.duration = float(res.max_tracking_error), float(res.duration)
+        resp.start_time = float(res.start_time)
         resp.release_tracking_error = float(res.release_tracking_error)
         resp.slip_translation, resp.slip_rotation = float(res.slip_translation), float(res.slip_rotation)
         flight = res.outcome.flight_time if res.outcome is not None else float('nan')

@@ -285,7 +285,7 @@ class World(Scene):
         res = TrajectoryRun(self, tr, events, monitor).run()
         if res.outcome is not None:
             self._last_outcome = res.outcome
-        res.duration = self.t - t_start
+        res.duration, res.start_time = self.t - t_start, t_start
         return res
 
     def run_until_settled(self, max_time_s: float | None = None, flips: int = 1) -> ThrowOutcomeData:
