@@ -156,6 +156,12 @@ def release_lead(responses: list, nominal_latency_s: float, nominal_speed_m_s: f
                               float(lead), dead, speed, tuple(responses))
 
 
+def not_measured(reason: str, nominal_latency_s: float, nominal_speed_m_s: float) -> GripperCalibration:
+    """The calibration of a grasp that could not carry it (calibration_events'
+    ValueError): the nominal lead, with the reason."""
+    return release_lead([OpenResponse(False, reason)], nominal_latency_s, nominal_speed_m_s)
+
+
 def stroke_for_rate(rate_hz: float, nominal_speed_m_s: float, samples: int = 6) -> float:
     """The calibration stroke (m) whose 20-80 % ramp holds `samples` finger
     readings at rate_hz, at least CALIBRATION_STROKE_M: the in-process

@@ -174,8 +174,7 @@ class InProcessBackend:
             events, cal, t_end = gc.calibration_events(list(g.gripper_events), self.world.gripper.width(),
                                                        self.sc.gripper.speed_m_s)
         except ValueError as e:
-            self.last['gripper_calibration'] = gc.release_lead([gc.OpenResponse(False, str(e))],
-                                                               self.sc.gripper.release_latency_s,
+            self.last['gripper_calibration'] = gc.not_measured(str(e), self.sc.gripper.release_latency_s,
                                                                self.sc.gripper.speed_m_s).to_dict()
             return self.world.execute(g.traj, g.gripper_events, is_throw=False)
         w = self.world

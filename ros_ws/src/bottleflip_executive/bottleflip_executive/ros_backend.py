@@ -438,8 +438,7 @@ class RosBackend:
             events2, cal, t_end = gc.calibration_events(events, self._finger_width(self.inputs.joint_state),
                                                         g.speed_m_s, stroke)
         except ValueError as e:
-            self.gripper_calibration = gc.release_lead([gc.OpenResponse(False, str(e))], g.release_latency_s,
-                                                       g.speed_m_s)
+            self.gripper_calibration = gc.not_measured(str(e), g.release_latency_s, g.speed_m_s)
             return self._execute(grasp.resp.trajectory, grasp.resp.gripper_events, False, 'grasp',
                                  self.timeout['grasp'])
         self.inputs.record_joint_states(True)
