@@ -43,7 +43,18 @@ stamp_want=$(cat "${REQS[@]}" | sha256sum | cut -c1-16)
 stamp_file="$VENV/.bottleflip-reqs"
 if [ "$(cat "$stamp_file" 2>/dev/null)" != "$stamp_want" ]; then
   log "installing ${REQS[*]} (pybullet builds from source on first use: ~4 min on 2 cores)"
+  # PyBullet built with numpy: its setup.py looks for numpy, which pip's isolated build
+  # environment lacks; without it getCameraImage returns tuples of Python numbers, whose
+  # making and conversion cost ~25 ms of each rendered frame (ARCHITECTURE.md, time).
+  if ! "$VENV/bin/python" -c 'import sys, pybullet; sys.exit(0 if pybullet.isNumpyEnabled() else 1)' >/dev/null 2>&1; then
+    "${PIP[@]}" "$(grep -E '^numpy==' requirements.txt)" "$(grep -E '^setuptools==' requirements.txt)" \
+        "$(grep -E '^wheel==' requirements.txt)"
+    "${PIP[@]}" --no-build-isolation --no-cache-dir --force-reinstall --no-deps \
+        "$(grep -E '^pybullet==' requirements.txt)"
+  fi
   for r in "${REQS[@]}"; do "${PIP[@]}" -r "$r"; done
+  "$VENV/bin/python" -c 'import sys, pybullet; sys.exit(0 if pybullet.isNumpyEnabled() else 1)' >/dev/null 2>&1 \
+    || die "pybullet was built without numpy (see scripts/setup.sh)"
   # Fix 1 (ENVIRONMENT.md): the wheels' exported CMake targets name the Python
   # and numpy include dirs of the image they were built in.
   if [ "$APT_ROS" = 0 ]; then

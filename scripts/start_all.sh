@@ -15,11 +15,14 @@
 #            --record DIR  start the recorder node; with --throw the throw is recorded to DIR/*.mcap
 #            --recorder    start the recorder node (idle: /throw with record_dir records)
 #            --no-viz      without the viz node (no /viz/markers)
+#            --param NODE:NAME:=VALUE   a ROS parameter of one node (repeatable), e.g.
+#                          --param sim:clock_rate_hz:=250  --param planner:planner_config:=my.yaml
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 SCENARIO=""; GUI=false; THROW=0; SEED=0; RANDOMIZE=false; TIMEOUT=240; MAX_RESTARTS=3
 VIEWER=false; VIEWER_PORT=8080; RECORD_DIR=""; RECORDER=0; VIZ=1
+declare -A EXTRA=()   # node -> extra "-p NAME:=VALUE" arguments (--param)
 LOG_DIR="${BOTTLEFLIP_LOG_DIR:-$ROOT/results/logs/$(date +%Y%m%d-%H%M%S)}"
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -37,7 +40,11 @@ while [ $# -gt 0 ]; do
               RECORD_DIR="$(realpath -m "$2")"; RECORDER=1; shift 2;;
     --recorder) RECORDER=1; shift;;
     --no-viz) VIZ=0; shift;;
-    -h|--help) sed -n '2,17p' "$0"; exit 0;;
+    --param) [[ "${2:-}" =~ ^(sim|perception|planner|executive|viz|recorder):([A-Za-z_][A-Za-z0-9_.]*):=(.*)$ ]] || {
+               echo "start_all.sh: --param needs NODE:NAME:=VALUE with NODE one of sim perception planner" \
+                    "executive viz recorder (got '${2:-}')" >&2; exit 2; }
+             EXTRA[${BASH_REMATCH[1]}]+="${BASH_REMATCH[2]}:=${BASH_REMATCH[3]}"$'\n'; shift 2;;
+    -h|--help) sed -n '2,19p' "$0"; exit 0;;
     *) echo "start_all.sh: unknown option '$1' (see --help)" >&2; exit 2;;
   esac
 done
@@ -85,6 +92,8 @@ launch() {  # name: start (or restart) one node, its output appended to LOG_DIR/
     viz) pkg=bottleflip_viz; exe=viz_node; args=(-p use_sim_time:=true -p "viewer:=$VIEWER" -p "viewer_port:=$VIEWER_PORT");;
     recorder) pkg=bottleflip_viz; exe=recorder_node; args=(-p use_sim_time:=true);;
   esac
+  local kv
+  while IFS= read -r kv; do [ -n "$kv" ] && args+=(-p "$kv"); done <<< "${EXTRA[$name]:-}"
   "$ROOT/ros_ws/install/$pkg/lib/$pkg/$exe" --ros-args ${SC_ARG[@]+"${SC_ARG[@]}"} "${args[@]}" \
     >> "$LOG_DIR/$name.log" 2>&1 &
   PID[$name]=$!

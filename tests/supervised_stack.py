@@ -43,15 +43,16 @@ class ThrowResult:
 
 
 class SupervisedStack:
-    def __init__(self, log_dir: str, max_restarts: int = 3, timeout_s: float = 400.0):
+    def __init__(self, log_dir: str, max_restarts: int = 3, timeout_s: float = 400.0, extra_args=(),
+                 extra_env: dict | None = None):
         self.env = RosTestEnv(log_dir)
         self.log_dir = log_dir
         # Ctrl-C restored to its default first: a shell cannot trap a signal ignored when it started
         # (as in a background job), and start_all.sh's Ctrl-C trap is what stops it cleanly.
         cmd = [sys.executable, '-c', _EXEC_WITH_SIGINT,
                'bash', os.path.join(ROOT, 'scripts', 'start_all.sh'), '--log-dir', os.path.join(log_dir, 'nodes'),
-               '--max-restarts', str(max_restarts), '--timeout', str(int(timeout_s))]
-        self.proc = self.env.start('start_all', cmd)
+               '--max-restarts', str(max_restarts), '--timeout', str(int(timeout_s)), *extra_args]
+        self.proc = self.env.start('start_all', cmd, extra_env=extra_env)
         self._phases = []
         self._phase_sub = None
 

@@ -27,11 +27,18 @@ ANSWER_BOUND_S = 5.0
 LATE_ATTEMPTS = 3    # throws in which the kill may come too late before the test gives up
 # node, the phase it is killed in, the phase the throw then fails in (the one waiting on it)
 KILLS = (('sim', 'grasp', 'grasp'), ('perception', 'reset', 'perceive'))
+PERCEPTION_THROTTLE_S = 3.5    # start_all.sh --param: kept by the restarted process too
+
+
+def _perception_throttle(stack) -> str:
+    r = stack.env.ros2('param', 'get', '/perception_node', 'log_throttle_s')
+    return r.stdout.strip() + r.stderr.strip()
 
 
 @pytest.fixture(scope='module')
 def stack(tmp_path_factory, request):
-    s = SupervisedStack(str(tmp_path_factory.mktemp('supervised')), max_restarts=1)
+    s = SupervisedStack(str(tmp_path_factory.mktemp('supervised')), max_restarts=1,
+                        extra_args=['--param', f'perception:log_throttle_s:={PERCEPTION_THROTTLE_S}'])
     try:
         s.wait_ready(timeout=400)
         yield s
@@ -58,6 +65,7 @@ def _assert_named_answer(res, node, phase):
 def test_killed_nodes_are_named_restarted_and_recovered(stack):
     before = stack.pids()
     assert set(before) == set(NODES), stack.output()
+    assert _perception_throttle(stack) == f'Double value is: {PERCEPTION_THROTTLE_S}'
     for i, (node, kill_phase, phase) in enumerate(KILLS):
         for attempt in range(LATE_ATTEMPTS):
             # killed only while the throw still needs the node: on a loaded machine the phase message can
@@ -78,6 +86,7 @@ def test_killed_nodes_are_named_restarted_and_recovered(stack):
         now = stack.pids()
         assert now[node] != res.killed_pid
         assert all(now[n] == before[n] for n in now if n not in [k[0] for k in KILLS[:i + 1]]), (before, now)
+    assert _perception_throttle(stack) == f'Double value is: {PERCEPTION_THROTTLE_S}'   # the new process
     res = stack.throw(seed=len(KILLS))
     r = res.response
     assert r.success, f'the throw after the restarts failed in {r.phase}: {r.message}'

@@ -121,3 +121,16 @@ def test_nodes_open_no_udp_socket(ros):
     for p in (talker, echo):
         assert udp_sockets_of(p.pid) == [], f'{p.name} opened UDP sockets'
     assert udp_sockets_of(os.getpid()) == [], 'the test process itself opened UDP sockets'
+
+
+@pytest.mark.parametrize('arg, expect', [
+    ('sim:clock_rate_hz', 'NODE:NAME:=VALUE'),
+    ('nonode:x:=1', 'NODE one of sim perception planner executive viz recorder'),
+    ('', 'NODE:NAME:=VALUE'),
+])
+def test_start_all_refuses_a_bad_param(arg, expect):
+    import subprocess
+    r = subprocess.run(['bash', os.path.join(ROOT, 'scripts', 'start_all.sh'), '--param', arg],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert expect in r.stderr, r.stderr

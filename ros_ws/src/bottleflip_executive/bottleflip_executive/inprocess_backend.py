@@ -143,7 +143,8 @@ class InProcessBackend:
 
     def plan_grasp(self, cap: CapEstimate, q_start):
         try:
-            g = plan_grasp(self.sc, cap.p_W_cap, q_start, axis_W=cap.axis_W)
+            g = plan_grasp(self.sc, cap.p_W_cap, q_start, axis_W=cap.axis_W,
+                           options=(self.planner_config or default_planner_config()).grasp_call_options())
         except GraspInfeasible as e:
             raise PhaseFailed('plan_grasp', str(e)) from None
         self.last['grasp_plan'] = g

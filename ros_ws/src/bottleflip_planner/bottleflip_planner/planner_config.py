@@ -77,7 +77,14 @@ class PlannerConfig:
     # The fast path (plan_library.py): a library throw deformed onto the target and
     # verified, the NLP the fallback; off, or no matching library: the NLP alone
     plan_library: bool = False
+    # The grasp's motion near the bottle (planner.yaml `grasp`: GraspOptions fields as
+    # (name, value) pairs; empty = grasp_plan.GraspOptions' defaults)
+    grasp_options: tuple = ()
     source: str = ''           # the file(s) it came from
+
+    def grasp_call_options(self) -> dict | None:
+        """Options of grasp.plan_grasp (None: its defaults)."""
+        return dict(self.grasp_options) or None
 
     def release_call_options(self, attempt) -> dict:
         """Options of release.arm_nlp.plan_release_arm for `attempt` (a ThrowAttempt):
@@ -121,7 +128,12 @@ RELEASE_CONFIGURATIONS = ('search', 'local')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
                  'impact_bias_deg': (float, False), 'robust_aim': (bool, False)}
-_SECTIONS = {'targets': _TARGET_KEYS, 'release_residual': _RESIDUAL_KEYS, 'throw': _THROW_KEYS}
+# grasp: the motion near the bottle (grasp_plan.GraspOptions), peak TCP speeds in m/s
+_GRASP_KEYS = {'descent_speed_m_s': (float, False), 'lift_speed_m_s': (float, False)}
+_GRASP_SPEED_MAX_M_S = 1.0
+_SECTIONS = {'targets': _TARGET_KEYS, 'release_residual': _RESIDUAL_KEYS, 'throw': _THROW_KEYS,
+             'grasp': _GRASP_KEYS}
+_OPTIONAL_SECTIONS = ('grasp',)
 
 
 def packaged_config_path() -> str:
@@ -155,9 +167,14 @@ def load_planner_config(path: str | None = None) -> PlannerConfig:
 
 def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
     """Typed PlannerConfig from the YAML's dictionary; raises PlannerConfigError."""
-    _check_mapping(raw, {k: (dict, True) for k in _SECTIONS}, '', source)
+    _check_mapping(raw, {k: (dict, k not in _OPTIONAL_SECTIONS) for k in _SECTIONS}, '', source)
     for section, keys in _SECTIONS.items():
-        _check_mapping(raw[section], keys, f'{section}.', source)
+        if section in raw and raw[section] is not None:
+            _check_mapping(raw[section], keys, f'{section}.', source)
+    grasp = {k: float(v) for k, v in (raw.get('grasp') or {}).items() if v is not None}
+    for k, v in grasp.items():
+        if not 0.0 < v <= _GRASP_SPEED_MAX_M_S:
+            raise PlannerConfigError(f'{source}: grasp.{k}: {v} not in (0, {_GRASP_SPEED_MAX_M_S}] m/s')
     t = raw['targets']
     try:
         limits = TargetLimits(min_distance_m=float(t['min_distance_m']), max_distance_m=float(t['max_distance_m']),
@@ -200,7 +217,8 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                          release_warm_start_other_heights=bool(throw.get('release_warm_start_other_heights') or False),
                          release_warm_start_from_first_bottle=bool(throw.get('release_warm_start_from_first_bottle',
                                                                             True)),
-                         plan_library=bool(throw.get('plan_library') or False), source=source)
+                         plan_library=bool(throw.get('plan_library') or False),
+                         grasp_options=tuple(sorted(grasp.items())), source=source)
 
 
 def _check_mapping(d, keys: dict, prefix: str, source: str) -> None:

@@ -187,7 +187,7 @@ class PlannerServices:
         """Approach, grasp and lift for the cap pose X_W_cap (4x4, W; position =
         cap top centre, z axis = bottle axis) from q_start (None = home_q)."""
         return plan_grasp(self.scenario, X_W_cap[:3, 3], self.scenario.home_q if q_start is None else q_start,
-                          axis_W=X_W_cap[:3, 2])
+                          axis_W=X_W_cap[:3, 2], options=self.config.grasp_call_options())
 
     def _q(self, q_start):
         return self.start.q if q_start is None else q_start

@@ -25,6 +25,16 @@ release_residual:
   dv_up_m_s: -0.110
   dw_flip_rad_s: 0.023
 
+# The grasp's motion near the bottle (grasp/grasp_plan.py GraspOptions; unset: its
+# defaults, 0.08 and 0.15 m/s): peak TCP speed of the descent onto the cap with the
+# fingers open and of the lift after closing, both rest-to-rest and within the
+# 0.5 m/s^2 near-bottle acceleration. At 0.2 / 0.3 m/s the grasp takes 3.25 s of sim
+# time instead of 5.44 s (descent 1.18 s, lift 1.32 s; docs/ARCHITECTURE.md, "A whole
+# /throw through ROS").
+grasp:
+  descent_speed_m_s: 0.2
+  lift_speed_m_s: 0.3
+
 # /plan_throw: the release settings tried in order; the first that also yields
 # a swing wins. With the release residual compensated one flip needs 95-97 % of
 # the joint velocity limits at release; the swing may run at 97.5 % (the
@@ -46,7 +56,7 @@ throw:
   # release_warm_start_other_heights: false
   # A bottle new to the release NLP (the identified one of a throw) starts from the first
   # bottle's solutions at that height (the nominal one's: the target check plans it first);
-  # false: from its own canonical warm-up (bench/bench_identified_release.py, both).
+  # false: from its own canonical warm-up (python bench/bench_identified_plan.py --warm-start first_bottle own: both).
   # release_warm_start_from_first_bottle: true
   # The fast path (bottleflip_planner/plan_library.py, issue 15): a solved throw of the plan
   # library (config/plan_library/, bench/build_plan_library.py) turned and deformed onto the

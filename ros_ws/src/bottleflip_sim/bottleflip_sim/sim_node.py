@@ -66,7 +66,8 @@ PARAMETERS = (   # name, default, description
     ('scene_camera_rate_hz', -1.0, 'Scene camera frames per sim second while no trajectory runs (0: only after '
                                    'throws and on request, <0 scenario scene_camera.rate_hz)'),
     ('joint_state_rate_hz', -1.0, '/joint_states per sim second (<0 scenario sim.joint_state_rate_hz)'),
-    ('clock_rate_hz', 250.0, '/clock messages per sim second'),
+    ('clock_rate_hz', 50.0, '/clock messages per sim second (every node with use_sim_time wakes for each: '
+                            'at 250 Hz the idle stack spent ~0.2 of a core on them)'),
     ('seed', 0, 'Seed of the first scene reset'),
     ('depth_noise', True, 'Add the scenario depth noise to the depth image'),
     ('scene_lease_s', DEFAULT_LEASE_S, "A throw's hold on the scene lapses this long after its owner's last call, "

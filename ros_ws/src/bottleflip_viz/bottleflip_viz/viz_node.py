@@ -5,7 +5,9 @@ on viz/markers (RViz, Foxglove), and with `viewer:=true` in a browser
 In: /joint_states, /sim/bottle_pose, /executive/phase, /executive/target,
 /executive/planned_swing, /executive/planned_release, /executive/throw_outcome.
 The scene itself is scene_content.SceneContent (no ROS); this node converts
-messages in and markers out. Frame: world.
+messages in and markers out. Frame: world. The markers are built and sent
+only while somebody subscribes to viz/markers (or the browser view is on):
+an unwatched stack does not pay for drawing.
 """
 from __future__ import annotations
 
@@ -136,6 +138,8 @@ class VizNode(Node):
                                                            m.flip_angle, m.tilt))
 
     def tick(self):
+        if self.view is None and self.pub.get_subscription_count() == 0:
+            return   # nobody listens (no RViz, no recorder, no browser view): nothing to draw
         with self.lock:
             shapes = self.scene.shapes()
         stamp = self.get_clock().now().to_msg()
