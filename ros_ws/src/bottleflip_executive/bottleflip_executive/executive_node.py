@@ -114,7 +114,7 @@ class ExecutiveNode(Node):
         self.pub_release = self.create_publisher(ReleaseState, 'executive/planned_release', LATCHED)
         self.create_subscription(JointState, 'joint_states', self.inputs.on_joint_state, qos_profile_sensor_data,
                                  callback_group=cb)
-        self.create_subscription(CapDetection, 'perception/detection', self.inputs.on_detection, 10,
+        self.create_subscription(CapDetection, 'perception/detection', self.inputs.on_detection_with_info, 10,
                                  callback_group=cb)
         # Relative names (namespaceable); resolved so that messages name the full service.
         def client(srv, name):

@@ -65,6 +65,11 @@ class RosInputs:
         self._js_history = None      # /joint_states kept while identifying the payload
         self._det_cond = threading.Condition()
         self.detection = None
+        # Times /perception/detection came from a new publisher: its publication sequence
+        # numbers started again (a restarted perception, which may publish before its alive
+        # topic is up and before the old one's liveliness lapsed).
+        self.detection_writers = 0
+        self._det_seq = None
         self.observe_since = None    # sim time (s) the arm came to rest at the observation pose
         self._scene_cond = threading.Condition()
         self.scene = {}              # the latest scene camera 'depth', 'info', 'pose' messages
@@ -138,10 +143,20 @@ class RosInputs:
         with self._js_cond:
             self._js_history = [] if on else None
 
-    def on_detection(self, msg):
+    def on_detection(self, msg, info=None):
+        """A detection; info: rclpy's message info (its publication_sequence_number)."""
+        seq = info.get('publication_sequence_number') if isinstance(info, dict) else None
         with self._det_cond:
+            if seq is not None:
+                if self._det_seq is not None and seq <= self._det_seq:
+                    self.detection_writers += 1
+                self._det_seq = seq
             self.detection = msg
             self._det_cond.notify_all()
+
+    def on_detection_with_info(self, msg, info):
+        """The subscription's callback (two arguments: rclpy passes the message info)."""
+        self.on_detection(msg, info)
 
     def sim_now(self) -> float:
         """Sim time of the latest joint state, s (0 before the first)."""
@@ -229,6 +244,7 @@ class RosBackend:
         # the phase at once; one already down before is waited for (restarting), as a service is
         self._losses = {d: watch.losses(d) for d in ('sim', 'perception', 'planner')} if watch else {}
         self._deaths = {d: watch.deaths(d) for d in ('sim', 'perception', 'planner')} if watch else {}
+        self._detection_writers = inputs.detection_writers
         self._sim_deaths = None      # the simulator's deaths when this throw first used it (its scene)
         self.correction = ThrowCorrection()   # learned correction sent with /plan_throw
         self.last_aim = None                  # the aim point the last /plan_throw planned for (world, m)
@@ -380,6 +396,10 @@ class RosBackend:
                 raise PhaseFailed('perceive', 'perception node died during perceive and was restarted')
             self._check('perceive', 'perception', 'no /perception/detection')
         det = self.inputs.wait_for_detection(self.timeout['perceive'], check)
+        if det is not None and self.inputs.detection_writers > self._detection_writers:
+            raise PhaseFailed('perceive', 'perception node died during the throw and was restarted (its '
+                                          'detections come from a new process: their sequence numbers '
+                                          'started again)')
         if det is not None and self.watch is not None and self._lost_in_throw('perception'):
             # Its liveliness lapsed during this throw and the verdict (died, or a flap of the same
             # process) is still open: a detection now may come from a restarted process that

@@ -69,11 +69,11 @@ class _Never:
         pass
 
 
-def _backend(watch, timeout=20.0):
+def _backend(watch, timeout=20.0, inputs=None):
     clients = {'reset': PendingClient(ResetScene), 'execute': PendingClient(ExecuteTrajectory),
                'plan_grasp': PendingClient(PlanGrasp), 'plan_throw': PendingClient(PlanThrow)}
     t = {'reset': timeout, 'perceive': timeout, 'plan': timeout, 'grasp': timeout, 'swing': timeout}
-    return RosBackend(SC, clients, RosInputs(), t, watch=watch), clients
+    return RosBackend(SC, clients, inputs or RosInputs(), t, watch=watch), clients
 
 
 def _lose_after(watch, name, delay_s):
@@ -219,3 +219,32 @@ def test_a_detection_after_a_flap_of_perception_is_taken():
     cap = be.perceive()
     assert cap.ok, cap.message
     assert w.deaths('perception') == 0
+
+
+def test_a_detection_from_a_new_publisher_before_any_lapse_fails_perceive():
+    """CI (session 7): perception killed in reset was restarted and its new
+    process published a detection before the old one's liveliness had lapsed
+    (nothing seen by the watch yet). The detection's publication sequence number
+    starting again names the new process: perceive fails, naming perception."""
+    from bottleflip_interfaces.msg import CapDetection
+    w = DependencyWatch(grace_s=1.0)
+    for n in ('sim', 'perception', 'planner'):
+        w.on_liveliness(n, 1)
+    inputs = RosInputs()
+    inputs.on_detection(CapDetection(status=CapDetection.OK), {'publication_sequence_number': 120})  # before
+    be, _ = _backend(w, timeout=5.0, inputs=inputs)                  # the throw starts
+    d = CapDetection(status=CapDetection.OK)
+    d.header.stamp.sec = 10
+    d.cap.covariance = [0.0] * 36
+    d.axis.z = 1.0
+    inputs.observe_since = 5.0
+    threading.Timer(0.1, inputs.on_detection, (d, {'publication_sequence_number': 1})).start()
+    with pytest.raises(PhaseFailed, match='perception node died during the throw and was restarted') as e:
+        be.perceive()
+    assert e.value.phase == 'perceive'
+    # the same publisher going on (sequence numbers rising) is no restart
+    n = inputs.detection_writers
+    inputs.on_detection(d, {'publication_sequence_number': 2})
+    inputs.on_detection(d, {'publication_sequence_number': 3})
+    inputs.on_detection(d, None)                                      # no info (a unit caller): ignored
+    assert inputs.detection_writers == n

@@ -25,7 +25,10 @@ def play(path: str, rate: float, topics=None, delay_s: float = 0.0, loop: bool =
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from bottleflip_viz.recorder_node import QOS, TOPICS, get_message
-    rclpy.init()
+    from rclpy.signals import SignalHandlerOptions
+    # Ctrl-C is Python's KeyboardInterrupt only: rclpy's own handler would shut the context
+    # down first, and a publish racing it failed with "publisher's context is invalid".
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('bottleflip_bag_player')
     kinds = {node.resolve_topic_name(t): k for t, (_, k) in TOPICS.items()}
     n, t_start = 0, time.monotonic()
