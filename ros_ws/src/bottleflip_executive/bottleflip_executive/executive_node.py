@@ -127,6 +127,7 @@ class ExecutiveNode(Node):
         self.recorder = {'start': client(StartRecording, 'recorder/start'), 'stop': client(Trigger, 'recorder/stop')}
         # The other nodes' liveliness (bottleflip_core/liveliness.py): a dead node fails the phase at once.
         self.watch = DependencyWatch()
+        self.inputs.losses_fn = lambda: self.watch.losses('perception')
         alive_qos = QoSProfile(depth=1, liveliness=LivelinessPolicy.AUTOMATIC,
                                liveliness_lease_duration=Duration(seconds=LEASE_S))
         for dep, topic in ALIVE_TOPICS.items():

@@ -70,6 +70,10 @@ class RosInputs:
         # topic is up and before the old one's liveliness lapsed).
         self.detection_writers = 0
         self._det_seq = None
+        # perception's liveliness losses (DependencyWatch.losses) when the latest detection
+        # came: a loss after it and before a throw is a restart that throw may meet
+        self.losses_fn = lambda: 0
+        self.losses_at_detection = 0
         self.observe_since = None    # sim time (s) the arm came to rest at the observation pose
         self._scene_cond = threading.Condition()
         self.scene = {}              # the latest scene camera 'depth', 'info', 'pose' messages
@@ -151,6 +155,7 @@ class RosInputs:
                 if self._det_seq is not None and seq <= self._det_seq:
                     self.detection_writers += 1
                 self._det_seq = seq
+            self.losses_at_detection = self.losses_fn()
             self.detection = msg
             self._det_cond.notify_all()
 
@@ -244,7 +249,10 @@ class RosBackend:
         # the phase at once; one already down before is waited for (restarting), as a service is
         self._losses = {d: watch.losses(d) for d in ('sim', 'perception', 'planner')} if watch else {}
         self._deaths = {d: watch.deaths(d) for d in ('sim', 'perception', 'planner')} if watch else {}
-        self._detection_writers = inputs.detection_writers
+        # new detection publishers this throw may meet: one if perception was lost after its
+        # latest detection and before the throw (restarted meanwhile, its detections to come)
+        self._detection_writers = inputs.detection_writers + (
+            1 if watch is not None and watch.losses('perception') > inputs.losses_at_detection else 0)
         self._sim_deaths = None      # the simulator's deaths when this throw first used it (its scene)
         self.correction = ThrowCorrection()   # learned correction sent with /plan_throw
         self.last_aim = None                  # the aim point the last /plan_throw planned for (world, m)

@@ -248,3 +248,27 @@ def test_a_detection_from_a_new_publisher_before_any_lapse_fails_perceive():
     inputs.on_detection(d, {'publication_sequence_number': 3})
     inputs.on_detection(d, None)                                      # no info (a unit caller): ignored
     assert inputs.detection_writers == n
+
+
+def test_a_perception_restarted_before_the_throw_may_send_its_first_detection_in_it():
+    """test_end_to_end's restart between throws: perception stopped (its liveliness
+    lost) after its last detection and started again before the throw; the new
+    process's first detection reaches the executive only during the throw. That
+    one new publisher is expected: perceive takes it. A second is a death."""
+    from bottleflip_interfaces.msg import CapDetection
+    w = DependencyWatch(grace_s=1.0)
+    for n in ('sim', 'perception', 'planner'):
+        w.on_liveliness(n, 1)
+    inputs = RosInputs()
+    inputs.losses_fn = lambda: w.losses('perception')
+    inputs.on_detection(CapDetection(status=CapDetection.OK), {'publication_sequence_number': 300})
+    w.on_liveliness('perception', 0, 1, 1)            # stopped
+    w.on_liveliness('perception', 1, 1, 0)            # the new process is alive
+    be, _ = _backend(w, timeout=5.0, inputs=inputs)   # the throw starts
+    d = CapDetection(status=CapDetection.OK)
+    d.header.stamp.sec = 10
+    d.cap.covariance = [0.0] * 36
+    d.axis.z = 1.0
+    inputs.observe_since = 5.0
+    threading.Timer(0.1, inputs.on_detection, (d, {'publication_sequence_number': 1})).start()
+    assert be.perceive().ok

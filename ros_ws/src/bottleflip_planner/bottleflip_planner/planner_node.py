@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
 import threading
 import time
@@ -184,6 +185,9 @@ def main(args=None):
     inside a solve and the plan goes on: 57 s measured), so on SIGINT the
     process exits at once and a running solve is abandoned, without the
     interpreter's teardown (bench/sigint_stop_times.py)."""
+    # Ctrl-C as KeyboardInterrupt also when started with SIGINT ignored (a background job):
+    # without it only rclpy's handler ran and the node exited after the solve (CI: 5.4 s)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     rclpy.init(args=args)
     failed = []
 
