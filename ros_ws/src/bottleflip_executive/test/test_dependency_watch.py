@@ -179,15 +179,20 @@ def test_a_flap_of_a_restarted_node_is_no_death():
     assert w.deaths('sim') == 1 and w.losses('sim') == 2
 
 
-def _detection_after(be, delay_s):
-    """A fresh OK detection (stamped after the arm's stop) arriving after delay_s."""
+def _fresh_detection(inputs):
+    """An OK detection stamped after the arm's stop (sets inputs.observe_since)."""
     from bottleflip_interfaces.msg import CapDetection
     d = CapDetection(status=CapDetection.OK)
     d.header.stamp.sec = 10
     d.cap.covariance = [0.0] * 36
     d.axis.z = 1.0
-    be.inputs.observe_since = 5.0
-    threading.Timer(delay_s, be.inputs.on_detection, (d,)).start()
+    inputs.observe_since = 5.0
+    return d
+
+
+def _detection_after(be, delay_s):
+    """A fresh OK detection (stamped after the arm's stop) arriving after delay_s."""
+    threading.Timer(delay_s, be.inputs.on_detection, (_fresh_detection(be.inputs),)).start()
 
 
 def test_a_detection_from_a_restarted_perception_is_not_taken():
@@ -233,11 +238,7 @@ def test_a_detection_from_a_new_publisher_before_any_lapse_fails_perceive():
     inputs = RosInputs()
     inputs.on_detection(CapDetection(status=CapDetection.OK), {'publication_sequence_number': 120})  # before
     be, _ = _backend(w, timeout=5.0, inputs=inputs)                  # the throw starts
-    d = CapDetection(status=CapDetection.OK)
-    d.header.stamp.sec = 10
-    d.cap.covariance = [0.0] * 36
-    d.axis.z = 1.0
-    inputs.observe_since = 5.0
+    d = _fresh_detection(inputs)
     threading.Timer(0.1, inputs.on_detection, (d, {'publication_sequence_number': 1})).start()
     with pytest.raises(PhaseFailed, match='perception node died during the throw and was restarted') as e:
         be.perceive()
@@ -265,10 +266,6 @@ def test_a_perception_restarted_before_the_throw_may_send_its_first_detection_in
     w.on_liveliness('perception', 0, 1, 1)            # stopped
     w.on_liveliness('perception', 1, 1, 0)            # the new process is alive
     be, _ = _backend(w, timeout=5.0, inputs=inputs)   # the throw starts
-    d = CapDetection(status=CapDetection.OK)
-    d.header.stamp.sec = 10
-    d.cap.covariance = [0.0] * 36
-    d.axis.z = 1.0
-    inputs.observe_since = 5.0
+    d = _fresh_detection(inputs)
     threading.Timer(0.1, inputs.on_detection, (d, {'publication_sequence_number': 1})).start()
     assert be.perceive().ok
