@@ -134,6 +134,10 @@ wait_ready() {  # node names: wait until each is warm and answering (or one exit
   python scripts/ros2cli_lite/wait_ready.py --timeout "$TIMEOUT" "${RA[@]}"
 }
 
+# Shared-memory files of dead Fast DDS participants (a node killed with SIGKILL leaves
+# them): with many of them new nodes came up but were never discovered. The tool
+# removes only files whose lock no live process holds.
+fastdds shm clean >/dev/null 2>&1 || log "fastdds shm clean failed (stale shared-memory files stay)"
 for name in "${NAMES[@]}"; do launch "$name"; done
 log "waiting until every node is warm and answering (the planner's warm-up takes a few seconds) ..."
 if ! wait_ready "${NAMES[@]}"; then

@@ -3,7 +3,9 @@
 `RosTestEnv` starts node processes with a fresh ROS_DOMAIN_ID (shared-memory
 transport only), waits until they are ready by looking for their services or
 topics (never a fixed sleep), stops them by PID when the test ends - also when
-it fails - and keeps their logs so a failing test can show them.
+it fails - and keeps their logs so a failing test can show them. Before a
+test's first process it removes the shared-memory files of dead Fast DDS
+participants (`clean_stale_shm`).
 """
 from __future__ import annotations
 
@@ -16,6 +18,20 @@ from dataclasses import dataclass, field
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROS2 = os.path.join(ROOT, 'scripts', 'bin', 'ros2')
+
+
+def clean_stale_shm() -> str:
+    """Remove the /dev/shm port and segment files of Fast DDS participants
+    whose process is dead (`fastdds shm clean`: a file is stale when nobody
+    holds its lock, so live participants of any domain keep theirs). Nodes a
+    test SIGKILLs leave them behind; after ~1600 of them (one suite run with
+    the fault tests, a few times over) new nodes came up but were never
+    discovered. Returns the tool's summary ('' when it is not installed)."""
+    try:
+        out = subprocess.run(['fastdds', 'shm', 'clean'], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return ''
+    return out.stdout
 
 
 def _domain_id_for(seed: int) -> int:
@@ -66,6 +82,7 @@ class RosTestEnv:
             'PYTHONUNBUFFERED': '1',
         })
         self.procs: list[Proc] = []
+        self._shm_cleaned = False
         self._rclpy = None
         self._context = None
         self._node = None
@@ -73,6 +90,9 @@ class RosTestEnv:
     # ---- processes -------------------------------------------------------
     def start(self, name: str, cmd: list, extra_env: dict | None = None) -> Proc:
         """Start a node process (its own process group) logging to a file."""
+        if not self._shm_cleaned:
+            clean_stale_shm()
+            self._shm_cleaned = True
         env = dict(self.env)
         if extra_env:
             env.update(extra_env)

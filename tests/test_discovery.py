@@ -81,3 +81,35 @@ def test_service_call_gives_up_after_wait_with_a_clear_message(ros):
     assert "Service '/no/such/service' not available after 2 s" in r.stderr, r.stderr
     assert 'Traceback' not in r.stderr
     assert time.monotonic() - t0 < 15.0
+
+
+def _shm_files() -> set:
+    return {f for f in os.listdir('/dev/shm') if f.startswith('fastrtps_')}
+
+
+def test_stale_shared_memory_of_a_killed_node_is_removed_and_a_live_ones_kept(ros):
+    """clean_stale_shm (run before a test's first process and by start_all.sh)
+    removes the files a SIGKILLed participant leaves and keeps a live one's:
+    the live service still answers a new client afterwards."""
+    from harness import clean_stale_shm
+    live = ros.start('live_service', [sys.executable, os.path.join(NODES, 'echo_service.py')])
+    ros.wait_for_service(SERVICE)
+    with_live = _shm_files()
+    doomed = ros.start('doomed', [sys.executable, os.path.join(NODES, 'talker.py')])
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and not (_shm_files() - with_live):
+        time.sleep(0.2)
+    theirs = _shm_files() - with_live
+    assert theirs, 'the second node made no shared-memory files'
+    os.killpg(doomed.pid, signal.SIGKILL)      # no chance to remove its files
+    doomed.popen.wait(timeout=10)
+    doomed.stopped = True
+    assert theirs <= _shm_files(), 'a SIGKILLed participant is expected to leave its files'
+    summary = clean_stale_shm()
+    assert 'zombie' in summary, summary
+    left = _shm_files()
+    assert not (theirs & left), f'stale files kept: {sorted(theirs & left)}'
+    assert live.alive() and with_live <= left, f'live files removed: {sorted(with_live - left)}'
+    r = subprocess.run([sys.executable, BENCH, '--client', '15'], env=ros.env, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
