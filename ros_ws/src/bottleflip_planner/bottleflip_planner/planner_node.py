@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -19,6 +18,7 @@ import rclpy
 from bottleflip_core import msg_conversions as mc
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_core.scenario import load_scenario
+from bottleflip_core.signals import keyboard_interrupt_on_sigint
 from bottleflip_interfaces.srv import PlanGrasp, PlanRelease, PlanSwing, PlanThrow
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
@@ -185,9 +185,7 @@ def main(args=None):
     inside a solve and the plan goes on: 57 s measured), so on SIGINT the
     process exits at once and a running solve is abandoned, without the
     interpreter's teardown (bench/sigint_stop_times.py)."""
-    # Ctrl-C as KeyboardInterrupt also when started with SIGINT ignored (a background job):
-    # without it only rclpy's handler ran and the node exited after the solve (CI: 5.4 s)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    keyboard_interrupt_on_sigint()     # else only rclpy's handler ran: exit after the solve
     rclpy.init(args=args)
     failed = []
 

@@ -9,7 +9,6 @@ Foxglove, the viz node (and its browser view) see the throw again.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 
@@ -27,10 +26,11 @@ def play(path: str, rate: float, topics=None, delay_s: float = 0.0, loop: bool =
 
     from bottleflip_viz.recorder_node import QOS, TOPICS, get_message
     from rclpy.signals import SignalHandlerOptions
-    # Ctrl-C is Python's KeyboardInterrupt only (also when started with SIGINT ignored, as a
-    # background job is): rclpy's own handler would shut the context down first, and a publish
-    # racing it failed with "publisher's context is invalid".
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    from bottleflip_core.signals import keyboard_interrupt_on_sigint
+    # Ctrl-C is Python's KeyboardInterrupt only: rclpy's own handler would shut the context
+    # down first, and a publish racing it failed with "publisher's context is invalid".
+    keyboard_interrupt_on_sigint()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('bottleflip_bag_player')
     kinds = {node.resolve_topic_name(t): k for t, (_, k) in TOPICS.items()}
