@@ -49,6 +49,7 @@ def test_sim_stops_within_bound_in_a_long_execute(ros):
     assert not fut.done()                       # 29 s of sim time at real time: still running
     dt = _sigint_exit_time(sim)
     assert dt < STOP_BOUND_S, f'sim took {dt:.2f} s to stop:\n{sim.log()}'
+    assert sim.popen.returncode == 0, f'exit code {sim.popen.returncode}:\n{sim.log()}'
 
 
 def test_planner_stops_within_bound_in_a_solve(ros):
@@ -63,3 +64,14 @@ def test_planner_stops_within_bound_in_a_solve(ros):
     assert not fut.done()
     dt = _sigint_exit_time(planner)
     assert dt < STOP_BOUND_S, f'planner took {dt:.2f} s to stop:\n{planner.log()}'
+    assert planner.popen.returncode == 0, f'exit code {planner.popen.returncode}:\n{planner.log()}'
+
+
+def test_idle_planner_exits_with_code_zero(ros):
+    """Stopped on purpose is exit code 0 (start_all.sh restarts a node that
+    exits otherwise); the idle planner's interpreter teardown once aborted (134)."""
+    planner = ros.start_node('bottleflip_planner', 'planner_node', {'warm_up': False}, name='planner')
+    ros.wait_for_service('/plan_throw', timeout=120)
+    dt = _sigint_exit_time(planner)
+    assert dt < STOP_BOUND_S, f'planner took {dt:.2f} s to stop:\n{planner.log()}'
+    assert planner.popen.returncode == 0, f'exit code {planner.popen.returncode}:\n{planner.log()}'

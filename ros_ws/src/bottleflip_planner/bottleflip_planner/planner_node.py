@@ -183,8 +183,11 @@ def main(args=None):
     """Serve on a daemon thread; the main thread only waits for Ctrl-C. An
     IPOPT solve cannot be interrupted from Python (CasADi swallows a SIGINT
     inside a solve and the plan goes on: 57 s measured), so on SIGINT the
-    process exits at once and a running solve is abandoned, without the
-    interpreter's teardown (bench/sigint_stop_times.py)."""
+    process exits at once and a running solve is abandoned. It always exits
+    without the interpreter's teardown: that takes ~1.4 s inside a solve
+    (bench/sigint_stop_times.py), and after the node was destroyed it aborted
+    the process ("terminate called without an active exception", exit code
+    134 instead of 0: a supervisor took the stop for a crash)."""
     keyboard_interrupt_on_sigint()     # else only rclpy's handler ran: exit after the solve
     rclpy.init(args=args)
     failed = []
@@ -212,12 +215,11 @@ def main(args=None):
     finally:
         rclpy.try_shutdown()
     worker.join(0.2)
-    if worker.is_alive():   # inside a solve: skip the interpreter's teardown (~1.4 s measured), exit now
-        sys.stderr.flush()
-        os._exit(0)
     if failed:
         sys.stderr.write(failed[0])
-        sys.exit(1)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(1 if failed else 0)
 
 
 if __name__ == '__main__':
