@@ -20,10 +20,21 @@ thread, so a long execute never stops /clock and /joint_states. Scene
 ownership (scene_owner.py): a call with an `owner` claims the free scene; while
 it is owned, resets and trajectories of other callers are refused naming the
 owner, and a reset with `abort` stops the owner's throw.
+
+Publishing: the streams are published from the physics thread, so a publish
+is time the physics does not advance. With Fast DDS's default synchronous
+mode a publish writes to every subscriber's shared-memory port before it
+returns: 0.25-0.85 ms median per /clock or /joint_states message with four
+subscribing processes on a loaded 2-core machine, a third of the physics
+thread's CPU during a throw (py-spy). This node therefore publishes in Fast
+DDS's asynchronous mode (RMW_FASTRTPS_PUBLICATION_MODE, unless already set):
+its writer thread sends, a publish returns in ~0.05 ms. Measured in
+docs/ARCHITECTURE.md, "A whole /throw through ROS".
 """
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 import numpy as np
@@ -68,6 +79,8 @@ PARAMETERS = (   # name, default, description
     ('joint_state_rate_hz', -1.0, '/joint_states per sim second (<0 scenario sim.joint_state_rate_hz)'),
     ('clock_rate_hz', 50.0, '/clock messages per sim second (every node with use_sim_time wakes for each: '
                             'at 250 Hz the idle stack spent ~0.2 of a core on them)'),
+    ('camera_during_motion', True, 'Stream the wrist camera also while a trajectory runs (false: it pauses during '
+                                   'motions; the physics then runs faster and perception idles)'),
     ('seed', 0, 'Seed of the first scene reset'),
     ('depth_noise', True, 'Add the scenario depth noise to the depth image'),
     ('scene_lease_s', DEFAULT_LEASE_S, "A throw's hold on the scene lapses this long after its owner's last call, "
@@ -126,7 +139,8 @@ class SimNode(Node):
         self.server = SimServer(self.sc, periods, self._publish, gui=bool(gp('gui').value), rate=rate,
                                 seed=int(gp('seed').value), on_job_error=self.get_logger().error,
                                 on_step_error=self._on_step_error, lease_s=float(gp('scene_lease_s').value),
-                                world_scenario=world_sc)
+                                world_scenario=world_sc,
+                                camera_during_motion=bool(gp('camera_during_motion').value))
         group = ReentrantCallbackGroup()
         self.create_service(ExecuteTrajectory, 'sim/execute_trajectory', self._on_execute, callback_group=group)
         self.create_service(ResetScene, 'sim/reset', self._on_reset, callback_group=group)
@@ -254,6 +268,8 @@ class SimNode(Node):
 
 
 def main(args=None):
+    # before rclpy.init: the RMW reads it when the context starts (see the module docstring)
+    os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'ASYNCHRONOUS')
     rclpy.init(args=args)
     node = None
     code = 0

@@ -185,13 +185,17 @@ class SimServer:
     {stream: period s} (stream_periods). publish(stream, world) is called on
     the physics thread after each step for each due stream of STREAMS.
     on_job_error / on_step_error: see PhysicsThread. lease_s: the scene
-    owner's lease (scene_owner.SceneOwnership)."""
+    owner's lease (scene_owner.SceneOwnership). camera_during_motion: False
+    pauses the wrist camera stream while a trajectory runs (its frames are
+    the most expensive part of a step, and nobody perceives a moving arm's
+    view here)."""
 
     def __init__(self, scenario: Scenario, periods: dict, publish: Callable[[str, World], None],
                  gui: bool = False, rate: float = 0.0, seed: int = 0,
                  on_job_error: Callable[[str], None] | None = None,
                  on_step_error: Callable[[Exception], None] | None = None,
-                 lease_s: float = DEFAULT_LEASE_S, world_scenario: Scenario | None = None):
+                 lease_s: float = DEFAULT_LEASE_S, world_scenario: Scenario | None = None,
+                 camera_during_motion: bool = True):
         self.sc = scenario           # the nominal model (what the arm's controller is told)
         # world_scenario: the simulated world's own truth when it differs from
         # the nominal model (world_randomizer.draw_world); None = the nominal.
@@ -200,6 +204,7 @@ class SimServer:
         self._job_owner = None       # owner of the execution running on the physics thread
         self._stop_reason = None     # set: the running execution stops at its next step
         self._executing = False      # a trajectory runs: the scene camera stream waits
+        self._paused = {'scene_camera'} | (set() if camera_during_motion else {'camera'})   # ... these
         self.world = World(world_scenario or scenario, gui=gui, rate=self.rate, seed=seed,
                            model_scenario=scenario)
         self.schedule = StreamSchedule(periods)
@@ -213,7 +218,7 @@ class SimServer:
         if not self.physics.running:
             return
         for stream in self.schedule.due(world.t):
-            if stream == 'scene_camera' and self._executing:
+            if self._executing and stream in self._paused:
                 continue
             self.publish(stream, world)
         reason = self._stop_reason

@@ -133,3 +133,36 @@ def test_server_streams_executes_and_resets_a_world():
     finally:
         srv.shutdown()
     assert not srv.physics.running and srv.world.client is None
+
+
+@pytest.mark.parametrize('during_motion', [True, False])
+def test_the_wrist_camera_pauses_during_motions_only_when_asked(during_motion):
+    """camera_during_motion=False: no wrist-camera frame is due while a
+    trajectory runs, the stream goes on before and after it; True (the
+    default): frames at its rate throughout. The publish callback records
+    only (no rendering here)."""
+    sc = load_scenario()
+    got = []
+    srv = SimServer(sc, stream_periods(sc.sim, 0.0, 0.0, 20.0), lambda stream, world: got.append((stream, world.t)),
+                    rate=0.0, seed=0, camera_during_motion=during_motion)
+    try:
+        q0, _ = srv.world.arm_state()
+        tr = JointTrajectoryData(ARM_JOINT_NAMES, [0.0, 1.0], np.vstack([q0, q0 + 0.05]), np.zeros((2, 7)),
+                                 np.zeros((2, 7)))
+        t0 = srv.t
+        res = srv.execute(tr, [], False)
+        t1 = srv.t
+        deadline = time.monotonic() + 10.0
+        while srv.t < t1 + 0.5 and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        srv.shutdown()
+    assert res.success
+    cam = [t for s, t in got if s == 'camera']
+    during = [t for t in cam if t0 + 0.06 < t < t1 - 0.06]
+    after = [t for t in cam if t > t1 + 1e-6]
+    if during_motion:
+        assert len(during) >= 15, during            # 20 Hz of sim time over the ~1 s motion
+    else:
+        assert during == [], during
+    assert after, 'the stream did not resume after the motion'
