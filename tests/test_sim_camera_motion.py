@@ -1,7 +1,7 @@
 """The sim node's `camera_during_motion` parameter across a real node
-process: with false the wrist camera stream pauses while a trajectory runs
-(no frame stamped inside the motion) and goes on before and after it; with
-the default (true) it streams throughout, at its rate of sim time."""
+process: with false (the default) the wrist camera stream pauses while a
+trajectory runs (no frame stamped inside the motion) and goes on before and
+after it; with true it streams throughout, at its rate of sim time."""
 import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data

@@ -29,7 +29,7 @@ subscribing processes on a loaded 2-core machine, a third of the physics
 thread's CPU during a throw (py-spy). This node therefore publishes in Fast
 DDS's asynchronous mode (RMW_FASTRTPS_PUBLICATION_MODE, unless already set):
 its writer thread sends, a publish returns in ~0.05 ms. Measured in
-docs/ARCHITECTURE.md, "A whole /throw through ROS".
+docs/ARCHITECTURE.md, "The simulator's physics thread in the node".
 """
 from __future__ import annotations
 
@@ -79,8 +79,9 @@ PARAMETERS = (   # name, default, description
     ('joint_state_rate_hz', -1.0, '/joint_states per sim second (<0 scenario sim.joint_state_rate_hz)'),
     ('clock_rate_hz', 50.0, '/clock messages per sim second (every node with use_sim_time wakes for each: '
                             'at 250 Hz the idle stack spent ~0.2 of a core on them)'),
-    ('camera_during_motion', True, 'Stream the wrist camera also while a trajectory runs (false: it pauses during '
-                                   'motions; the physics then runs faster and perception idles)'),
+    ('camera_during_motion', False, 'Stream the wrist camera also while a trajectory runs (false: it pauses during '
+                                    'motions, as the scene camera does; the physics then runs faster and perception '
+                                    'idles: the grasp phase of a /throw 2.7 -> 1.7 s)'),
     ('seed', 0, 'Seed of the first scene reset'),
     ('depth_noise', True, 'Add the scenario depth noise to the depth image'),
     ('scene_lease_s', DEFAULT_LEASE_S, "A throw's hold on the scene lapses this long after its owner's last call, "

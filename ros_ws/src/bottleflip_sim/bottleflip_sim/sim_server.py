@@ -186,16 +186,17 @@ class SimServer:
     the physics thread after each step for each due stream of STREAMS.
     on_job_error / on_step_error: see PhysicsThread. lease_s: the scene
     owner's lease (scene_owner.SceneOwnership). camera_during_motion: False
-    pauses the wrist camera stream while a trajectory runs (its frames are
-    the most expensive part of a step, and nobody perceives a moving arm's
-    view here)."""
+    (the default) pauses the wrist camera stream while a trajectory runs, as
+    the scene camera's: its frames are the most expensive part of a step,
+    and nothing perceives the moving arm's view (perception runs before the
+    grasp)."""
 
     def __init__(self, scenario: Scenario, periods: dict, publish: Callable[[str, World], None],
                  gui: bool = False, rate: float = 0.0, seed: int = 0,
                  on_job_error: Callable[[str], None] | None = None,
                  on_step_error: Callable[[Exception], None] | None = None,
                  lease_s: float = DEFAULT_LEASE_S, world_scenario: Scenario | None = None,
-                 camera_during_motion: bool = True):
+                 camera_during_motion: bool = False):
         self.sc = scenario           # the nominal model (what the arm's controller is told)
         # world_scenario: the simulated world's own truth when it differs from
         # the nominal model (world_randomizer.draw_world); None = the nominal.

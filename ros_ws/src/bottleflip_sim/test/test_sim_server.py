@@ -138,8 +138,8 @@ def test_server_streams_executes_and_resets_a_world():
 @pytest.mark.parametrize('during_motion', [True, False])
 def test_the_wrist_camera_pauses_during_motions_only_when_asked(during_motion):
     """camera_during_motion=False: no wrist-camera frame is due while a
-    trajectory runs, the stream goes on before and after it; True (the
-    default): frames at its rate throughout. The publish callback records
+    trajectory runs (the default), the stream goes on before and after it;
+    True: frames at its rate throughout. The publish callback records
     only (no rendering here)."""
     sc = load_scenario()
     got = []
