@@ -25,15 +25,17 @@ release_residual:
   dv_up_m_s: -0.110
   dw_flip_rad_s: 0.023
 
-# The grasp's motion near the bottle (grasp/grasp_plan.py GraspOptions; unset: its
-# defaults, 0.08 and 0.15 m/s): peak TCP speed of the descent onto the cap with the
-# fingers open and of the lift after closing, both rest-to-rest and within the
-# 0.5 m/s^2 near-bottle acceleration. At 0.2 / 0.3 m/s the grasp takes 3.25 s of sim
-# time instead of 5.44 s (descent 1.18 s, lift 1.32 s; docs/ARCHITECTURE.md, "A whole
-# /throw through ROS").
+# The grasp's motion near the bottle (grasp/grasp_plan.py GraspOptions): peak TCP
+# speed of the descent onto the cap with the fingers open and of the lift after
+# closing, both rest-to-rest and within the 0.5 m/s^2 near-bottle acceleration.
+# 0.08 / 0.15 m/s: the grasp takes 5.44 s of sim time. Faster is possible and
+# checked (0.2 / 0.3 m/s: 3.25 s, bench/configs/planner_grasp_fast.yaml) but costs
+# success: over the same 320 throws 318 landed with these speeds and 312 with
+# 0.2 / 0.3, over 200 others 198 and 195 with a fast descent alone (the extra
+# misses fell over-rotated; docs/ARCHITECTURE.md, "A whole /throw through ROS").
 grasp:
-  descent_speed_m_s: 0.2
-  lift_speed_m_s: 0.3
+  descent_speed_m_s: 0.08
+  lift_speed_m_s: 0.15
 
 # /plan_throw: the release settings tried in order; the first that also yields
 # a swing wins. With the release residual compensated one flip needs 95-97 % of

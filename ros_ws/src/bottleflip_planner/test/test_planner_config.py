@@ -131,27 +131,30 @@ def test_a_new_bottles_release_warm_start_is_a_setting(tmp_path):
 
 
 def test_the_grasp_speeds_are_settings_that_reach_the_grasp(tmp_path):
-    """planner.yaml grasp: the packaged descent and lift speeds reach plan_grasp
-    (a shorter grasp than GraspOptions' defaults, the same end configuration);
-    a user file changes them; without the section the defaults hold."""
+    """planner.yaml grasp: the packaged descent and lift speeds (GraspOptions'
+    defaults) reach plan_grasp; a user file with faster ones gives a shorter
+    grasp with the same end configuration; without the section the defaults hold."""
     from bottleflip_planner.grasp import plan_grasp
     cfg = default_planner_config()
-    assert cfg.grasp_call_options() == {'descent_speed_m_s': 0.2, 'lift_speed_m_s': 0.3}
+    assert cfg.grasp_call_options() == {'descent_speed_m_s': 0.08, 'lift_speed_m_s': 0.15}
     sc = load_scenario()
-    core = PlannerServices(sc, cfg)
     X_W_cap = np.eye(4)
     X_W_cap[:3, 3] = sc.p_W_start + np.array([0.0, 0.0, sc.bottle.cap_top_z_m])
+    packaged = PlannerServices(sc, cfg).plan_grasp(X_W_cap)
+    default = plan_grasp(sc, X_W_cap[:3, 3], sc.home_q, axis_W=X_W_cap[:3, 2])
+    assert abs(packaged.traj.duration - default.traj.duration) < 1e-9
+    p = tmp_path / 'fast.yaml'
+    p.write_text('grasp:\n  descent_speed_m_s: 0.2\n  lift_speed_m_s: 0.3\n')
+    fast_cfg = load_planner_config(str(p))
+    assert fast_cfg.grasp_call_options() == {'descent_speed_m_s': 0.2, 'lift_speed_m_s': 0.3}
+    core = PlannerServices(sc, fast_cfg)
     fast = core.plan_grasp(X_W_cap)
-    slow = plan_grasp(sc, X_W_cap[:3, 3], sc.home_q, axis_W=X_W_cap[:3, 2])
     seg = lambda g, name: g.traj.meta['segments'][name][1] - g.traj.meta['segments'][name][0]  # noqa: E731
-    assert seg(fast, 'descent') < 0.6 * seg(slow, 'descent')
-    assert seg(fast, 'lift') < 0.8 * seg(slow, 'lift')
-    assert fast.traj.duration < slow.traj.duration - 1.5
-    assert np.allclose(fast.q_post_grasp, slow.q_post_grasp, atol=1e-9)
+    assert seg(fast, 'descent') < 0.6 * seg(default, 'descent')
+    assert seg(fast, 'lift') < 0.8 * seg(default, 'lift')
+    assert fast.traj.duration < default.traj.duration - 1.5
+    assert np.allclose(fast.q_post_grasp, default.q_post_grasp, atol=1e-9)
     assert np.allclose(fast.q_post_grasp, core.start.q, atol=1e-9)   # the swing's default start stands
-    p = tmp_path / 'slow.yaml'
-    p.write_text('grasp:\n  descent_speed_m_s: 0.08\n  lift_speed_m_s: 0.15\n')
-    assert load_planner_config(str(p)).grasp_call_options() == {'descent_speed_m_s': 0.08, 'lift_speed_m_s': 0.15}
     raw = copy.deepcopy(_raw())
     raw.pop('grasp')
     assert parse_planner_config(raw).grasp_call_options() is None
