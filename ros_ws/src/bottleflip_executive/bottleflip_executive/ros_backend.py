@@ -405,9 +405,9 @@ class RosBackend:
             self._check('perceive', 'perception', 'no /perception/detection')
         det = self.inputs.wait_for_detection(self.timeout['perceive'], check)
         if det is not None and self.inputs.detection_writers > self._detection_writers:
-            raise PhaseFailed('perceive', 'perception node died during the throw and was restarted (its '
-                                          'detections come from a new process: their sequence numbers '
-                                          'started again)')
+            raise PhaseFailed('perceive', 'perception node died during the throw and was restarted before '
+                                          'perceive had a detection (its detections come from a new '
+                                          'process: their sequence numbers started again)')
         if det is not None and self.watch is not None and self._lost_in_throw('perception'):
             # Its liveliness lapsed during this throw and the verdict (died, or a flap of the same
             # process) is still open: a detection now may come from a restarted process that
