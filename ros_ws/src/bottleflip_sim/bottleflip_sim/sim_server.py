@@ -204,8 +204,8 @@ class SimServer:
         self.owners = SceneOwnership(lease_s)
         self._job_owner = None       # owner of the execution running on the physics thread
         self._stop_reason = None     # set: the running execution stops at its next step
-        self._executing = False      # a trajectory runs: the scene camera stream waits
-        self._paused = {'scene_camera'} | (set() if camera_during_motion else {'camera'})   # ... these
+        self._executing = False      # a trajectory runs: the streams in _paused wait
+        self._paused = {'scene_camera'} | (set() if camera_during_motion else {'camera'})
         self.world = World(world_scenario or scenario, gui=gui, rate=self.rate, seed=seed,
                            model_scenario=scenario)
         self.schedule = StreamSchedule(periods)

@@ -106,15 +106,20 @@ def test_physics_thread_stops_on_a_failing_idle_step():
     assert quiet == []
 
 
+def _small_motion(srv, duration_s: float) -> JointTrajectoryData:
+    """From the arm's configuration now, 0.05 rad further on every joint in duration_s."""
+    q0, _ = srv.world.arm_state()
+    return JointTrajectoryData(ARM_JOINT_NAMES, [0.0, duration_s], np.vstack([q0, q0 + 0.05]), np.zeros((2, 7)),
+                               np.zeros((2, 7)))
+
+
 def test_server_streams_executes_and_resets_a_world():
     sc = load_scenario()
     got = []
     periods = stream_periods(sc.sim, 250.0, 100.0, 0.0)
     srv = SimServer(sc, periods, lambda stream, world: got.append((stream, world.t)), rate=0.0, seed=0)
     try:
-        q0, _ = srv.world.arm_state()
-        tr = JointTrajectoryData(ARM_JOINT_NAMES, [0.0, 0.5], np.vstack([q0, q0 + 0.05]), np.zeros((2, 7)),
-                                 np.zeros((2, 7)))
+        tr = _small_motion(srv, 0.5)
         t0 = srv.t
         res = srv.execute(tr, [], False)
         assert res.success and abs(res.duration - 0.5) < 0.1
@@ -146,9 +151,7 @@ def test_the_wrist_camera_pauses_during_motions_only_when_asked(during_motion):
     srv = SimServer(sc, stream_periods(sc.sim, 0.0, 0.0, 20.0), lambda stream, world: got.append((stream, world.t)),
                     rate=0.0, seed=0, camera_during_motion=during_motion)
     try:
-        q0, _ = srv.world.arm_state()
-        tr = JointTrajectoryData(ARM_JOINT_NAMES, [0.0, 1.0], np.vstack([q0, q0 + 0.05]), np.zeros((2, 7)),
-                                 np.zeros((2, 7)))
+        tr = _small_motion(srv, 1.0)
         t0 = srv.t
         res = srv.execute(tr, [], False)
         t1 = srv.t
