@@ -721,6 +721,23 @@ def throw_report_to_response(rep, resp):
     return resp
 
 
+def throw_answer_to_response(ans, resp):
+    """Fill a Throw response from the executive's ThrowAnswer
+    (bottleflip_executive/throw_service.py): its report (throw_report_to_response;
+    none for a refused request), verdict, bag, gripper calibration and
+    identified payload; returns resp."""
+    if ans.report is not None:
+        throw_report_to_response(ans.report, resp)
+    resp.success, resp.message, resp.phase = bool(ans.success), ans.message, ans.phase
+    resp.bag_path = ans.bag_path
+    if ans.gripper_calibration is not None:
+        resp.gripper_calibration = ans.gripper_calibration
+    if ans.payload_identified:
+        resp.payload_identified = True
+        resp.payload_mass_kg, resp.payload_com_z_m = float(ans.payload_mass_kg), float(ans.payload_com_z_m)
+    return resp
+
+
 # ---- throw correction (issue 14) ------------------------------------------------
 class ThrowCorrectionError(ValueError):
     """A throw correction that cannot be used; the message names the field."""

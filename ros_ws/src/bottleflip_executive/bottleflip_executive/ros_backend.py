@@ -54,6 +54,26 @@ def call_and_wait(client, request, timeout_s: float, missing: str) -> tuple[bool
     return True, getattr(r, 'path', r.message)
 
 
+class Recorder:
+    """The recorder node's recorder/start and recorder/stop (bottleflip_viz),
+    through their clients: each call answers (ok, bag path or message)."""
+
+    def __init__(self, start_client, stop_client):
+        self.start_client, self.stop_client = start_client, stop_client
+
+    def start(self, directory: str) -> tuple[bool, str]:
+        return self._call(self.start_client, self.start_client.srv_type.Request(directory=directory))
+
+    def stop(self) -> tuple[bool, str]:
+        return self._call(self.stop_client, self.stop_client.srv_type.Request())
+
+    @staticmethod
+    def _call(cli, request) -> tuple[bool, str]:
+        return call_and_wait(cli, request, 10.0, f'no recorder: {cli.srv_name} is not available (start one with '
+                                                 'scripts/start_all.sh --record DIR or ros2 run bottleflip_viz '
+                                                 'recorder_node)')
+
+
 class RosInputs:
     """The latest /joint_states and /perception/detection, and waits on them
     (callbacks from the subscriptions, reads from the throw's thread)."""
