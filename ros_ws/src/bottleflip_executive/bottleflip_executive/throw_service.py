@@ -212,7 +212,11 @@ class ThrowService:
         cal = backend.gripper_calibration
         if cal is not None:
             ans.gripper_calibration = cal.message
-            (h.info if cal.ok else h.warn)(f'gripper calibration: {cal.message}')
+            # rclpy fixes a call site's severity on first use: one call per severity.
+            if cal.ok:
+                h.info(f'gripper calibration: {cal.message}')
+            else:
+                h.warn(f'gripper calibration: {cal.message}')
         est = backend.payload_estimate
         if est is not None:
             ans.payload_identified, ans.payload_mass_kg, ans.payload_com_z_m = True, est.mass_kg, est.com_z_B_m

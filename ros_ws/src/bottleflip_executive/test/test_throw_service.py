@@ -311,3 +311,17 @@ def test_the_gate_counts_and_times_throws():
     gate.release()
     assert gate.try_hold() and gate.count == 1
     gate.release()
+
+
+def test_calibrations_that_succeed_and_fail_are_both_logged_by_an_rclpy_logger():
+    """rclpy raises when one call site logs with two severities: an ok calibration
+    and a failed one on later throws of the same node must both be reported."""
+    from rclpy.logging import get_logger
+    log = get_logger('test_throw_service')
+    events = []
+    svc, _ = make(events)
+    svc.hooks.info, svc.hooks.warn = log.info, log.warn
+    be = FakeBackend(events)
+    for ok in (True, False, True):
+        be.gripper_calibration = SimpleNamespace(ok=ok, message=f'ok {ok}')
+        assert svc.throw(be, args(), SequenceOptions()).gripper_calibration == f'ok {ok}'
