@@ -22,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from bottleflip_core import request_limits as lim
 from bottleflip_core.request_limits import fmt
 from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData, TrajectoryError
-from bottleflip_core.rotations import R_from_quat, quat_from_R
+from bottleflip_core.rotations import R_from_quat, X_from, quat_from_R
 
 
 # ---- time -------------------------------------------------------------------
@@ -414,6 +414,25 @@ def throw_outcome_to_msg(out, stamp=None, seed: int = 0, frame_id: str = 'world'
     return m
 
 
+def execution_to_response(res, resp, t_now: float, seed: int = 0, frame_id: str = 'world'):
+    """Fill an ExecuteTrajectory response from the simulator's ExecutionResult
+    (bottleflip_sim.execution): verdict, tracking errors, duration, start time,
+    slip and the measured release (bottle_state_to_release_msg with the
+    outcome's flight time); for an accepted execution that reported one also
+    the outcome (throw_outcome_to_msg stamped t_now, sim s, with the scene's
+    seed). Returns resp."""
+    resp.success, resp.message = bool(res.success), res.message
+    resp.max_tracking_error, resp.duration = float(res.max_tracking_error), float(res.duration)
+    resp.start_time = float(res.start_time)
+    resp.release_tracking_error = float(res.release_tracking_error)
+    resp.slip_translation, resp.slip_rotation = float(res.slip_translation), float(res.slip_rotation)
+    flight = res.outcome.flight_time if res.outcome is not None else float('nan')
+    resp.release_actual = bottle_state_to_release_msg(res.release_actual, flight, res.outcome, frame_id)
+    if res.success and res.outcome is not None:
+        resp.outcome = throw_outcome_to_msg(res.outcome, sec_to_stamp(t_now), seed, frame_id)
+    return resp
+
+
 def msg_to_throw_outcome(m):
     """bottleflip_interfaces/ThrowOutcome -> ThrowOutcomeData with what the
     message carries: the verdict, angles, errors, times, final pose, slip and
@@ -542,6 +561,14 @@ def reset_request_to_args(req) -> dict:
                         'give the identity (w = 1)')
     return {'X_WB': X_WB, 'randomize': randomize, 'p_W_target': None if X_WT is None else X_WT[:3, 3].copy(),
             'seed': int(req.seed)}
+
+
+def reset_info_to_response(info: dict, resp):
+    """Fill a ResetScene response's bottle and target poses from the simulator's
+    reset answer (X_WB 4x4, target_xyz (3,) m: the platform axis-aligned); returns resp."""
+    resp.bottle_pose = X_to_pose(info['X_WB'])
+    resp.target_pose = X_to_pose(X_from(p=info['target_xyz']))
+    return resp
 
 
 def position_to_pose_stamped(p, frame_id: str = 'world'):

@@ -1,6 +1,8 @@
 """bottleflip_sim node: a thin ROS adapter around the simulator's server
 (sim_server.py: one physics thread owning the World, periodic streams on sim
-time); messages are converted by bottleflip_core.msg_conversions.
+time; also the node's parameters and log lines); messages are converted by
+bottleflip_core.msg_conversions. With randomize_world_seed >= 0 it simulates
+a randomised world (world_randomizer.world_from_parameters).
 
 Topics: /clock, /joint_states (7 arm + 2 finger joints),
 /camera/color/image_raw (rgb8), /camera/depth/image_raw (32FC1, m),
@@ -33,11 +35,9 @@ docs/ARCHITECTURE.md, "The simulator's physics thread in the node".
 """
 from __future__ import annotations
 
-import json
 import os
 import sys
 
-import numpy as np
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
 from bottleflip_core.ros_executor import SteadyMultiThreadedExecutor
@@ -59,41 +59,15 @@ from bottleflip_interfaces.srv import ExecuteTrajectory, ResetScene
 from bottleflip_core import msg_conversions as mc
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_core.robot_model import CAMERA_FRAME
-from bottleflip_core.rotations import X_from
 from bottleflip_core.scenario import ScenarioError, load_scenario
 from bottleflip_core.scene_camera import SCENE_CAMERA_FRAME
-from bottleflip_sim.scene_owner import DEFAULT_LEASE_S, JobAborted, SceneBusy
-from bottleflip_sim.sim_server import SimServer, check_scene_camera_times, stream_periods
+from bottleflip_sim.scene_owner import JobAborted, SceneBusy
+from bottleflip_sim.sim_server import (PARAMETERS, SimServer, check_scene_camera_times, execution_horizon_s,
+                                       execution_summary, node_rates, reset_message, reset_summary)
 from bottleflip_sim.world import WorldError
-from bottleflip_sim.world_randomizer import (DEFAULT_FILL_RANGE, QUANTITIES, RandomizeError, RandomizeSpec,
-                                             draw_world)
+from bottleflip_sim.world_randomizer import RandomizeError, describe_world, world_from_parameters
 
 WORLD_FRAME = 'world'
-PARAMETERS = (   # name, default, description
-    ('scenario', '', "Scenario YAML path ('' = packaged default)"),
-    ('gui', False, 'Open the PyBullet GUI'),
-    ('rate', -1.0, 'Real-time factor: 1 real time, k k-times, 0 as fast as possible, <0 scenario sim.rate'),
-    ('camera_rate_hz', -1.0, 'Camera frames per sim second (0 off, <0 scenario sim.camera_rate_hz)'),
-    ('scene_camera_rate_hz', -1.0, 'Scene camera frames per sim second while no trajectory runs (0: only after '
-                                   'throws and on request, <0 scenario scene_camera.rate_hz)'),
-    ('joint_state_rate_hz', -1.0, '/joint_states per sim second (<0 scenario sim.joint_state_rate_hz)'),
-    ('clock_rate_hz', 50.0, '/clock messages per sim second (every node with use_sim_time wakes for each: '
-                            'at 250 Hz the idle stack spent ~0.2 of a core on them)'),
-    ('camera_during_motion', False, 'Stream the wrist camera also while a trajectory runs (false: it pauses during '
-                                    'motions, as the scene camera does; the physics then runs faster and perception '
-                                    'idles: the grasp phase of a /throw 2.7 -> 1.7 s)'),
-    ('seed', 0, 'Seed of the first scene reset'),
-    ('depth_noise', True, 'Add the scenario depth noise to the depth image'),
-    ('scene_lease_s', DEFAULT_LEASE_S, "A throw's hold on the scene lapses this long after its owner's last call, "
-                                       'wall s'),
-    ('randomize_world_seed', -1, '>= 0: simulate the randomised world of this seed (bottle, water, frictions, '
-                                 'gripper, arm, camera mount; bottleflip_sim/world_randomizer.py) while every other '
-                                 'node keeps the nominal scenario; -1: the nominal world'),
-    ('randomize_only', '', "randomised world: comma-separated quantities to draw ('' = all): "
-                           + ', '.join(QUANTITIES)),
-    ('fill_range', list(DEFAULT_FILL_RANGE), 'randomised world: water fill fraction range [low, high]'),
-    ('water_model', 'slosh', 'randomised world: water model of the drawn fill (slosh | rigid)'),
-)
 
 
 class SimNode(Node):
@@ -105,21 +79,14 @@ class SimNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(description=text))
         gp = self.get_parameter
         self.sc = load_scenario(gp('scenario').value or None)
-        self.world_record = None
-        world_sc = None
         seed_w = int(gp('randomize_world_seed').value)
-        if seed_w >= 0:
-            only = tuple(q.strip() for q in str(gp('randomize_only').value).split(',') if q.strip())
-            spec = RandomizeSpec(only=only, fill_range=tuple(gp('fill_range').value),
-                                 water_model=str(gp('water_model').value))
-            world_sc, self.world_record = draw_world(self.sc, seed_w, spec)
-            drawn = {k: v for k, v in self.world_record.items() if k not in ('overrides', 'quantities')}
-            self.get_logger().info(f'randomised world {seed_w}: {json.dumps(drawn)}')
-        rate = float(gp('rate').value)
-        rate = float(self.sc.sim.rate) if rate < 0 else rate
-        periods = stream_periods(self.sc.sim, float(gp('clock_rate_hz').value),
-                                 float(gp('joint_state_rate_hz').value), float(gp('camera_rate_hz').value),
-                                 self._scene_rate(float(gp('scene_camera_rate_hz').value)))
+        world_sc, self.world_record = world_from_parameters(self.sc, seed_w, gp('randomize_only').value,
+                                                            gp('fill_range').value, gp('water_model').value)
+        if self.world_record is not None:
+            self.get_logger().info(describe_world(self.world_record))
+        rate, periods = node_rates(self.sc, float(gp('rate').value), float(gp('clock_rate_hz').value),
+                                   float(gp('joint_state_rate_hz').value), float(gp('camera_rate_hz').value),
+                                   float(gp('scene_camera_rate_hz').value))
         self.depth_noise = bool(gp('depth_noise').value)
 
         reliable = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -150,15 +117,7 @@ class SimNode(Node):
         # (bottleflip_core/liveliness.py). Created last: alive means started and serving.
         self.create_publisher(Empty, ALIVE_TOPICS['sim'], QoSProfile(
             depth=1, liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=Duration(seconds=LEASE_S)))
-        cam = periods['camera']
-        water = self.server.world.sc.bottle.water
-        world = 'nominal' if seed_w < 0 else f'randomised {seed_w}'
-        self.get_logger().info(f'bottleflip_sim up: profile {self.sc.profile_name}, rate {rate or "max"}, '
-                               f'camera {1 / cam if cam else 0:.1f} Hz, seed {int(gp("seed").value)}, '
-                               f'world {world}, water {water.model} (fill {water.fill_fraction:.2f})')
-
-    def _scene_rate(self, rate_hz: float) -> float:
-        return float(self.sc.scene_camera.rate_hz) if rate_hz < 0 else rate_hz
+        self.get_logger().info(self.server.ready_message(gp('seed').value, seed_w))
 
     def _on_step_error(self, exc: Exception) -> None:
         if rclpy.ok():   # else: the context is gone (Ctrl-C), nothing to report
@@ -194,8 +153,7 @@ class SimNode(Node):
         try:
             traj = mc.msg_to_traj(req.trajectory)
             events = mc.msgs_to_gripper_events(req.gripper_events)
-            horizon = float(traj.t[-1]) + float(self.sc.sim.max_flight_time_s) + float(self.sc.sim.max_settle_time_s)
-            cam_times = check_scene_camera_times(req.scene_camera_times, horizon)
+            cam_times = check_scene_camera_times(req.scene_camera_times, execution_horizon_s(self.sc.sim, traj))
         except (ValueError, TypeError) as exc:
             resp.success, resp.message = False, f'execute refused: {exc}'
             log.warn(resp.message)
@@ -210,25 +168,13 @@ class SimNode(Node):
         except Exception as exc:  # noqa: BLE001 - the service answers, the node keeps serving
             resp.success, resp.message = False, f'execution failed: {exc}'
             return resp
-        resp.success, resp.message = bool(res.success), res.message
-        resp.max_tracking_error, resp.duration = float(res.max_tracking_error), float(res.duration)
-        resp.start_time = float(res.start_time)
-        resp.release_tracking_error = float(res.release_tracking_error)
-        resp.slip_translation, resp.slip_rotation = float(res.slip_translation), float(res.slip_rotation)
-        flight = res.outcome.flight_time if res.outcome is not None else float('nan')
-        resp.release_actual = mc.bottle_state_to_release_msg(res.release_actual, flight, res.outcome, WORLD_FRAME)
+        mc.execution_to_response(res, resp, self.server.t, self.server.seed, WORLD_FRAME)
         if not res.success:
             log.warn(f'execute rejected: {res.message}')
-        elif res.outcome is not None:
-            resp.outcome = mc.throw_outcome_to_msg(res.outcome, mc.sec_to_stamp(self.server.t), self.server.seed,
-                                                   WORLD_FRAME)
+            return resp
+        if res.outcome is not None:
             self.pub_outcome.publish(resp.outcome)
-            log.info(f'throw: {res.outcome.summary()} slip={res.slip_translation * 1e3:.2f}mm '
-                     f'track={res.max_tracking_error * 1e3:.1f}mrad'
-                     + (f" world {self.world_record['seed']}" if self.world_record else ''))
-        else:
-            log.info(f'motion done in {res.duration:.2f} s sim, max tracking error '
-                     f'{res.max_tracking_error * 1e3:.2f} mrad')
+        log.info(execution_summary(res, self.world_record['seed'] if self.world_record else None))
         return resp
 
     def _on_render_scene(self, req, resp):
@@ -252,15 +198,11 @@ class SimNode(Node):
             resp.success, resp.message = False, str(exc)
             self.get_logger().warn(f'reset rejected: {exc}')
             return resp
-        resp.success, resp.message = True, 'scene reset'
+        resp.success, resp.message = True, reset_message(info)
         if info['aborted']:
-            resp.message = f"scene reset; aborted the throw of {info['aborted']!r}"
             self.get_logger().warn(resp.message)
-        resp.bottle_pose = mc.X_to_pose(info['X_WB'])
-        resp.target_pose = mc.X_to_pose(X_from(p=info['target_xyz']))
-        p_b = info['X_WB'][:3, 3]
-        self.get_logger().info(f'reset: bottle at ({p_b[0]:.3f}, {p_b[1]:.3f}) m, target at '
-                               f'{np.round(info["target_xyz"], 3).tolist()}, seed {info["seed"]}')
+        mc.reset_info_to_response(info, resp)
+        self.get_logger().info(reset_summary(info))
         return resp
 
     def shutdown(self) -> None:

@@ -13,6 +13,9 @@ throw) and is rendered once when a throw has settled, and on request. `SimServer
 converts messages and publishes, nothing else. It also keeps the scene's
 owner (scene_owner.py: one throw at a time; a reset or trajectory of anyone
 else is refused while a throw owns the scene, or, with abort, stops it).
+For the node also its parameters (PARAMETERS: names, defaults, descriptions),
+their rates resolved (`node_rates`), the horizon of an execute request and
+the log lines of an execution, a reset and the start.
 
 Times are sim seconds unless "wall" is said; rates are per sim second.
 """
@@ -29,6 +32,33 @@ import numpy as np
 from bottleflip_core.scenario import Scenario
 from bottleflip_sim.scene_owner import DEFAULT_LEASE_S, JobAborted, SceneOwnership
 from bottleflip_sim.world import ExecutionResult, World, WorldError
+from bottleflip_sim.world_randomizer import DEFAULT_FILL_RANGE, QUANTITIES
+
+PARAMETERS = (   # the sim node's: name, default, description
+    ('scenario', '', "Scenario YAML path ('' = packaged default)"),
+    ('gui', False, 'Open the PyBullet GUI'),
+    ('rate', -1.0, 'Real-time factor: 1 real time, k k-times, 0 as fast as possible, <0 scenario sim.rate'),
+    ('camera_rate_hz', -1.0, 'Camera frames per sim second (0 off, <0 scenario sim.camera_rate_hz)'),
+    ('scene_camera_rate_hz', -1.0, 'Scene camera frames per sim second while no trajectory runs (0: only after '
+                                   'throws and on request, <0 scenario scene_camera.rate_hz)'),
+    ('joint_state_rate_hz', -1.0, '/joint_states per sim second (<0 scenario sim.joint_state_rate_hz)'),
+    ('clock_rate_hz', 50.0, '/clock messages per sim second (every node with use_sim_time wakes for each: '
+                            'at 250 Hz the idle stack spent ~0.2 of a core on them)'),
+    ('camera_during_motion', False, 'Stream the wrist camera also while a trajectory runs (false: it pauses during '
+                                    'motions, as the scene camera does; the physics then runs faster and perception '
+                                    'idles: the grasp phase of a /throw 2.7 -> 1.7 s)'),
+    ('seed', 0, 'Seed of the first scene reset'),
+    ('depth_noise', True, 'Add the scenario depth noise to the depth image'),
+    ('scene_lease_s', DEFAULT_LEASE_S, "A throw's hold on the scene lapses this long after its owner's last call, "
+                                       'wall s'),
+    ('randomize_world_seed', -1, '>= 0: simulate the randomised world of this seed (bottle, water, frictions, '
+                                 'gripper, arm, camera mount; bottleflip_sim/world_randomizer.py) while every other '
+                                 'node keeps the nominal scenario; -1: the nominal world'),
+    ('randomize_only', '', "randomised world: comma-separated quantities to draw ('' = all): "
+                           + ', '.join(QUANTITIES)),
+    ('fill_range', list(DEFAULT_FILL_RANGE), 'randomised world: water fill fraction range [low, high]'),
+    ('water_model', 'slosh', 'randomised world: water model of the drawn fill (slosh | rigid)'),
+)
 
 # How long a caller waits for the physics thread before giving up (wall s).
 JOB_TIMEOUT_S = 600.0
@@ -52,6 +82,46 @@ def stream_periods(sim, clock_rate_hz: float, joint_state_rate_hz: float = -1.0,
     return {'clock': period_s(float(clock_rate_hz)), 'joint_states': period_s(float(js)),
             'bottle_pose': period_s(float(sim.bottle_pose_rate_hz)), 'camera': period_s(float(cam)),
             'scene_camera': period_s(max(float(scene_camera_rate_hz), 0.0))}
+
+
+def node_rates(scenario: Scenario, rate: float, clock_rate_hz: float, joint_state_rate_hz: float,
+               camera_rate_hz: float, scene_camera_rate_hz: float) -> tuple[float, dict]:
+    """(real-time factor, {stream: period s}) of the sim node's parameters: a
+    rate < 0 stands for the scenario's (sim.rate, sim.joint_state_rate_hz,
+    sim.camera_rate_hz, scene_camera.rate_hz); see stream_periods."""
+    rate = float(scenario.sim.rate) if rate < 0 else float(rate)
+    scene = float(scenario.scene_camera.rate_hz) if scene_camera_rate_hz < 0 else float(scene_camera_rate_hz)
+    return rate, stream_periods(scenario.sim, float(clock_rate_hz), float(joint_state_rate_hz),
+                                float(camera_rate_hz), scene)
+
+
+def execution_horizon_s(sim, traj) -> float:
+    """How long after its start an execution of `traj` may still run, s: the
+    trajectory, then the longest flight and settling (sim: the scenario's SimSpec)."""
+    return float(traj.t[-1]) + float(sim.max_flight_time_s) + float(sim.max_settle_time_s)
+
+
+def execution_summary(res: ExecutionResult, world_seed: int | None = None) -> str:
+    """One log line on an accepted execution: a throw's outcome, slip and
+    tracking (and the randomised world's seed), or a motion's duration and tracking."""
+    if res.outcome is not None:
+        return (f'throw: {res.outcome.summary()} slip={res.slip_translation * 1e3:.2f}mm '
+                f'track={res.max_tracking_error * 1e3:.1f}mrad'
+                + (f' world {world_seed}' if world_seed is not None else ''))
+    return (f'motion done in {res.duration:.2f} s sim, max tracking error '
+            f'{res.max_tracking_error * 1e3:.2f} mrad')
+
+
+def reset_message(info: dict) -> str:
+    """What a reset answers (SimServer.reset's answer): 'scene reset', and whose throw it aborted."""
+    return f"scene reset; aborted the throw of {info['aborted']!r}" if info['aborted'] else 'scene reset'
+
+
+def reset_summary(info: dict) -> str:
+    """One log line on a reset (SimServer.reset's answer)."""
+    p_b = info['X_WB'][:3, 3]
+    return (f'reset: bottle at ({p_b[0]:.3f}, {p_b[1]:.3f}) m, target at '
+            f'{np.round(info["target_xyz"], 3).tolist()}, seed {info["seed"]}')
 
 
 class StreamSchedule:
@@ -291,6 +361,16 @@ class SimServer:
             self.publish('scene_camera_now', self.world)
             return self.world.t
         return self.physics.run(job)
+
+    def ready_message(self, seed: int, world_seed: int) -> str:
+        """The node's start-up line: profile, rate, camera rate, first seed, the
+        world (nominal, or randomised world_seed >= 0) and its water."""
+        cam = self.schedule.periods['camera']
+        water = self.world.sc.bottle.water
+        world = 'nominal' if world_seed < 0 else f'randomised {world_seed}'
+        return (f'bottleflip_sim up: profile {self.sc.profile_name}, rate {self.rate or "max"}, '
+                f'camera {1 / cam if cam else 0:.1f} Hz, seed {int(seed)}, '
+                f'world {world}, water {water.model} (fill {water.fill_fraction:.2f})')
 
     def release(self, owner: str) -> str:
         """The owner gives the scene back (scene_owner); raises SceneBusy."""

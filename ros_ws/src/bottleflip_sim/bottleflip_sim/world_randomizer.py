@@ -30,9 +30,13 @@ so switching some off with `only` leaves the others' values unchanged):
 
 The planner's model, the executive's release lead (gripper.release_latency_s)
 and perception's camera mount stay nominal: only the simulated world moves.
+The sim node draws its world with `world_from_parameters` (its parameters
+randomize_world_seed, randomize_only, fill_range, water_model) and logs
+`describe_world`.
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 
@@ -185,3 +189,24 @@ def draw_world(nominal: Scenario, seed: int, spec: RandomizeSpec | None = None) 
         raise RandomizeError(f'world {seed}: the drawn world is not a valid scenario: {e}') from None
     rec['overrides'] = ov
     return truth, rec
+
+
+def world_from_parameters(nominal: Scenario, seed: int, only: str = '', fill_range=DEFAULT_FILL_RANGE,
+                          water_model: str = 'slosh') -> tuple[Scenario | None, dict | None]:
+    """The sim node's world from its parameters: (truth scenario, record) of
+    world `seed` (draw_world) for seed >= 0, drawing the quantities `only`
+    names (comma-separated, '' = all) with the fill range [low, high] and the
+    water model given; (None, None) for seed < 0, the nominal world.
+    Raises RandomizeError naming the bad setting."""
+    if int(seed) < 0:
+        return None, None
+    names = tuple(q.strip() for q in str(only).split(',') if q.strip())
+    spec = RandomizeSpec(only=names, fill_range=tuple(fill_range), water_model=str(water_model))
+    return draw_world(nominal, int(seed), spec)
+
+
+def describe_world(record: dict) -> str:
+    """One log line on a drawn world: its seed and the values drawn (JSON;
+    without the scenario overrides and the list of quantities)."""
+    drawn = {k: v for k, v in record.items() if k not in ('overrides', 'quantities')}
+    return f'randomised world {record["seed"]}: {json.dumps(drawn)}'

@@ -2,13 +2,15 @@
 time, the physics thread's job queue (results, errors, idle stepping, rates,
 shutdown) and the server around a real World."""
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
 from bottleflip_core.trajectory import JointTrajectoryData
-from bottleflip_sim.sim_server import (STREAMS, PhysicsThread, SimServer, StreamSchedule, period_s,
+from bottleflip_sim.sim_server import (STREAMS, PhysicsThread, SimServer, StreamSchedule, execution_horizon_s,
+                                       execution_summary, node_rates, period_s, reset_message, reset_summary,
                                        stream_periods)
 from bottleflip_sim.world import WorldError
 
@@ -169,3 +171,45 @@ def test_the_wrist_camera_pauses_during_motions_only_when_asked(during_motion):
     else:
         assert during == [], during
     assert after, 'the stream did not resume after the motion'
+
+
+def test_node_rates_use_the_scenario_for_negative_rates():
+    sc = load_scenario()
+    rate, periods = node_rates(sc, -1.0, 50.0, -1.0, -1.0, -1.0)
+    assert rate == sc.sim.rate
+    assert periods == stream_periods(sc.sim, 50.0, -1.0, -1.0, sc.scene_camera.rate_hz)
+    rate, periods = node_rates(sc, 0.0, 25.0, 100.0, 0.0, 2.0)
+    assert rate == 0.0
+    assert periods == {'clock': 0.04, 'joint_states': 0.01, 'bottle_pose': period_s(sc.sim.bottle_pose_rate_hz),
+                       'camera': 0.0, 'scene_camera': 0.5}
+
+
+def test_execution_horizon_and_log_lines():
+    sim = SimpleNamespace(max_flight_time_s=1.5, max_settle_time_s=2.0)
+    assert execution_horizon_s(sim, SimpleNamespace(t=np.array([0.0, 0.5, 1.25]))) == 4.75
+    motion = SimpleNamespace(outcome=None, duration=1.234, max_tracking_error=0.00123)
+    assert execution_summary(motion, 7) == 'motion done in 1.23 s sim, max tracking error 1.23 mrad'
+    throw = SimpleNamespace(outcome=SimpleNamespace(summary=lambda: 'SUCCESS flip=360.0deg'), slip_translation=0.0012,
+                            max_tracking_error=0.0456)
+    assert execution_summary(throw) == 'throw: SUCCESS flip=360.0deg slip=1.20mm track=45.6mrad'
+    assert execution_summary(throw, 12) == 'throw: SUCCESS flip=360.0deg slip=1.20mm track=45.6mrad world 12'
+    X_WB = np.eye(4)
+    X_WB[:3, 3] = [0.55, -0.0123, 0.1]
+    info = {'X_WB': X_WB, 'target_xyz': np.array([2.01234, 0.1, 0.0]), 'seed': 9, 'aborted': None}
+    assert reset_summary(info) == 'reset: bottle at (0.550, -0.012) m, target at [2.012, 0.1, 0.0], seed 9'
+    assert reset_message(info) == 'scene reset'
+    assert reset_message({**info, 'aborted': '/bottleflip_executive'}) == \
+        "scene reset; aborted the throw of '/bottleflip_executive'"
+
+
+def test_the_ready_message_names_rate_camera_seed_and_world():
+    sc = load_scenario()
+    srv = SimServer(sc, stream_periods(sc.sim, 0.0, 0.0, 5.0), lambda stream, world: None, rate=0.0, seed=3)
+    try:
+        water = sc.bottle.water
+        assert srv.ready_message(3, -1) == (f'bottleflip_sim up: profile {sc.profile_name}, rate max, camera 5.0 Hz, '
+                                            f'seed 3, world nominal, water {water.model} '
+                                            f'(fill {water.fill_fraction:.2f})')
+        assert ', world randomised 8, ' in srv.ready_message(3, 8)
+    finally:
+        srv.shutdown()

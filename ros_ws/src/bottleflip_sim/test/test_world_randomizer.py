@@ -8,7 +8,8 @@ import pytest
 
 from bottleflip_core.scenario import load_scenario
 from bottleflip_sim.world import World
-from bottleflip_sim.world_randomizer import QUANTITIES, RandomizeError, RandomizeSpec, draw_world
+from bottleflip_sim.world_randomizer import (QUANTITIES, RandomizeError, RandomizeSpec, describe_world, draw_world,
+                                             world_from_parameters)
 
 
 @pytest.fixture(scope='module')
@@ -176,3 +177,27 @@ def test_the_arms_load_data_come_from_the_model_not_the_world(nominal):
         assert w.nominal_payload()[0] == nominal.bottle.mass_kg
     finally:
         w.close()
+
+
+def test_the_sim_nodes_parameters_draw_the_world_of_their_seed(nominal):
+    """world_from_parameters: the node's randomize_only (comma-separated, spaces
+    allowed), fill_range and water_model give draw_world's world; a negative
+    seed the nominal world; a bad setting is refused naming it."""
+    assert world_from_parameters(nominal, -1, 'mass, nonsense') == (None, None)
+    truth, rec = world_from_parameters(nominal, 11, ' mass, fill ,', [0.4, 0.5], 'rigid')
+    assert (truth, rec) == draw_world(nominal, 11, RandomizeSpec(only=('mass', 'fill'), fill_range=(0.4, 0.5),
+                                                                 water_model='rigid'))
+    assert rec['quantities'] == ['mass', 'fill'] and 0.4 <= rec['fill_fraction'] <= 0.5
+    assert world_from_parameters(nominal, 11) == draw_world(nominal, 11)
+    with pytest.raises(RandomizeError, match="only: unknown quantity 'nonsense'"):
+        world_from_parameters(nominal, 3, 'mass,nonsense')
+    with pytest.raises(RandomizeError, match='water_model'):
+        world_from_parameters(nominal, 3, '', (0.3, 0.7), 'soup')
+
+
+def test_a_drawn_world_is_described_by_its_seed_and_values(nominal):
+    _, rec = draw_world(nominal, 5, RandomizeSpec(only=('mass',)))
+    text = describe_world(rec)
+    assert text.startswith('randomised world 5: {"seed": 5, ')
+    assert f'"bottle_mass_kg": {rec["bottle_mass_kg"]}' in text
+    assert 'quantities' not in text and 'overrides' not in text
