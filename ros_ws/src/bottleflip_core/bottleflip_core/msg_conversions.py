@@ -571,6 +571,18 @@ def reset_info_to_response(info: dict, resp):
     return resp
 
 
+def bottle_in_gripper_from_request(req) -> np.ndarray | None:
+    """X_GB (4x4) of a planner request's bottle_in_gripper (PlanThrow,
+    PlanSwing), or None for the nominal (default) grasp; a bottle_in_gripper set
+    without use_bottle_in_gripper is refused (it would be ignored). Raises
+    PoseError naming the field."""
+    if req.use_bottle_in_gripper:
+        return pose_to_X(req.bottle_in_gripper, 'bottle_in_gripper')
+    if not is_default_pose(req.bottle_in_gripper):
+        raise PoseError('bottle_in_gripper: set, but use_bottle_in_gripper is false (it would be ignored)')
+    return None
+
+
 def position_to_pose_stamped(p, frame_id: str = 'world'):
     """A position p (3,) m in `frame_id` (a target platform's top centre, a
     cap) -> geometry_msgs/PoseStamped with the identity orientation."""

@@ -1,11 +1,12 @@
 """Service requests and answers of the nodes: the executive's /throw answer,
-the simulator's execute and reset answers."""
+the simulator's execute and reset answers, the planner's bottle in the gripper."""
 import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
-from bottleflip_interfaces.srv import ExecuteTrajectory, ResetScene, Throw
+from bottleflip_interfaces.srv import ExecuteTrajectory, PlanSwing, PlanThrow, ResetScene, Throw
 
 from bottleflip_core import msg_conversions as mc
 from bottleflip_core.throw_outcome import BottleState, ThrowOutcomeData
@@ -86,3 +87,18 @@ def test_a_reset_answers_the_bottle_and_the_target_platform():
     assert np.array_equal(mc.pose_to_X(resp.bottle_pose), X_WB)
     p, o = resp.target_pose.position, resp.target_pose.orientation
     assert (p.x, p.y, p.z, o.x, o.y, o.z, o.w) == (2.0, 0.3, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+@pytest.mark.parametrize('srv', [PlanThrow, PlanSwing])
+def test_the_bottle_in_the_gripper_of_a_plan_request(srv):
+    req = srv.Request()
+    assert mc.bottle_in_gripper_from_request(req) is None              # the nominal grasp
+    req.bottle_in_gripper.position.z = 0.18
+    with pytest.raises(mc.PoseError, match='^bottle_in_gripper: set, but use_bottle_in_gripper is false'):
+        mc.bottle_in_gripper_from_request(req)
+    req.use_bottle_in_gripper = True
+    X_GB = mc.bottle_in_gripper_from_request(req)
+    assert np.array_equal(X_GB[:3, 3], [0.0, 0.0, 0.18]) and np.array_equal(X_GB[:3, :3], np.eye(3))
+    req.bottle_in_gripper.orientation.w = 0.5
+    with pytest.raises(mc.PoseError, match='^bottle_in_gripper'):
+        mc.bottle_in_gripper_from_request(req)

@@ -1,13 +1,13 @@
 """The planner node: /plan_throw, /plan_release, /plan_swing and /plan_grasp.
 
-A thin adapter: it declares the parameters, converts messages and calls
-planner_services.PlannerServices (the libraries behind it: throw_planner,
-release, swing, grasp). Every bad request is answered with success=false and
+A thin adapter: it declares the parameters, converts messages
+(bottleflip_core.msg_conversions) and calls planner_services.PlannerServices
+(the libraries behind it: throw_planner, release, swing, grasp; the lines
+of its answers and the identified bottle of a request are there too). Every bad request is answered with success=false and
 a message naming the reason; the node keeps serving.
 """
 from __future__ import annotations
 
-import math
 import os
 import sys
 import threading
@@ -28,31 +28,11 @@ from std_msgs.msg import Empty
 from rclpy.node import Node
 
 from bottleflip_planner.planner_config import load_planner_config
-from bottleflip_planner.planner_services import REFUSALS, PlannerServices, RequestError, describe_throw
+from bottleflip_planner.planner_services import (REFUSALS, PlannerServices, bottle_estimate, describe_grasp,
+                                                 describe_release, describe_swing, describe_throw, node_parameters)
 
 # Message conversions that refuse a field (their message names it).
 _BAD_FIELDS = (mc.PoseError, mc.JointStateError, mc.ThrowCorrectionError)
-
-
-def _grasp_in(req):
-    """X_GB of a request, or None for the nominal (default) grasp; a
-    bottle_in_gripper set without use_bottle_in_gripper is refused (ignored otherwise)."""
-    if req.use_bottle_in_gripper:
-        return mc.pose_to_X(req.bottle_in_gripper, 'bottle_in_gripper')
-    if not mc.is_default_pose(req.bottle_in_gripper):
-        raise mc.PoseError('bottle_in_gripper: set, but use_bottle_in_gripper is false (it would be ignored)')
-    return None
-
-
-def _bottle_in(req):
-    """(mass kg, COM height m, plan_water) of an identified bottle, or None for
-    the scenario's; estimate fields set without use_bottle_estimate are refused."""
-    if req.use_bottle_estimate:
-        return float(req.bottle_mass_kg), float(req.bottle_com_z_m), bool(req.plan_water)
-    if req.bottle_mass_kg != 0.0 or req.bottle_com_z_m != 0.0 or req.plan_water:
-        raise RequestError('bottle_mass_kg / bottle_com_z_m / plan_water: set, but use_bottle_estimate is '
-                           'false (they would be ignored)')
-    return None
 
 
 class PlannerNode(Node):
@@ -64,16 +44,8 @@ class PlannerNode(Node):
                                descriptor=_desc('planner settings YAML, merged over the packaged '
                                                 'bottleflip_planner/config/planner.yaml ("" = packaged)'))
         config = load_planner_config(self.get_parameter('planner_config').value or None)
-        self.declare_parameter('min_target_distance_m', config.targets.min_distance_m,
-                               descriptor=_desc('targets closer to the base are refused, m '
-                                                '(default: planner_config targets.min_distance_m)'))
-        self.declare_parameter('max_target_distance_m', config.targets.max_distance_m,
-                               descriptor=_desc('targets farther from the base are refused, m '
-                                                '(default: planner_config targets.max_distance_m)'))
-        self.declare_parameter('warm_up', True, descriptor=_desc('solve one throw at start-up (builds the NLPs)'))
-        self.declare_parameter('max_plan_time_s', config.max_plan_time_s,
-                               descriptor=_desc('wall-time budget of one /plan_throw over its attempts, s '
-                                                '(default: planner_config throw.max_plan_time_s)'))
+        for name, default, text in node_parameters(config):
+            self.declare_parameter(name, default, descriptor=_desc(text))
         config = config.with_overrides(self._float('min_target_distance_m'), self._float('max_target_distance_m'),
                                        self._float('max_plan_time_s'))
         scenario = load_scenario(self.get_parameter('scenario').value or None)
@@ -113,9 +85,11 @@ class PlannerNode(Node):
     # ---- services: each fills `resp` from the core's answer ---------------
     def on_plan_throw(self, req, resp):
         def run():
-            plan = self.core.plan_throw(mc.target_from_msg(req.target), req.flips,
-                                        mc.joint_state_to_q(req.start), _grasp_in(req),
-                                        mc.msg_to_throw_correction(req.correction), _bottle_in(req))
+            plan = self.core.plan_throw(mc.target_from_msg(req.target), req.flips, mc.joint_state_to_q(req.start),
+                                        mc.bottle_in_gripper_from_request(req),
+                                        mc.msg_to_throw_correction(req.correction),
+                                        bottle_estimate(req.use_bottle_estimate, req.bottle_mass_kg,
+                                                        req.bottle_com_z_m, req.plan_water))
             resp.release_solve_time = plan.info['release_solve_time']
             resp.swing_solve_time = plan.info['swing_solve_time']
             resp.release = mc.release_to_msg(plan.release)
@@ -129,18 +103,17 @@ class PlannerNode(Node):
             # The arm-aware planner: the same first stage /plan_throw uses.
             rs = self.core.plan_release(mc.target_from_msg(req.target), req.flips)
             resp.release = mc.release_to_msg(rs)
-            return (f'release planned: flight {rs.flight_time:.3f} s, impact angle '
-                    f'{math.degrees(rs.impact_angle):.1f} deg')
+            return describe_release(rs)
         return self._serve('plan_release', run, resp)
 
     def on_plan_swing(self, req, resp):
         def run():
             # req.release is the free flight wanted; the core commands the arm for it
             plan = self.core.plan_swing(mc.msg_to_release(req.release), mc.joint_state_to_q(req.start),
-                                        _grasp_in(req))
+                                        mc.bottle_in_gripper_from_request(req))
             resp.trajectory = mc.traj_to_msg(plan.traj)
             resp.release_time = mc.sec_to_duration(plan.t_release)
-            return f'swing planned: release at {plan.t_release:.3f} s'
+            return describe_swing(plan)
         return self._serve('plan_swing', run, resp)
 
     def on_plan_grasp(self, req, resp):
@@ -151,7 +124,7 @@ class PlannerNode(Node):
             resp.gripper_events = mc.gripper_events_to_msgs(g.gripper_events)
             resp.post_grasp = mc.q_to_joint_state(g.q_post_grasp)
             resp.bottle_in_gripper = mc.X_to_pose(g.X_GB)
-            return f'grasp planned: {g.traj.duration:.2f} s, close at {g.t_close:.2f} s'
+            return describe_grasp(g)
         return self._serve('plan_grasp', run, resp)
 
     def _serve(self, name, run, resp):

@@ -5,7 +5,10 @@ with the node's parameter overrides) and the default start: the post-grasp
 configuration and grasp for the bottle at its default placement, used when a
 request gives no start state or no grasp. Each method takes plain data
 (world frame W, m, rad) and returns the plan or raises one of `REFUSALS`
-with the reason. The planner node only converts messages around it.
+with the reason. The planner node only converts messages around it; its
+parameters after `planner_config` (node_parameters), the identified bottle of
+a /plan_throw (bottle_estimate) and the lines its answers carry (describe_*)
+are here too.
 """
 from __future__ import annotations
 
@@ -95,6 +98,49 @@ def default_start(scenario) -> DefaultStart:
     except GraspInfeasible as e:
         return DefaultStart(scenario.home_q.copy(), default_X_GB(), str(e))
     return DefaultStart(g.q_post_grasp, g.X_GB)
+
+
+def node_parameters(config: PlannerConfig) -> tuple:
+    """The planner node's parameters whose defaults are planner_config's
+    (declared after it), and warm_up: (name, default, description) each."""
+    return (
+        ('min_target_distance_m', config.targets.min_distance_m,
+         'targets closer to the base are refused, m (default: planner_config targets.min_distance_m)'),
+        ('max_target_distance_m', config.targets.max_distance_m,
+         'targets farther from the base are refused, m (default: planner_config targets.max_distance_m)'),
+        ('warm_up', True, 'solve one throw at start-up (builds the NLPs)'),
+        ('max_plan_time_s', config.max_plan_time_s,
+         'wall-time budget of one /plan_throw over its attempts, s '
+         '(default: planner_config throw.max_plan_time_s)'),
+    )
+
+
+def bottle_estimate(use_bottle_estimate: bool, mass_kg: float, com_z_m: float, plan_water: bool):
+    """(mass kg, COM height m, plan_water) of an identified bottle for
+    PlannerServices.plan_throw, or None for the scenario's when
+    use_bottle_estimate is false; estimate fields set without it are refused
+    (RequestError: they would be ignored)."""
+    if use_bottle_estimate:
+        return float(mass_kg), float(com_z_m), bool(plan_water)
+    if mass_kg != 0.0 or com_z_m != 0.0 or plan_water:
+        raise RequestError('bottle_mass_kg / bottle_com_z_m / plan_water: set, but use_bottle_estimate is '
+                           'false (they would be ignored)')
+    return None
+
+
+def describe_release(rs) -> str:
+    """One line on a planned release (ReleaseState) for the service answer."""
+    return f'release planned: flight {rs.flight_time:.3f} s, impact angle {math.degrees(rs.impact_angle):.1f} deg'
+
+
+def describe_swing(plan) -> str:
+    """One line on a planned swing (SwingPlan) for the service answer."""
+    return f'swing planned: release at {plan.t_release:.3f} s'
+
+
+def describe_grasp(g: GraspPlan) -> str:
+    """One line on a planned grasp for the service answer."""
+    return f'grasp planned: {g.traj.duration:.2f} s, close at {g.t_close:.2f} s'
 
 
 def describe_throw(plan: ThrowPlan) -> str:
@@ -196,5 +242,6 @@ class PlannerServices:
         return self.start.X_GB if X_GB is None else X_GB
 
 
-__all__ = ['PlannerServices', 'DefaultStart', 'default_start', 'check_flips', 'describe_throw',
+__all__ = ['PlannerServices', 'DefaultStart', 'default_start', 'check_flips', 'describe_throw', 'describe_release',
+           'describe_swing', 'describe_grasp', 'bottle_estimate', 'node_parameters',
            'RequestError', 'REFUSALS', 'release_stage', 'check_envelope', 'envelope_for', 'OutsideEnvelope']
