@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from bottleflip_core.throw_outcome import ThrowOutcomeData
 from bottleflip_executive.throw_sequence import CapEstimate, SequenceOptions
 from bottleflip_executive.throw_service import ThrowArgs, ThrowGate, ThrowHooks, ThrowService
 from bottleflip_planner.planner_config import default_planner_config
@@ -17,13 +18,10 @@ TARGETS = default_planner_config().targets     # the limits the node checks agai
 P_DEFAULT = np.array([2.0, 0.0, 0.0])
 
 
-@dataclass
-class Outcome:
-    success: bool = True
-    failure_reason: str = ''
-    landing_error: float = 0.012
-    tilt: float = 0.02
-    flip_angle: float = 6.0
+def Outcome(success=True, failure_reason=''):
+    """A landing as the simulator reports it: 12 mm off, upright, one flip."""
+    return ThrowOutcomeData(success=success, failure_reason=failure_reason, landing_error=0.012, tilt=0.02,
+                            flip_angle=6.0)
 
 
 @dataclass
