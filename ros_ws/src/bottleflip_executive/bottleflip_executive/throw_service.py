@@ -1,19 +1,23 @@
 """The executive's /throw on plain data: the executive node's core, without ROS.
 
-`ThrowService.throw` runs one requested throw around the state machine
-(throw_sequence.run_throw) with a backend (the node's ros_backend.RosBackend):
-it checks the request before anything moves (a refused one answers phase
-"request" and the backend is not called), starts the recorder for a throw
-with a record_dir (a recorder that does not start refuses the throw),
-publishes the outcome before the recorder stops (so that the bag holds it),
-learns from the throw when learning is on (throw_learning.LearningSession),
-reports the gripper calibration and the payload estimate the backend made,
-and answers a `ThrowAnswer` the node converts into the Throw response
-(bottleflip_core.msg_conversions.throw_answer_to_response). What it does
-besides the backend's steps goes through `ThrowHooks`: the node's
-publishers, its recorder service calls and its logger. The node keeps one
-throw at a time (the "busy" answer) and the parameters (PARAMETERS,
-TIMEOUTS_S here: names, defaults and descriptions). No ROS import.
+`ThrowService.serve` answers a /throw: one throw at a time (`ThrowGate`: a
+/throw while one runs is answered phase "busy" at once, no queue; so is a
+learning reset, `reset_learning`), each with a new backend (the node's
+ros_backend.RosBackend, set up by `configure`) whose scene is released when
+the throw ends. `ThrowService.throw` runs the throw around the state machine
+(throw_sequence.run_throw): it checks the request before anything moves (a
+refused one answers phase "request" and the backend is not called), starts
+the recorder for a throw with a record_dir (a recorder that does not start
+refuses the throw), publishes the outcome before the recorder stops (so that
+the bag holds it), learns from the throw when learning is on
+(throw_learning.LearningSession), reports the gripper calibration and the
+payload estimate the backend made, and answers a `ThrowAnswer` the node
+converts into the Throw response (bottleflip_core.msg_conversions.
+throw_answer_to_response). What it does besides the backend's steps goes
+through `ThrowHooks`: the node's publishers, its recorder service calls and
+its logger. The node's parameters are here too (PARAMETERS, TIMEOUTS_S:
+names, defaults and descriptions); the node declares and reads them.
+No ROS import.
 """
 from __future__ import annotations
 
