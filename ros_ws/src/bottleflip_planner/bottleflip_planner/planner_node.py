@@ -2,9 +2,10 @@
 
 A thin adapter: it declares the parameters, converts messages
 (bottleflip_core.msg_conversions) and calls planner_services.PlannerServices
-(the libraries behind it: throw_planner, release, swing, grasp; the lines
-of its answers and the identified bottle of a request are there too). Every bad request is answered with success=false and
-a message naming the reason; the node keeps serving.
+(the libraries behind it: throw_planner, release, swing, grasp; the lines of
+its answers and a request's identified bottle are there too). Every bad
+request is answered with success=false and a message naming the reason; the
+node keeps serving.
 """
 from __future__ import annotations
 
