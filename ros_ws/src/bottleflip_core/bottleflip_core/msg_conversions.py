@@ -22,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from bottleflip_core import request_limits as lim
 from bottleflip_core.request_limits import fmt
 from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData, TrajectoryError
-from bottleflip_core.rotations import R_from_quat, quat_from_R
+from bottleflip_core.rotations import R_from_quat, X_from, quat_from_R
 
 
 # ---- time -------------------------------------------------------------------
@@ -414,6 +414,25 @@ def throw_outcome_to_msg(out, stamp=None, seed: int = 0, frame_id: str = 'world'
     return m
 
 
+def execution_to_response(res, resp, t_now: float, seed: int = 0, frame_id: str = 'world'):
+    """Fill an ExecuteTrajectory response from the simulator's ExecutionResult
+    (bottleflip_sim.execution): verdict, tracking errors, duration, start time,
+    slip and the measured release (bottle_state_to_release_msg with the
+    outcome's flight time); for an accepted execution that reported one also
+    the outcome (throw_outcome_to_msg stamped t_now, sim s, with the scene's
+    seed). Returns resp."""
+    resp.success, resp.message = bool(res.success), res.message
+    resp.max_tracking_error, resp.duration = float(res.max_tracking_error), float(res.duration)
+    resp.start_time = float(res.start_time)
+    resp.release_tracking_error = float(res.release_tracking_error)
+    resp.slip_translation, resp.slip_rotation = float(res.slip_translation), float(res.slip_rotation)
+    flight = res.outcome.flight_time if res.outcome is not None else float('nan')
+    resp.release_actual = bottle_state_to_release_msg(res.release_actual, flight, res.outcome, frame_id)
+    if res.success and res.outcome is not None:
+        resp.outcome = throw_outcome_to_msg(res.outcome, sec_to_stamp(t_now), seed, frame_id)
+    return resp
+
+
 def msg_to_throw_outcome(m):
     """bottleflip_interfaces/ThrowOutcome -> ThrowOutcomeData with what the
     message carries: the verdict, angles, errors, times, final pose, slip and
@@ -542,6 +561,26 @@ def reset_request_to_args(req) -> dict:
                         'give the identity (w = 1)')
     return {'X_WB': X_WB, 'randomize': randomize, 'p_W_target': None if X_WT is None else X_WT[:3, 3].copy(),
             'seed': int(req.seed)}
+
+
+def reset_info_to_response(info: dict, resp):
+    """Fill a ResetScene response's bottle and target poses from the simulator's
+    reset answer (X_WB 4x4, target_xyz (3,) m: the platform axis-aligned); returns resp."""
+    resp.bottle_pose = X_to_pose(info['X_WB'])
+    resp.target_pose = X_to_pose(X_from(p=info['target_xyz']))
+    return resp
+
+
+def bottle_in_gripper_from_request(req) -> np.ndarray | None:
+    """X_GB (4x4) of a planner request's bottle_in_gripper (PlanThrow,
+    PlanSwing), or None for the nominal (default) grasp; a bottle_in_gripper set
+    without use_bottle_in_gripper is refused (it would be ignored). Raises
+    PoseError naming the field."""
+    if req.use_bottle_in_gripper:
+        return pose_to_X(req.bottle_in_gripper, 'bottle_in_gripper')
+    if not is_default_pose(req.bottle_in_gripper):
+        raise PoseError('bottle_in_gripper: set, but use_bottle_in_gripper is false (it would be ignored)')
+    return None
 
 
 def position_to_pose_stamped(p, frame_id: str = 'world'):
@@ -718,6 +757,23 @@ def throw_report_to_response(rep, resp):
     resp.phase_durations = [float(v) for v in rep.phase_durations.values()]
     resp.total_time = float(rep.total_time)
     resp.release_lead_s = float(rep.release_lead_s)
+    return resp
+
+
+def throw_answer_to_response(ans, resp):
+    """Fill a Throw response from the executive's ThrowAnswer
+    (bottleflip_executive/throw_service.py): its report (throw_report_to_response;
+    none for a refused request), verdict, bag, gripper calibration and
+    identified payload; returns resp."""
+    if ans.report is not None:
+        throw_report_to_response(ans.report, resp)
+    resp.success, resp.message, resp.phase = bool(ans.success), ans.message, ans.phase
+    resp.bag_path = ans.bag_path
+    if ans.gripper_calibration is not None:
+        resp.gripper_calibration = ans.gripper_calibration
+    if ans.payload_identified:
+        resp.payload_identified = True
+        resp.payload_mass_kg, resp.payload_com_z_m = float(ans.payload_mass_kg), float(ans.payload_com_z_m)
     return resp
 
 
