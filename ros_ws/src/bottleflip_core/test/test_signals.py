@@ -16,8 +16,8 @@ sys.path.insert(0, {core!r})
 from bottleflip_core.signals import keyboard_interrupt_on_sigint
 if {call}:
     keyboard_interrupt_on_sigint()
-print('ready', flush=True)
 try:
+    print('ready', flush=True)   # inside the try: a SIGINT right after it is caught too
     time.sleep(30)
 except KeyboardInterrupt:
     print('interrupted', flush=True)

@@ -77,6 +77,10 @@ class PlannerConfig:
     # The fast path (plan_library.py): a library throw deformed onto the target and
     # verified, the NLP the fallback; off, or no matching library: the NLP alone
     plan_library: bool = False
+    # A release whose arm is the shoulder-flipped twin (base joint turned away from the
+    # target) is skipped without a swing solve: the next attempt is tried
+    # (throw_planner.flipped_release)
+    skip_flipped_releases: bool = True
     # The grasp's motion near the bottle (planner.yaml `grasp`: GraspOptions fields as
     # (name, value) pairs; empty = grasp_plan.GraspOptions' defaults)
     grasp_options: tuple = ()
@@ -123,7 +127,7 @@ _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
 _THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False),
                'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False),
                'release_warm_start_from_first_bottle': (bool, False),
-               'plan_library': (bool, False)}
+               'plan_library': (bool, False), 'skip_flipped_releases': (bool, False)}
 RELEASE_CONFIGURATIONS = ('search', 'local')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
@@ -218,6 +222,7 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                          release_warm_start_from_first_bottle=bool(throw.get('release_warm_start_from_first_bottle',
                                                                             True)),
                          plan_library=bool(throw.get('plan_library') or False),
+                         skip_flipped_releases=bool(throw.get('skip_flipped_releases', True)),
                          grasp_options=tuple(sorted(grasp.items())), source=source)
 
 

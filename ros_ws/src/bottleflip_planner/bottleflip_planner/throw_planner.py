@@ -58,6 +58,30 @@ def plan_swing_for_release(scenario, q_start, release, X_GB=None, residual: Rele
     return plan_swing(scenario, q_start, commanded_release(release, residual), X_GB, options)
 
 
+def flipped_release(release, p_W_target) -> str | None:
+    """Why the swing would not reach `release` (ReleaseState of the release
+    NLP, meta['q_release'] rad) from the grasp, or None: its base joint is
+    turned away from the target (cos(q1 - target azimuth) <= 0), the
+    shoulder-flipped twin (q1 + pi, the arm leaning back over its base). The
+    release NLP returns one when the arm facing the target has no release
+    within the attempt's limits (a bottle whose COM sits 2-6 mm below the
+    nominal 30 mm, at 2.0 m); its wind-up folds the wrist onto the forearm,
+    and no swing to one was found within the CPU budget, not even from rest at
+    the release configuration itself (docs/ARCHITECTURE.md, "Releases the swing
+    cannot reach")."""
+    meta = release.meta if isinstance(release.meta, dict) else {}
+    q = meta.get('q_release')
+    if q is None or np.shape(q) != (7,):
+        return None
+    psi = float(np.arctan2(p_W_target[1], p_W_target[0]))
+    q1 = float(q[0])
+    if np.cos(q1 - psi) > 0.0:
+        return None
+    return (f'release skipped: the release NLP found only the shoulder-flipped arm (base joint '
+            f'{np.degrees(q1):.0f} deg, target azimuth {np.degrees(psi):.0f} deg), which the swing does '
+            'not reach from the grasp')
+
+
 def corrected_inputs(p_W_target, config: PlannerConfig | None, correction: ThrowCorrection | None):
     """(aim point (world, m), PlannerConfig) of a throw to p_W_target planned
     with a learned `correction` (bottleflip_core/throw_correction.py; None or
@@ -112,6 +136,10 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
             continue
         t2 = time.perf_counter()
         release_time += t2 - t1
+        flipped = flipped_release(rs, p) if cfg.skip_flipped_releases else None
+        if flipped:
+            reasons.append(f'{name}: {flipped}')
+            continue
         try:
             sw = plan_swing_for_release(scenario, q_start, rs, X_GB, cfg.release_residual,
                                         SwingOptions(velocity_fraction=attempt.swing_velocity_fraction,

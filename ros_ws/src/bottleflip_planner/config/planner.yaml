@@ -65,6 +65,13 @@ throw:
   # target, verified by the swing's dense check; the NLP is the fallback. Measured by
   # bench/bench_plan.py --variants search,fast (docs/ARCHITECTURE.md, "Planning time").
   # plan_library: false
+  # A release whose arm is the shoulder-flipped twin (base joint turned away from the target,
+  # the arm leaning back over its base) goes to the next attempt without a swing solve: no
+  # swing to one was found (its wind-up folds the wrist onto the forearm). The release NLP
+  # returns one only when the arm facing the target has none within the attempt's limits
+  # (never at the nominal bottle over the 200 targets of seed 909; a bottle identified with
+  # its COM 2-6 mm low, at 2.0-2.07 m). docs/ARCHITECTURE.md, "Releases the swing cannot reach".
+  # skip_flipped_releases: true
   attempts:
     - name: arm vf 0.97 flip 306
       release_velocity_fraction: 0.97   # of the joint velocity limits at release
