@@ -37,6 +37,8 @@ and gives it back when it ends.
 """
 from __future__ import annotations
 
+import sys
+
 import rclpy
 from bottleflip_core import msg_conversions as mc
 from bottleflip_core.scenario import load_scenario
@@ -57,6 +59,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
+from bottleflip_core.node_startup import exit_code_for
 from bottleflip_core.ros_executor import SteadyMultiThreadedExecutor
 from bottleflip_executive.dependency_watch import DependencyWatch
 
@@ -179,6 +182,7 @@ class ExecutiveNode(Node):
 def main(args=None):
     rclpy.init(args=args)
     node = None
+    code = 0
     try:
         node = ExecutiveNode()
         ex = SteadyMultiThreadedExecutor(num_threads=4)
@@ -186,10 +190,14 @@ def main(args=None):
         ex.spin()
     except KeyboardInterrupt:
         pass
+    except Exception as exc:  # noqa: BLE001 - bad input: one line and exit code 2; a bug re-raises
+        code = exit_code_for('bottleflip_executive', exc)
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if code:
+        sys.exit(code)
 
 
 if __name__ == '__main__':

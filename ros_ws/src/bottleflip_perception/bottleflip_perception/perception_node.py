@@ -18,6 +18,7 @@ from the images).
 """
 from __future__ import annotations
 
+import sys
 import time
 
 import rclpy
@@ -34,6 +35,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from bottleflip_core import msg_conversions as mc
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
+from bottleflip_core.node_startup import exit_code_for
 from bottleflip_core.image_codec import ImageFormatError
 from bottleflip_core.scenario import load_scenario
 
@@ -153,15 +155,21 @@ class PerceptionNode(Node):
 
 def main(args=None):
     rclpy.init(args=args)
-    node = PerceptionNode()
+    node = None
+    code = 0
     try:
+        node = PerceptionNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
+    except Exception as exc:  # noqa: BLE001 - bad input: one line and exit code 2; a bug re-raises
+        code = exit_code_for('perception_node', exc)
     finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if code:
+        sys.exit(code)
 
 
 if __name__ == '__main__':

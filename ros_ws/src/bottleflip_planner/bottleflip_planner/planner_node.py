@@ -28,7 +28,8 @@ from rclpy.qos import LivelinessPolicy, QoSProfile
 from std_msgs.msg import Empty
 from rclpy.node import Node
 
-from bottleflip_planner.planner_config import load_planner_config
+from bottleflip_core.node_startup import EXIT_BAD_INPUT, bad_input_message
+from bottleflip_planner.planner_config import PlannerConfigError, load_planner_config
 from bottleflip_planner.planner_services import (REFUSALS, PlannerServices, bottle_estimate, describe_grasp,
                                                  describe_release, describe_swing, describe_throw, node_parameters)
 
@@ -164,7 +165,7 @@ def main(args=None):
     134 instead of 0: a supervisor took the stop for a crash)."""
     keyboard_interrupt_on_sigint()     # else only rclpy's handler ran: exit after the solve
     rclpy.init(args=args)
-    failed = []
+    failed = []      # (exit code, what to write on stderr)
 
     def serve():
         node = None
@@ -173,8 +174,10 @@ def main(args=None):
             rclpy.spin(node)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except Exception:  # noqa: BLE001 - reported, and the process exits with an error
-            failed.append(traceback.format_exc())
+        except Exception as exc:  # noqa: BLE001 - reported, and the process exits with an error
+            msg = bad_input_message(exc, (PlannerConfigError,))
+            failed.append((1, traceback.format_exc()) if msg is None
+                          else (EXIT_BAD_INPUT, f'bottleflip_planner: {msg}\n'))
         finally:
             if node is not None and rclpy.ok():
                 node.destroy_node()
@@ -190,10 +193,10 @@ def main(args=None):
         rclpy.try_shutdown()
     worker.join(0.2)
     if failed:
-        sys.stderr.write(failed[0])
+        sys.stderr.write(failed[0][1])
     sys.stdout.flush()
     sys.stderr.flush()
-    os._exit(1 if failed else 0)
+    os._exit(failed[0][0] if failed else 0)
 
 
 if __name__ == '__main__':

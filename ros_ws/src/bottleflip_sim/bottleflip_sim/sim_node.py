@@ -59,7 +59,8 @@ from bottleflip_interfaces.srv import ExecuteTrajectory, ResetScene
 from bottleflip_core import msg_conversions as mc
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
 from bottleflip_core.robot_model import CAMERA_FRAME
-from bottleflip_core.scenario import ScenarioError, load_scenario
+from bottleflip_core.node_startup import exit_code_for
+from bottleflip_core.scenario import load_scenario
 from bottleflip_core.scene_camera import SCENE_CAMERA_FRAME
 from bottleflip_sim.scene_owner import JobAborted, SceneBusy
 from bottleflip_sim.sim_server import (PARAMETERS, SimServer, check_scene_camera_times, execution_horizon_s,
@@ -223,9 +224,8 @@ def main(args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ScenarioError, RandomizeError) as exc:   # a bad scenario or randomised-world parameter
-        sys.stderr.write(f'bottleflip_sim: {exc}\n')
-        code = 2
+    except Exception as exc:  # noqa: BLE001 - bad input (scenario, randomised world, a parameter's type):
+        code = exit_code_for('bottleflip_sim', exc, (RandomizeError,))   # one line, code 2; a bug re-raises
     finally:
         if node is not None:
             node.shutdown()

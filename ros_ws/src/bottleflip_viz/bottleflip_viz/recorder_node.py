@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import importlib
 import os
+import sys
 import threading
 import time
 from datetime import datetime, timezone
 
 import rclpy
+from bottleflip_core.node_startup import exit_code_for
 from bottleflip_interfaces.srv import StartRecording
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -155,6 +157,7 @@ class RecorderNode(Node):
 def main(args=None):
     rclpy.init(args=args)
     node = None
+    code = 0
     try:
         node = RecorderNode()
         ex = MultiThreadedExecutor(num_threads=2)
@@ -162,11 +165,15 @@ def main(args=None):
         ex.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # noqa: BLE001 - bad input: one line and exit code 2; a bug re-raises
+        code = exit_code_for('bottleflip_recorder', exc)
     finally:
         if node is not None:
             node.stop()
             node.destroy_node()
         rclpy.try_shutdown()
+    if code:
+        sys.exit(code)
 
 
 if __name__ == '__main__':

@@ -11,11 +11,13 @@ an unwatched stack does not pay for drawing.
 """
 from __future__ import annotations
 
+import sys
 import threading
 
 import numpy as np
 import rclpy
 from bottleflip_core import msg_conversions as mc
+from bottleflip_core.node_startup import exit_code_for
 from bottleflip_core.scenario import ARM_JOINT_NAMES, load_scenario
 from bottleflip_interfaces.msg import ReleaseState, ThrowOutcome
 from geometry_msgs.msg import Point, PoseStamped
@@ -162,15 +164,20 @@ class VizNode(Node):
 def main(args=None):
     rclpy.init(args=args)
     node = None
+    code = 0
     try:
         node = VizNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # noqa: BLE001 - bad input: one line and exit code 2; a bug re-raises
+        code = exit_code_for('bottleflip_viz', exc)
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if code:
+        sys.exit(code)
 
 
 if __name__ == '__main__':
