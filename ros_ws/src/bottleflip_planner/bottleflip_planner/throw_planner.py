@@ -63,12 +63,13 @@ def flipped_release(release, p_W_target) -> str | None:
     NLP, meta['q_release'] rad) from the grasp, or None: its base joint is
     turned away from the target (cos(q1 - target azimuth) <= 0), the
     shoulder-flipped twin (q1 + pi, the arm leaning back over its base). The
-    release NLP returns one when the arm facing the target has no release
-    within the attempt's limits (a bottle whose COM sits 2-6 mm below the
-    nominal 30 mm, at 2.0 m); its wind-up folds the wrist onto the forearm,
-    and no swing to one was found within the CPU budget, not even from rest at
-    the release configuration itself (docs/ARCHITECTURE.md, "Releases the swing
-    cannot reach")."""
+    release NLP returns one when it has no start near the arm facing the
+    target and that arm has no release within the attempt's limits (an
+    identified bottle whose COM sits 2-6 mm below the nominal 30 mm, at 2.0 m,
+    planned without the target's nominal release solved first); its wind-up
+    folds the wrist onto the forearm, and no swing to one was found, not even
+    from rest at the release configuration itself (docs/ARCHITECTURE.md,
+    "Plan failures in randomised worlds")."""
     meta = release.meta if isinstance(release.meta, dict) else {}
     q = meta.get('q_release')
     if q is None or np.shape(q) != (7,):

@@ -68,9 +68,9 @@ throw:
   # A release whose arm is the shoulder-flipped twin (base joint turned away from the target,
   # the arm leaning back over its base) goes to the next attempt without a swing solve: no
   # swing to one was found (its wind-up folds the wrist onto the forearm). The release NLP
-  # returns one only when the arm facing the target has none within the attempt's limits
-  # (never at the nominal bottle over the 200 targets of seed 909; a bottle identified with
-  # its COM 2-6 mm low, at 2.0-2.07 m). docs/ARCHITECTURE.md, "Releases the swing cannot reach".
+  # returns one only without a start for the target (a direct /plan_throw of an identified
+  # bottle, low COM, ~2.0 m); in whole throws the target check gives it one, and the guard
+  # acted in none of 400 held-out throws. docs/ARCHITECTURE.md, "Plan failures in randomised worlds".
   # skip_flipped_releases: true
   attempts:
     - name: arm vf 0.97 flip 306
