@@ -30,7 +30,8 @@ ALLOWED = {
                              'bottleflip_perception', 'bottleflip_planner', 'bottleflip_viz'},
 }
 # The ROS adapters: the only modules that may import rclpy or message packages.
-ROS_MODULES = {'bottleflip_core.msg_conversions', 'bottleflip_core.ros_executor', 'bottleflip_core.node_startup'}
+ROS_MODULES = {'bottleflip_core.msg_conversions', 'bottleflip_core.ros_executor', 'bottleflip_core.node_startup',
+               'bottleflip_sim.sim_publishers'}
 ROS_PREFIXES = ('rclpy', 'rcl_interfaces', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'trajectory_msgs',
                 'builtin_interfaces', 'rosgraph_msgs', 'visualization_msgs', 'std_srvs', 'bottleflip_interfaces')
 

@@ -23,15 +23,11 @@ ownership (scene_owner.py): a call with an `owner` claims the free scene; while
 it is owned, resets and trajectories of other callers are refused naming the
 owner, and a reset with `abort` stops the owner's throw.
 
-Publishing: the streams are published from the physics thread, so a publish
-is time the physics does not advance. With Fast DDS's default synchronous
-mode a publish writes to every subscriber's shared-memory port before it
-returns: 0.25-0.85 ms median per /clock or /joint_states message with four
-subscribing processes on a loaded 2-core machine, a third of the physics
-thread's CPU during a throw (py-spy). This node therefore publishes in Fast
-DDS's asynchronous mode (RMW_FASTRTPS_PUBLICATION_MODE, unless already set):
-its writer thread sends, a publish returns in ~0.05 ms. Measured in
-docs/ARCHITECTURE.md, "The simulator's physics thread in the node".
+Publishing (sim_publishers.py) happens on the physics thread, so this node
+publishes in Fast DDS's asynchronous mode (RMW_FASTRTPS_PUBLICATION_MODE,
+unless already set): a synchronous publish to four subscribers cost 0.25-0.85 ms,
+a third of the physics thread's CPU during a throw (docs/ARCHITECTURE.md,
+"The simulator's physics thread in the node").
 """
 from __future__ import annotations
 
@@ -43,32 +39,23 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from bottleflip_core.ros_executor import SteadyMultiThreadedExecutor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import LivelinessPolicy, QoSProfile
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
-from geometry_msgs.msg import PoseStamped
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import CameraInfo, Image, JointState
-
-from bottleflip_interfaces.msg import ThrowOutcome
 from bottleflip_interfaces.srv import ExecuteTrajectory, ResetScene
 
 from bottleflip_core import msg_conversions as mc
 from bottleflip_core.liveliness import ALIVE_TOPICS, LEASE_S
-from bottleflip_core.robot_model import CAMERA_FRAME
 from bottleflip_core.node_startup import exit_code_for
 from bottleflip_core.scenario import load_scenario
-from bottleflip_core.scene_camera import SCENE_CAMERA_FRAME
 from bottleflip_sim.scene_owner import JobAborted, SceneBusy
+from bottleflip_sim.sim_publishers import WORLD_FRAME, SimPublishers
 from bottleflip_sim.sim_server import (PARAMETERS, SimServer, check_scene_camera_times, execution_horizon_s,
                                        execution_summary, node_rates, reset_message, reset_summary)
 from bottleflip_sim.world import WorldError
 from bottleflip_sim.world_randomizer import RandomizeError, describe_world, world_from_parameters
-
-WORLD_FRAME = 'world'
 
 
 class SimNode(Node):
@@ -88,24 +75,8 @@ class SimNode(Node):
         rate, periods = node_rates(self.sc, float(gp('rate').value), float(gp('clock_rate_hz').value),
                                    float(gp('joint_state_rate_hz').value), float(gp('camera_rate_hz').value),
                                    float(gp('scene_camera_rate_hz').value))
-        self.depth_noise = bool(gp('depth_noise').value)
-
-        reliable = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_clock = self.create_publisher(Clock, '/clock', reliable)
-        self.pub_js = self.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
-        self.pub_rgb = self.create_publisher(Image, 'camera/color/image_raw', qos_profile_sensor_data)
-        self.pub_depth = self.create_publisher(Image, 'camera/depth/image_raw', qos_profile_sensor_data)
-        self.pub_info = self.create_publisher(CameraInfo, 'camera/camera_info', qos_profile_sensor_data)
-        self.pub_pose = self.create_publisher(PoseStamped, 'sim/bottle_pose', qos_profile_sensor_data)
-        # The scene camera: rare frames, kept for a late subscriber (reliable, transient local).
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub_scene_rgb = self.create_publisher(Image, 'scene_camera/color/image_raw', latched)
-        self.pub_scene_depth = self.create_publisher(Image, 'scene_camera/depth/image_raw', latched)
-        self.pub_scene_info = self.create_publisher(CameraInfo, 'scene_camera/camera_info', latched)
-        self.pub_scene_pose = self.create_publisher(PoseStamped, 'scene_camera/pose', latched)
-        self.pub_outcome = self.create_publisher(ThrowOutcome, 'sim/throw_outcome', 10)
-        self.server = SimServer(self.sc, periods, self._publish, gui=bool(gp('gui').value), rate=rate,
+        self.pubs = SimPublishers(self, bool(gp('depth_noise').value))
+        self.server = SimServer(self.sc, periods, self.pubs.publish, gui=bool(gp('gui').value), rate=rate,
                                 seed=int(gp('seed').value), on_job_error=self.get_logger().error,
                                 on_step_error=self._on_step_error, lease_s=float(gp('scene_lease_s').value),
                                 world_scenario=world_sc,
@@ -123,30 +94,6 @@ class SimNode(Node):
     def _on_step_error(self, exc: Exception) -> None:
         if rclpy.ok():   # else: the context is gone (Ctrl-C), nothing to report
             self.get_logger().error(f'physics step failed: {exc}')
-
-    # ---- streams (on the physics thread) ---------------------------------------------------
-    def _publish(self, stream: str, world) -> None:
-        stamp = mc.sec_to_stamp(world.t)
-        if stream == 'clock':
-            self.pub_clock.publish(Clock(clock=stamp))
-        elif stream == 'joint_states':
-            self.pub_js.publish(mc.joint_state_to_msg(*world.joint_state(), stamp=stamp))
-        elif stream == 'bottle_pose':
-            self.pub_pose.publish(mc.X_to_pose_stamped(world.bottle_pose(), stamp, WORLD_FRAME))
-        elif stream == 'camera' and (self.pub_rgb.get_subscription_count() or self.pub_depth.get_subscription_count()
-                                     or self.pub_info.get_subscription_count()):
-            # Rendering is the expensive part of a step: only when somebody listens.
-            rgb, depth, _ = world.render_camera(noise=self.depth_noise)
-            self.pub_rgb.publish(mc.rgb_to_image(rgb, stamp, CAMERA_FRAME))
-            self.pub_depth.publish(mc.depth_to_image(depth, stamp, CAMERA_FRAME))
-            self.pub_info.publish(mc.camera_model_to_info(world.camera_model, stamp, CAMERA_FRAME))
-        elif stream == 'scene_camera_now' or (stream == 'scene_camera' and any(
-                pub.get_subscription_count() for pub in (self.pub_scene_rgb, self.pub_scene_depth))):
-            rgb, depth, X_WS = world.render_scene_camera(noise=self.depth_noise)
-            self.pub_scene_pose.publish(mc.X_to_pose_stamped(X_WS, stamp, WORLD_FRAME))
-            self.pub_scene_info.publish(mc.camera_model_to_info(world.scene_camera_model, stamp, SCENE_CAMERA_FRAME))
-            self.pub_scene_rgb.publish(mc.rgb_to_image(rgb, stamp, SCENE_CAMERA_FRAME))
-            self.pub_scene_depth.publish(mc.depth_to_image(depth, stamp, SCENE_CAMERA_FRAME))
 
     # ---- services --------------------------------------------------------------------------------
     def _on_execute(self, req, resp):
@@ -174,7 +121,7 @@ class SimNode(Node):
             log.warn(f'execute rejected: {res.message}')
             return resp
         if res.outcome is not None:
-            self.pub_outcome.publish(resp.outcome)
+            self.pubs.outcome.publish(resp.outcome)
         log.info(execution_summary(res, self.world_record['seed'] if self.world_record else None))
         return resp
 
