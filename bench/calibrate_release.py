@@ -35,9 +35,10 @@ MAX_TRACKING_ERROR_RAD = 0.02
 
 
 def load_records(dirs) -> list:
+    """The records of campaign directories (their records.jsonl) or of .jsonl files."""
     out = []
     for d in dirs:
-        path = os.path.join(d, 'records.jsonl')
+        path = d if d.endswith('.jsonl') else os.path.join(d, 'records.jsonl')
         if not os.path.exists(path):
             raise SystemExit(f'calibrate_release: no records.jsonl in {d}')
         with open(path) as f:
@@ -45,12 +46,12 @@ def load_records(dirs) -> list:
     return out
 
 
-def samples(records, g_m_s2=9.81) -> list:
+def samples(records, g_m_s2=9.81, max_tracking_error_rad=MAX_TRACKING_ERROR_RAD) -> list:
     rows = []
     for r in records:
         if not r.get('release_planned') or not r.get('release_actual'):
             continue
-        if (r.get('max_tracking_error_rad') or 0.0) > MAX_TRACKING_ERROR_RAD:
+        if (r.get('max_tracking_error_rad') or 0.0) > max_tracking_error_rad:
             continue
         dt = (r.get('release_error') or {}).get('dt_s') or 0.0
         rows.append(RR.measure(r['release_planned'], r['release_actual'], dt, g_m_s2))
@@ -59,7 +60,11 @@ def samples(records, g_m_s2=9.81) -> list:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--records', nargs='+', help='fit these campaign directories instead of running throws')
+    ap.add_argument('--records', nargs='+',
+                    help='fit these campaign directories (or records .jsonl files) instead of running throws')
+    ap.add_argument('--max-tracking-error-rad', type=float, default=MAX_TRACKING_ERROR_RAD,
+                    help='leave out throws whose arm tracked worse than this (rad; randomised worlds, whose joint '
+                         'friction and actuation delay track worse, need more: 0.2 keeps 186 of 200 at seed 43)')
     ap.add_argument('--n', type=int, default=40)
     ap.add_argument('--seed', type=int, default=7)
     ap.add_argument('--workers', type=int, default=2)
@@ -90,7 +95,7 @@ def main(argv=None):
     elif args.records:
         current = RR.ReleaseResidual()   # records from before the residual existed: planned with none
         print('calibrate_release: the records carry no release_residual: taken as planned with zero')
-    fit = RR.fit(samples(records, sc.sim.gravity_m_s2))
+    fit = RR.fit(samples(records, sc.sim.gravity_m_s2, args.max_tracking_error_rad))
     proposed = {k: getattr(current, k) + fit[k]['mean'] for k in RR.FIELDS}
     print(f'\nrelease residual over {fit["n"]} throws (remaining = actual flight - planned flight)')
     print(f'{"component":<16} {"current":>9} {"remaining":>10} {"sd":>8} {"sem":>8} {"proposed":>9}')
