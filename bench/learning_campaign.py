@@ -59,6 +59,7 @@ def run(args) -> None:
     setups = {m: engines.make_setup(randomize=spec.to_dict(), learn=(m == 'learn'),
                                     identify_payload=args.identify_payload, plan_water=args.plan_water,
                                     calibrate_gripper=args.calibrate_gripper,
+                                    planner_config_path=args.planner_config,
                                     learn_state_dir=os.path.join(args.out, 'learning_state'))
               for m in args.modes}
     done = {m: {r['index'] for r in read(args.out, m)} for m in args.modes}
@@ -240,6 +241,10 @@ def main(argv=None):
     ap.add_argument('--calibrate-gripper', action='store_true',
                     help="measure the gripper's open response before each throw (bench/evaluate.py "
                          '--calibrate-gripper)')
+    ap.add_argument('--planner-config', default='',
+                    help='planner settings YAML merged over bottleflip_planner/config/planner.yaml, for both '
+                         'modes (for example bench/configs/planner_residual_randomized.yaml: the release '
+                         'residual calibrated in randomised worlds as the prior the learner starts from)')
     ap.add_argument('--modes', nargs='+', choices=MODES, default=list(MODES),
                     help='run only these (two processes, one per mode, at the same time on one OUT: '
                          'both write their own records file)')

@@ -156,14 +156,28 @@ def planar_flight(split: SloshSplit, omega0_rad_s: float, t_s: float, s0_m: floa
     z_B), the water at s0_m (m) moving at sd0_m_s (m/s). RK4 with steps of
     at most dt_s; the end stops clamp s to [0, travel] and stop the water there.
     Raises ValueError for a negative time or a water state outside the travel."""
-    w0 = abs(float(omega0_rad_s))
     t_s = float(t_s)
     if not t_s >= 0.0:
         raise ValueError(f't_s: must be >= 0 s, got {t_s!r}')
+    return planar_flight_series(split, omega0_rad_s, t_s, 1, s0_m, sd0_m_s, dt_s)[0]
+
+
+def planar_flight_series(split: SloshSplit, omega0_rad_s: float, t_step_s: float, n: int, s0_m: float = 0.0,
+                         sd0_m_s: float = 0.0, dt_s: float = 5e-4) -> list:
+    """planar_flight at t_step_s, 2 t_step_s, ..., n t_step_s in one
+    integration (RK4 steps of t_step_s / ceil(t_step_s / dt_s)): a list of n
+    WaterFlight. planar_flight is its first entry for n = 1."""
+    w0 = abs(float(omega0_rad_s))
+    t_step_s = float(t_step_s)
+    if not t_step_s >= 0.0:
+        raise ValueError(f't_step_s: must be >= 0 s, got {t_step_s!r}')
+    if int(n) < 1:
+        raise ValueError(f'n: must be >= 1, got {n!r}')
     if not -1e-9 <= s0_m <= split.travel_m + 1e-9:
         raise ValueError(f's0_m: must be within the travel 0..{split.travel_m:.4f} m, got {s0_m!r}')
     if not slides(split) or split.travel_m <= 0.0:
-        return WaterFlight(t_s, w0 * t_s, w0, float(s0_m), 0.0, split.com_z(float(s0_m)), w0 * t_s)
+        return [WaterFlight(k * t_step_s, w0 * k * t_step_s, w0, float(s0_m), 0.0, split.com_z(float(s0_m)),
+                            w0 * k * t_step_s) for k in range(1, int(n) + 1)]
     m_s, m_w = split.m_shell, split.m_water
     mu = m_s * m_w / (m_s + m_w)
     r0 = split.water_rest_z - split.com_shell_z
@@ -178,23 +192,27 @@ def planar_flight(split: SloshSplit, omega0_rad_s: float, t_s: float, s0_m: floa
         w = L / (I_s + mu * r * r)
         return sd_, w * w * r - c_mu * sd_, w
 
-    n = max(1, int(math.ceil(t_s / dt_s)))
-    h = t_s / n
+    m = max(1, int(math.ceil(t_step_s / dt_s)))
+    h = t_step_s / m
     phi = 0.0
-    for _ in range(n):
-        k1 = f(s, sd)
-        k2 = f(s + 0.5 * h * k1[0], sd + 0.5 * h * k1[1])
-        k3 = f(s + 0.5 * h * k2[0], sd + 0.5 * h * k2[1])
-        k4 = f(s + h * k3[0], sd + h * k3[1])
-        phi += h / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        s += h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        sd += h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        if s >= travel:
-            s, sd = travel, min(sd, 0.0)
-        elif s <= 0.0:
-            s, sd = 0.0, max(sd, 0.0)
-    w_end = L / (I_s + mu * (r0 + s) ** 2)
-    return WaterFlight(t_s, phi, w_end, s, sd, split.com_z(s), w0 * t_s)
+    out = []
+    for k in range(1, int(n) + 1):
+        for _ in range(m):
+            k1 = f(s, sd)
+            k2 = f(s + 0.5 * h * k1[0], sd + 0.5 * h * k1[1])
+            k3 = f(s + 0.5 * h * k2[0], sd + 0.5 * h * k2[1])
+            k4 = f(s + h * k3[0], sd + h * k3[1])
+            phi += h / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+            s += h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            sd += h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            if s >= travel:
+                s, sd = travel, min(sd, 0.0)
+            elif s <= 0.0:
+                s, sd = 0.0, max(sd, 0.0)
+        w_end = L / (I_s + mu * (r0 + s) ** 2)
+        t = k * t_step_s
+        out.append(WaterFlight(t, phi, w_end, s, sd, split.com_z(s), w0 * t))
+    return out
 
 
 def fill_from_mass(mass_kg: float, nominal_bottle) -> float:

@@ -7,7 +7,8 @@ import math
 import pytest
 
 from bottleflip_core.scenario import load_scenario
-from bottleflip_core.sloshing_water import WATER_LINK_INERTIA, fill_from_mass, planar_flight, slides, split_mass
+from bottleflip_core.sloshing_water import (WATER_LINK_INERTIA, fill_from_mass, planar_flight, planar_flight_series,
+                                           slides, split_mass)
 
 
 def _I(sp, s):
@@ -67,12 +68,29 @@ def test_the_end_stop_holds_the_water():
                                           rel=1e-9)
 
 
+@pytest.mark.parametrize('fill', [0.5, 0.7])
+def test_a_series_is_the_flights_at_its_times(fill):
+    """planar_flight_series (one integration, used to tabulate the flight for
+    the physical frontier) gives planar_flight at each of its times, to 1e-9."""
+    sp = split_mass(_bottle(fill))
+    series = planar_flight_series(sp, 7.5, 0.025, 40)
+    assert len(series) == 40
+    for k in (1, 7, 20, 40):
+        one = planar_flight(sp, 7.5, 0.025 * k)
+        got = series[k - 1]
+        assert got.t == pytest.approx(one.t, abs=1e-12)
+        for name in ('rotation_rad', 'omega_rad_s', 's_m', 'com_z_m', 'rigid_rotation_rad'):
+            assert getattr(got, name) == pytest.approx(getattr(one, name), abs=1e-9), name
+
+
 def test_bad_inputs_are_named():
     sp = split_mass(_bottle(0.5))
     with pytest.raises(ValueError, match='t_s'):
         planar_flight(sp, 6.0, -0.1)
     with pytest.raises(ValueError, match='s0_m'):
         planar_flight(sp, 6.0, 0.5, s0_m=1.0)
+    with pytest.raises(ValueError, match='n: must be'):
+        planar_flight_series(sp, 6.0, 0.1, 0)
 
 
 def test_fill_from_mass_inverts_the_water_mass():

@@ -3,7 +3,9 @@ answer: a release the planner produces is a point of the relaxation (so the
 bound is never below the planner), a target beyond the ballistic range of the
 arm's fastest COM speed is impossible, the bound grows with distance past its
 easiest distance, it holds at every azimuth by the scene's symmetry, the free
-grasp relaxes the cap grasp, and the iiwa 14's known gaps."""
+grasp relaxes the cap grasp, and the iiwa 14's known gaps; with the water
+sliding: its tabulated flight is the exact one, water that cannot slide is
+the rigid bound, and a sliding fill asks more of the arm."""
 import math
 
 import numpy as np
@@ -118,3 +120,53 @@ def test_where_the_bound_rules_a_cell_out_the_release_stage_fails_too():
     assert not r.possible and r.ratio > 1.0
     with pytest.raises(ReleaseInfeasible):
         release_stage(sc, CFG, np.array([2.0, 0.0, -0.3]), 1, use_envelope=False)
+
+
+def test_the_water_table_is_the_water_flight():
+    """The tabulated flight the bound's NLP uses is planar_flight at its grid
+    points; the water only ever slows the spin (flip <= |w| T, spin scale
+    <= 1) and the flip grows with the flight time."""
+    from bottleflip_core.sloshing_water import planar_flight
+    from bottleflip_planner.release.water_flight import water_split
+    tab = F.water_table(SC, 0.6)
+    split = water_split(F.water_scenario(SC, 0.6))
+    for i, j in ((4, 20), (20, 36), (40, 60)):
+        f = planar_flight(split, tab['w'][i], tab['T'][j])
+        assert tab['flip'][i, j] == pytest.approx(f.rotation_rad, abs=1e-9)
+        assert tab['com_z'][i, j] == pytest.approx(f.com_z_m, abs=1e-12)
+    rigid = tab['w'][:, None] * tab['T'][None, :]
+    assert np.all(tab['flip'] <= rigid + 1e-12)
+    assert np.all(tab['omega_scale'] <= 1.0 + 1e-12)
+    assert np.all(np.diff(tab['flip'], axis=1) > 0)
+    assert tab['flip'][20, 36] < 0.8 * rigid[20, 36]      # at fill 0.6 the water takes > 20 % here
+
+
+def test_water_that_cannot_slide_is_the_rigid_bound():
+    """A fill whose water column stays below the COM cannot slide: no table
+    and the rigid bound's ratio."""
+    assert F.water_table(SC, 0.05) is None
+    rigid = F.min_velocity_ratio(SC, 2.15, 0.0, 'cap', n_random=4)
+    low = F.min_velocity_ratio(SC, 2.15, 0.0, 'cap', n_random=4, fill=0.05)
+    assert low.ratio == pytest.approx(rigid.ratio, abs=1e-6)
+
+
+def test_sliding_water_asks_more_of_the_arm():
+    """At 2.15 m with the water at fill 0.5 the bound's optimum is a one-flip
+    release by the exact water flight at its own (w, T) (flip within 0.3 deg
+    of the 300 deg bound or above, the landing angle within 0.3 deg, every
+    other constraint to 1e-4 in plain numpy);
+    the arm gives a rigid |w| T of over 330 deg for it, and its ratio lies
+    above the rigid bottle's (0.82) and, at fill 0.6, higher still."""
+    rigid = F.min_velocity_ratio(SC, 2.15, 0.0, 'cap', n_random=4)
+    half = F.min_velocity_ratio(SC, 2.15, 0.0, 'cap', n_random=4, fill=0.5, warm=[rigid.info['x']])
+    w = half.info['water']
+    assert w['flip_ok'] and w['flip_deg'] >= 300.0 - 0.3
+    assert w['rigid_flip_deg'] > 330.0
+    ev = F.evaluate(SC, half.q, half.qd, half.T, half.a, 2.15, 0.0, 0.0, 'cap', half.info['residual'],
+                    phi=half.info['phi'], fill=0.5)
+    # the landing angle moves by the table's interpolation error (measured 0.03 deg)
+    assert ev['violations']['landing_angle'] < F.WATER_CHECK_TOL_RAD
+    assert max(_violations(ev, skip=('window', 'landing_angle')).values()) < 1e-4
+    assert half.ratio > rigid.ratio + 0.03
+    fuller = F.min_velocity_ratio(SC, 2.15, 0.0, 'cap', n_random=4, fill=0.6, warm=[half.info['x']])
+    assert fuller.ratio > half.ratio + 0.03

@@ -166,11 +166,58 @@ def _flight_expressions(p_G, R_G, lin, ang, phi, th0_free, grasp, residual, para
 _SOLVERS: dict = {}
 
 
+# The water's flight table (fill given): |w| at release (rad/s) x flight time (s)
+WATER_GRID = (np.arange(2.0, 14.01, 0.25), 0.025, 100)      # w values; T step and count (T 0..2.5 s)
+# the exact water flight at the optimum's own (w, T) must give the flip within the bound to this
+WATER_CHECK_TOL_RAD = math.radians(0.3)
+# Margins.window_inset_rad of the flip-only bound: the stable window so widened that any impact
+# angle passes (the landing of a bottle whose water sits at the shoulder is not modelled; leaving
+# the window out can only make the bound more optimistic)
+NO_WINDOW_INSET_RAD = -10.0
+
+
+def water_scenario(scenario, fill: float):
+    """The scenario with its bottle's water sliding at fill fraction `fill`."""
+    return scenario.with_overrides({'bottle': {'water': {'model': 'slosh', 'fill_fraction': float(fill)}}})
+
+
+@functools.lru_cache(maxsize=16)
+def _water_table_cached(scenario_key, fill, split):
+    ws, t_step, n = WATER_GRID
+    flip = np.zeros((len(ws), n + 1))
+    com = np.full((len(ws), n + 1), split.com_total_z)
+    wend = np.ones((len(ws), n + 1))
+    from bottleflip_core.sloshing_water import planar_flight_series
+    for i, w in enumerate(ws):
+        for j, fl in enumerate(planar_flight_series(split, w, t_step, n), start=1):
+            flip[i, j], com[i, j], wend[i, j] = fl.rotation_rad, fl.com_z_m, fl.omega_rad_s / w
+    return {'w': ws, 'T': t_step * np.arange(n + 1), 'flip': flip, 'com_z': com, 'omega_scale': wend}
+
+
+def water_table(scenario, fill: float) -> dict | None:
+    """The sliding water's free flight (bottleflip_core.sloshing_water.planar_flight,
+    the water settled low and at rest at release) tabulated on WATER_GRID:
+    dict(w, T, flip rad, com_z m at T, omega_scale |w(T)|/|w0|), arrays of
+    shape (len w, len T); None when the water at that fill cannot slide
+    (the rigid bottle)."""
+    from bottleflip_planner.release.water_flight import water_split
+    split = water_split(water_scenario(scenario, fill))
+    if split is None:
+        return None
+    return _water_table_cached(scenario.bottle.key(), round(float(fill), 6), split)
+
+
+def _water_interpolants(tab):
+    grid = [list(tab['w']), list(tab['T'])]
+    return tuple(ca.interpolant(f'water_{k}', 'linear', grid, tab[k].ravel(order='F'))
+                 for k in ('flip', 'com_z', 'omega_scale'))
+
+
 def _solver(scenario, key):
     if key in _SOLVERS:
         return _SOLVERS[key]
     grasp, residual, platform_half = key[1], key[3], key[6]
-    flip_tol, window_inset = key[7], key[8]
+    flip_tol, window_inset, fill = key[7], key[8], key[9]
     params = BottleParams.from_scenario(scenario)
     model = rm.pinocchio_model(scenario)
     kin = CasadiKinematics(model)
@@ -183,6 +230,14 @@ def _solver(scenario, key):
     lin, ang = kin.frame_velocity(rm.TCP_FRAME)(q, qd)
     e = _flight_expressions(p_G, R_G, lin, ang, phi, th0f, grasp, residual, params, p_t)
     R, hc, g0 = params.base_radius_m, params.com_z_m, params.gravity_m_s2
+    tab = None if fill is None else water_table(scenario, fill)
+    if tab is None:
+        flip, k_w = -e['w'] * T, 1.0              # rigid: the flip |w| T (w < 0: a backflip)
+    else:
+        # the water's flip, COM height and spin at impact from the tabulated flight
+        f_flip, f_com, f_kw = _water_interpolants(tab)
+        wT = ca.vertcat(ca.fmin(ca.fmax(-e['w'], tab['w'][0]), tab['w'][-1]), ca.fmin(T, tab['T'][-1]))
+        flip, hc, k_w = f_flip(wT), f_com(wT), f_kw(wT)
     s_e = e['vs'] * T - hc * ca.sin(a) + R * ca.cos(a)
     z_e = e['p_cm'][2] + e['vz'] * T - 0.5 * g0 * T * T - hc * ca.cos(a) - R * ca.sin(a)
     settle = landing.CALIBRATION['settle_offset_m']
@@ -201,14 +256,14 @@ def _solver(scenario, key):
     if grasp == 'cap':
         add(ca.dot(R_G[:, 1], e['d']), 0.0, 0.0)              # flip axis along +-y_G
         add(R_G[2, 1], 0.0, 0.0)
-    add(a - (e['th0'] + e['w'] * T + TWO_PI), 0.0, 0.0)       # one backflip
-    add(-e['w'] * T, TWO_PI - flip_tol, TWO_PI + flip_tol)
+    add(a - (e['th0'] - flip + TWO_PI), 0.0, 0.0)             # one backflip
+    add(flip, TWO_PI - flip_tol, TWO_PI + flip_tol)
     add(z_e - z_t, 0.0, 0.0)                                   # rim on the platform plane
     add(e['vz'] - g0 * T, -ca.inf, 0.0)                        # ... while falling
     add(s_e + settle - e['dist'], -platform_half, platform_half)
     vx_l = ca.fmin(ca.fmax(e['vs'], WINDOW_GRID[0][0]), WINDOW_GRID[0][-1])
     vz_l = ca.fmin(ca.fmax(e['vz'] - g0 * T, WINDOW_GRID[1][0]), WINDOW_GRID[1][-1])
-    w_l = ca.fmin(ca.fmax(e['w'], WINDOW_GRID[2][0]), WINDOW_GRID[2][-1])
+    w_l = ca.fmin(ca.fmax(k_w * e['w'], WINDOW_GRID[2][0]), WINDOW_GRID[2][-1])
     f_lo, f_hi = _interpolants(window_for(scenario), window_inset)
     feat = ca.vertcat(vx_l, vz_l, w_l)
     add(a - f_lo(feat), 0.0, ca.inf)                           # inside the stable window
@@ -243,7 +298,7 @@ class Margins:
     position_half_m: float | None = None
 
 
-def _key(scenario, grasp, residual, margins=None):
+def _key(scenario, grasp, residual, margins=None, fill=None):
     b = scenario.bottle
     m = margins or Margins()
     half = 0.5 * min(scenario.target_platform.size_xyz[:2]) - b.body_radius_m
@@ -251,7 +306,8 @@ def _key(scenario, grasp, residual, margins=None):
         half = min(half, float(m.position_half_m))
     return (scenario.robot.key(), grasp, scenario.bottle.key(), tuple(float(v) for v in residual),
             scenario.sim.gravity_m_s2, (b.mass_kg, tuple(b.inertia_com_kg_m2), b.com_z_m, b.body_radius_m),
-            half, float(m.flip_tolerance_rad), float(m.window_inset_rad))
+            half, float(m.flip_tolerance_rad), float(m.window_inset_rad),
+            None if fill is None else round(float(fill), 6))
 
 
 def default_residual():
@@ -276,18 +332,23 @@ def seeds(scenario, n_random: int, rng) -> list:
 
 def min_velocity_ratio(scenario, distance_m: float, height_m: float, grasp: str = 'cap',
                        residual=None, n_random: int = 12, warm: list | None = None,
-                       seed: int = 0, margins: Margins | None = None) -> BoundResult:
+                       seed: int = 0, margins: Margins | None = None, fill: float | None = None) -> BoundResult:
     """The least joint-velocity ratio of any one-backflip release landing a
     target at distance_m (from the base axis, azimuth 0: the bound is azimuth
     independent, see the module docstring) on a platform top at height_m, with
     grasp 'cap' or 'free'. residual: (along m/s, up m/s, flip rad/s) added to
     the held state (None: planner.yaml's). warm: extra start points (full
     decision vectors, e.g. a neighbour's BoundResult.info['x']). margins: a
-    Margins for the bound under the planner's margins (None: the physical one)."""
+    Margins for the bound under the planner's margins (None: the physical one).
+    fill: the bottle's water slides at this fill fraction (None: rigid): the
+    flip, the COM at impact and the spin the window sees come from the
+    tabulated water flight (`water_table`); the optimum is then re-checked
+    with the exact flight at its own (w, T) and counts as possible only if
+    that flip is within the bound to WATER_CHECK_TOL_RAD (info['water'])."""
     if grasp not in GRASPS:
         raise ValueError(f"grasp must be one of {GRASPS}, got {grasp!r}")
     res = default_residual() if residual is None else tuple(float(v) for v in residual)
-    key = _key(scenario, grasp, res, margins)
+    key = _key(scenario, grasp, res, margins, fill)
     solver, lbx, ubx, lbg, ubg, model = _solver(scenario, key)
     vmax = np.asarray(scenario.velocity_limits, float)
     rng = np.random.default_rng(seed)
@@ -311,11 +372,18 @@ def min_velocity_ratio(scenario, distance_m: float, height_m: float, grasp: str 
     q, qd = best[:7], best[7:14]
     ratio = float(np.max(np.abs(qd) / vmax))
     ev = evaluate(scenario, q, qd, best[14], best[15], distance_m, 0.0, height_m, grasp, res,
-                  th0_free=best[18], phi=best[17])
-    win = exact_window(scenario, ev['vs'], ev['vz'] - scenario.sim.gravity_m_s2 * best[14], ev['w'])
+                  th0_free=best[18], phi=best[17], fill=fill)
+    win = exact_window(scenario, ev['vs'], ev['vz'] - scenario.sim.gravity_m_s2 * best[14],
+                       ev['omega_scale_T'] * ev['w'])
     # how far (rad) the optimum's landing angle lies outside the exact window (<= 0: inside)
     outside = math.inf if win is None else max(win[0] - best[15], best[15] - win[1])
-    return BoundResult(ratio, ratio <= 1.0 + 1e-6, q, qd, float(best[14]), float(best[15]),
+    flip_tol = (margins or Margins()).flip_tolerance_rad
+    flip_ok = abs(ev['flip_rad'] - TWO_PI) <= flip_tol + WATER_CHECK_TOL_RAD
+    water = None if fill is None else {
+        'fill': float(fill), 'slides': water_table(scenario, fill) is not None,
+        'flip_deg': math.degrees(ev['flip_rad']), 'rigid_flip_deg': math.degrees(abs(ev['w']) * best[14]),
+        'omega_end_rad_s': abs(ev['w']) * ev['omega_scale_T'], 'com_z_T_m': ev['com_z_T_m'], 'flip_ok': flip_ok}
+    return BoundResult(ratio, ratio <= 1.0 + 1e-6 and flip_ok, q, qd, float(best[14]), float(best[15]),
                        float(ev['th0']), info={'x': best.tolist(), 'starts': len(starts),
                                                'converged': n_ok, 'residual': res,
                                                'max_violation': ev['max_violation'],
@@ -323,18 +391,19 @@ def min_velocity_ratio(scenario, distance_m: float, height_m: float, grasp: str 
                                                [math.degrees(v) for v in win],
                                                'window_excess_deg': math.degrees(outside),
                                                'vs': ev['vs'], 'vz': ev['vz'], 'w': ev['w'],
-                                               'phi': float(best[17])})
+                                               'phi': float(best[17]), 'water': water})
 
 
 def evaluate(scenario, q, qd, T, a, distance_m, azimuth_rad, height_m, grasp='cap', residual=(0.0, 0.0, 0.0),
-             th0_free=0.0, phi=None, window=None) -> dict:
+             th0_free=0.0, phi=None, window=None, fill=None) -> dict:
     """The constraints of the bound evaluated in plain numpy (Pinocchio FK) for
     one candidate at a target at any azimuth: the throw direction is taken
     from the released COM to the target. Returns the flight quantities and
     'max_violation' (m, rad or 1; 0 = feasible), used by the tests to check
     that a solution turned or mirrored stays one, and that a planner's release
     is a point of the relaxation. phi: the throw direction's angle (rad, W;
-    None: from the COM towards the target, iterated for 'free')."""
+    None: from the COM towards the target, iterated for 'free'). fill: the
+    water slides at this fill (the exact flight, planar_flight at (w, T))."""
     import pinocchio as pin
     params = BottleParams.from_scenario(scenario)
     model = rm.pinocchio_model(scenario)
@@ -372,10 +441,18 @@ def evaluate(scenario, q, qd, T, a, distance_m, azimuth_rad, height_m, grasp='ca
     th0 = math.atan2(float(zb @ d), float(zb[2]))
     dist = float(h @ d[:2])
     R, hc, g0 = params.base_radius_m, params.com_z_m, params.gravity_m_s2
+    flip, k_w = abs(w) * T, 1.0
+    if fill is not None:
+        from bottleflip_planner.release.water_flight import water_split, water_terms
+        split = water_split(water_scenario(scenario, fill))
+        if split is not None:
+            wt = water_terms(split, w, T)
+            flip, k_w = wt.rotation_rad, wt.omega_scale_T
+            hc = wt.as_vector(hc)[1]
     s_e = vs * T - hc * math.sin(a) + R * math.cos(a)
     z_e = p_cm[2] + vz * T - 0.5 * g0 * T * T - hc * math.cos(a) - R * math.sin(a)
     half = 0.5 * min(scenario.target_platform.size_xyz[:2]) - params.base_radius_m
-    win = exact_window(scenario, vs, vz - g0 * T, w) if window is None else window
+    win = exact_window(scenario, vs, vz - g0 * T, k_w * w) if window is None else window
     win = NO_WINDOW if win is None else win
     lo_q, hi_q = model.lowerPositionLimit, model.upperPositionLimit
     viol = {
@@ -383,8 +460,8 @@ def evaluate(scenario, q, qd, T, a, distance_m, azimuth_rad, height_m, grasp='ca
         'planar_w': max(abs(float(ang @ d)), abs(float(ang[2]))),
         'planar_v': abs(float(v_arm @ yb)),
         'flip_axis': (max(abs(float(R_G[:, 1] @ d)), abs(float(R_G[2, 1]))) if grasp == 'cap' else 0.0),
-        'landing_angle': abs(a - (th0 + w * T + TWO_PI)),
-        'flip_count': max(0.0, abs(-w * T - TWO_PI) - FLIP_TOLERANCE_RAD),
+        'landing_angle': abs(a - (th0 - math.copysign(flip, -w) + TWO_PI)),
+        'flip_count': max(0.0, abs(math.copysign(flip, -w) - TWO_PI) - FLIP_TOLERANCE_RAD),
         'height': abs(z_e - height_m),
         'falling': max(0.0, vz - g0 * T),
         'distance': max(0.0, abs(s_e + landing.CALIBRATION['settle_offset_m'] - dist) - half),
@@ -393,6 +470,7 @@ def evaluate(scenario, q, qd, T, a, distance_m, azimuth_rad, height_m, grasp='ca
     }
     vmax = np.asarray(scenario.velocity_limits, float)
     return dict(vs=vs, vz=vz, w=w, th0=th0, dist=dist, p_cm=p_cm, d=d, violations=viol,
+                flip_rad=math.copysign(flip, -w), omega_scale_T=k_w, com_z_T_m=hc,
                 max_violation=max(viol.values()), ratio=float(np.max(np.abs(qd) / vmax)))
 
 
@@ -443,6 +521,7 @@ def speed_certificate(scenario, distance_m: float, height_m: float) -> dict:
     return dict(v_max_m_s=v, range_m=rng, impossible=distance_m > rng)
 
 
-__all__ = ['BoundResult', 'GRASPS', 'Margins', 'min_velocity_ratio', 'evaluate', 'rotate_solution', 'NO_WINDOW', 'WINDOW_GRID',
+__all__ = ['BoundResult', 'GRASPS', 'Margins', 'min_velocity_ratio', 'water_table', 'water_scenario',
+           'WATER_GRID', 'WATER_CHECK_TOL_RAD', 'NO_WINDOW_INSET_RAD', 'evaluate', 'rotate_solution', 'NO_WINDOW', 'WINDOW_GRID',
            'WINDOW_SLACK_RAD', 'FLIP_TOLERANCE_RAD',
            'window_table', 'window_for', 'window_interpolants', 'exact_window', 'speed_certificate', 'default_residual', 'seeds']
