@@ -25,7 +25,8 @@ U(0.3, 0.7): the share of fills that can land at all, an upper bound on its
 success.
 
     nice -n 10 python bench/bench_water_bound.py [--fills 0.3 0.35 ...] [--distances 2.0 2.15 2.3]
-        [--heights 0] [--grasps cap free] [--planner] [--out bench/results/water_bound.json]
+        [--heights 0] [--grasps cap free] [--free-variants physical] [--planner]
+        [--out bench/results/water_bound.json]
 """
 from __future__ import annotations
 
@@ -76,8 +77,10 @@ def main(argv=None):
     ap.add_argument('--distances', type=float, nargs='+', default=[2.0, 2.15, 2.3])
     ap.add_argument('--heights', type=float, nargs='+', default=[0.0])
     ap.add_argument('--grasps', nargs='+', default=['cap', 'free'], choices=F.GRASPS,
-                    help="'free' runs the physical variant only")
+                    help="'free' runs the --free-variants only")
     ap.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument('--free-variants', nargs='+', default=['physical'], choices=list(VARIANTS),
+                    help="the variants the 'free' grasp runs (of --variants)")
     ap.add_argument('--planner', action='store_true', help="also the planner's release stage (bench_water_reach.cell)")
     ap.add_argument('--n-random', type=int, default=6)
     ap.add_argument('--out', default=OUT)
@@ -89,7 +92,7 @@ def main(argv=None):
           f"{'T s':>6s} {'|w|T':>6s} {'flip':>6s} {'s':>5s}")
     for grasp in args.grasps:
         for vname in args.variants:
-            if grasp == 'free' and vname != 'physical':
+            if grasp == 'free' and vname not in args.free_variants:
                 continue
             margins, limit = VARIANTS[vname]
             for z in args.heights:
