@@ -65,7 +65,7 @@ from bottleflip_executive.dependency_watch import DependencyWatch
 
 from bottleflip_planner.planner_config import default_planner_config
 from bottleflip_executive.ros_backend import Recorder, RosBackend, RosInputs
-from bottleflip_executive.throw_learning import LearningSession
+from bottleflip_executive.throw_learning import LearningSession, LearningStateFileError
 from bottleflip_executive.throw_sequence import SequenceOptions
 from bottleflip_executive.throw_service import PARAMETERS, TIMEOUTS_S, ThrowArgs, ThrowHooks, ThrowService
 
@@ -118,10 +118,7 @@ class ExecutiveNode(Node):
                                  ('pose', PoseStamped, 'scene_camera/pose')):
             self.create_subscription(typ, topic, lambda m, k=kind: self.inputs.on_scene(k, m), LATCHED,
                                      callback_group=cb)
-        try:
-            self.learning = LearningSession(str(self.get_parameter('learning_state_file').value))
-        except ValueError as e:
-            raise SystemExit(f'bottleflip_executive: learning_state_file: {e}') from None
+        self.learning = LearningSession(str(self.get_parameter('learning_state_file').value))
         self.pub_correction = self.create_publisher(ThrowCorrection, 'executive/throw_correction', LATCHED)
         self.create_service(Trigger, 'executive/reset_learning', self.on_reset_learning, callback_group=cb)
         self._publish_correction()
@@ -191,7 +188,7 @@ def main(args=None):
     except KeyboardInterrupt:
         pass
     except Exception as exc:  # noqa: BLE001 - bad input: one line and exit code 2; a bug re-raises
-        code = exit_code_for('bottleflip_executive', exc)
+        code = exit_code_for('bottleflip_executive', exc, (LearningStateFileError,))
     finally:
         if node is not None:
             node.destroy_node()

@@ -277,15 +277,23 @@ class ThrowLearner:
 
 
 
+class LearningStateFileError(ValueError):
+    """A learner's state file that cannot be read (bad input to the node)."""
+
+
 class LearningSession:
     """The executive's learner between throws: a ThrowLearner kept in
-    `state_file` (JSON; '' = not persisted, loaded at construction: ValueError
-    on a bad file), reset on request, updated after each ROS throw from the
-    backend's scene-camera views (RosBackend.observe_impact / observe_landing)."""
+    `state_file` (JSON; '' = not persisted, loaded at construction:
+    LearningStateFileError, a ValueError, on a bad file), reset on request,
+    updated after each ROS throw from the backend's scene-camera views
+    (RosBackend.observe_impact / observe_landing)."""
 
     def __init__(self, state_file: str = ''):
         self.state_file = state_file
-        self.learner = ThrowLearner.load(state_file) if state_file else ThrowLearner()
+        try:
+            self.learner = ThrowLearner.load(state_file) if state_file else ThrowLearner()
+        except ValueError as e:
+            raise LearningStateFileError(f'learning_state_file: {e}') from None
 
     @property
     def correction(self) -> ThrowCorrection:

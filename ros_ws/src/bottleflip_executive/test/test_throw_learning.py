@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from bottleflip_executive.throw_learning import (LearningParams, ThrowCorrection, ThrowLearner, aim_point,
-                                                 flip_error_sign, throw_frame_W)
+from bottleflip_executive.throw_learning import (LearningParams, LearningSession, LearningStateFileError,
+                                                 ThrowCorrection, ThrowLearner, aim_point, flip_error_sign,
+                                                 throw_frame_W)
 from bottleflip_perception.landed_bottle import LandedBottle
 
 TARGET = np.array([2.0, 0.5, 0.0])
@@ -117,6 +118,10 @@ def test_state_persists_and_resets(tmp_path):
     bad.write_text('{')
     with pytest.raises(ValueError, match='not a throw-learning state file'):
         ThrowLearner.load(str(bad))
+    # the executive's session names the parameter (its node exits with code 2 on it)
+    with pytest.raises(LearningStateFileError, match='^learning_state_file: .*not a throw-learning state file'):
+        LearningSession(str(bad))
+    assert LearningSession(path).correction == learner.correction
 
 
 def test_aim_point_shifts_in_the_throw_frame():
