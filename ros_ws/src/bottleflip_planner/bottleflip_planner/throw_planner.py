@@ -141,6 +141,9 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
         if flipped:
             reasons.append(f'{name}: {flipped}')
             continue
+        if t2 - t0 > budget:      # the release used up the budget: no swing solve (seconds of CPU each)
+            reasons.append(f'{name}: swing skipped, planning time budget {budget:.0f} s used up by the release')
+            break
         try:
             sw = plan_swing_for_release(scenario, q_start, rs, X_GB, cfg.release_residual,
                                         SwingOptions(velocity_fraction=attempt.swing_velocity_fraction,
