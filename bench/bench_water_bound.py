@@ -34,6 +34,7 @@ import argparse
 import json
 import math
 import os
+import sys
 import time
 
 import _paths  # noqa: F401  (workspace packages on sys.path)
@@ -161,7 +162,7 @@ def main(argv=None):
     for s in summary:
         print(f"{s['variant']:24s} {s['grasp']:5s} {s['z_m']:+5.1f} {s['distance_m']:5.2f} "
               f"{s['fill_ceiling']:8.3f} {100 * s['share_of_fill_0.3_0.7']:5.0f}%")
-    out = {'command': 'python bench/bench_water_bound.py ' + ' '.join(argv if argv is not None else os.sys.argv[1:]),
+    out = {'command': 'python bench/bench_water_bound.py ' + ' '.join(argv if argv is not None else sys.argv[1:]),
            'profile': sc.profile_name, 'damping_time_s': sc.bottle.water.damping_time_s,
            'bottle': {'mass_kg': sc.bottle.mass_kg, 'com_z_m': sc.bottle.com_z_m},
            'rows': rows, 'planner': planner, 'summary': summary, 'time_s': time.perf_counter() - t_all}
