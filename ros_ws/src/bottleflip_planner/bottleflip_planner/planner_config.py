@@ -81,6 +81,10 @@ class PlannerConfig:
     # target) is skipped without a swing solve: the next attempt is tried
     # (throw_planner.flipped_release)
     skip_flipped_releases: bool = True
+    # An attempt whose swing fails is planned once more with its release at this fraction of
+    # the joint velocity limits, when that is below the attempt's own, so the swing gets the
+    # headroom (throw_planner.plan_throw; None: no retry)
+    headroom_velocity_fraction: float | None = None
     # The grasp's motion near the bottle (planner.yaml `grasp`: GraspOptions fields as
     # (name, value) pairs; empty = grasp_plan.GraspOptions' defaults)
     grasp_options: tuple = ()
@@ -127,7 +131,8 @@ _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
 _THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False),
                'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False),
                'release_warm_start_from_first_bottle': (bool, False),
-               'plan_library': (bool, False), 'skip_flipped_releases': (bool, False)}
+               'plan_library': (bool, False), 'skip_flipped_releases': (bool, False),
+               'headroom_velocity_fraction': (float, False)}
 RELEASE_CONFIGURATIONS = ('search', 'local')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
@@ -211,6 +216,9 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
     for k, v in (('max_plan_time_s', budget), ('swing_max_cpu_time_s', cpu)):
         if v is not None and not v > 0:
             raise PlannerConfigError(f'{source}: throw.{k}: must be > 0, got {v}')
+    headroom = throw.get('headroom_velocity_fraction')
+    if headroom is not None and not 0.0 < headroom <= 1.0:
+        raise PlannerConfigError(f'{source}: throw.headroom_velocity_fraction: {headroom} not in (0, 1]')
     conf = throw.get('release_configuration') or 'search'
     if conf not in RELEASE_CONFIGURATIONS:
         raise PlannerConfigError(f'{source}: throw.release_configuration: {conf!r} not one of '
@@ -223,6 +231,7 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                                                                             True)),
                          plan_library=bool(throw.get('plan_library') or False),
                          skip_flipped_releases=bool(throw.get('skip_flipped_releases', True)),
+                         headroom_velocity_fraction=None if headroom is None else float(headroom),
                          grasp_options=tuple(sorted(grasp.items())), source=source)
 
 

@@ -12,13 +12,12 @@ backend alike. No ROS import.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
-
-import dataclasses
 
 from bottleflip_core.targets import TargetError, check_target
 from bottleflip_core.throw_correction import ThrowCorrection, aim_point
@@ -120,46 +119,71 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
         fast, fast_reason = _fast_path(scenario, p, flips, q_start, X_GB, cfg, t0)
         if fast is not None:
             return fast
-    release_time = swing_time = 0.0
     swing_budget = {} if cfg.swing_max_cpu_time_s is None else {'max_cpu_time_s': cfg.swing_max_cpu_time_s}
     swing_budget['release_configuration_search'] = cfg.release_configuration == 'search'
+    times = {'release': 0.0, 'swing': 0.0}
     for attempt in cfg.attempts:
-        name = attempt.name
         if time.perf_counter() - t0 > budget:
-            reasons.append(f'{name}: skipped, planning time budget {budget:.0f} s used up')
+            reasons.append(f'{attempt.name}: skipped, planning time budget {budget:.0f} s used up')
             break
-        t1 = time.perf_counter()
-        try:
-            rs = plan_release_arm(scenario, p, flips, options=cfg.release_call_options(attempt))
-        except ReleaseInfeasible as e:
-            release_time += time.perf_counter() - t1
-            reasons.append(f'{name}: release {e}')
-            continue
-        t2 = time.perf_counter()
-        release_time += t2 - t1
-        flipped = flipped_release(rs, p) if cfg.skip_flipped_releases else None
-        if flipped:
-            reasons.append(f'{name}: {flipped}')
-            continue
-        if t2 - t0 > budget:      # the release used up the budget: no swing solve (seconds of CPU each)
-            reasons.append(f'{name}: swing skipped, planning time budget {budget:.0f} s used up by the release')
+        plan, outcome = _try_attempt(scenario, p, flips, q_start, X_GB, cfg, attempt, swing_budget, t0, budget,
+                                     times, reasons)
+        hv = cfg.headroom_velocity_fraction
+        if plan is None and outcome == 'swing' and hv is not None and hv < attempt.release_velocity_fraction:
+            # The release NLP spends the whole velocity fraction it is given (its cost prefers a
+            # higher, slower-spinning flight), so the swing has to meet three joints at ~97 % of
+            # their limits at once; at a lower fraction the same target usually has a release
+            # with as much landing margin, and the swing the headroom (docs/ARCHITECTURE.md,
+            # "Plan failures in randomised worlds").
+            retry = dataclasses.replace(attempt, name=f'{attempt.name}, release at vf {hv:g}',
+                                        release_velocity_fraction=hv)
+            plan, outcome = _try_attempt(scenario, p, flips, q_start, X_GB, cfg, retry, swing_budget, t0, budget,
+                                         times, reasons)
+        if plan is not None:
+            plan.info['fast_path_failed'] = fast_reason
+            return plan
+        if outcome == 'budget':
             break
-        try:
-            sw = plan_swing_for_release(scenario, q_start, rs, X_GB, cfg.release_residual,
-                                        SwingOptions(velocity_fraction=attempt.swing_velocity_fraction,
-                                                     **swing_budget))
-        except SwingInfeasible as e:
-            swing_time += time.perf_counter() - t2
-            reasons.append(f'{name}: swing {e}')
-            continue
-        swing_time += time.perf_counter() - t2
-        info = {'attempt': name, 'release_solve_time': release_time, 'swing_solve_time': swing_time,
-                'release_pad_force_n': sw.diagnostics.get('release_pad_force_n'),
-                'release_pad_torque_G_nm': sw.diagnostics.get('release_pad_torque_G_nm'),
-                'solve_time': time.perf_counter() - t0, 'attempts_failed': list(reasons),
-                'path': 'nlp', 'fast_path_failed': fast_reason}
-        return ThrowPlan(rs, sw, info)
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
+
+
+def _try_attempt(scenario, p, flips, q_start, X_GB, cfg, attempt, swing_budget, t0, budget, times, reasons):
+    """One attempt of plan_throw: its release, then the swing. Returns
+    (ThrowPlan, 'ok') or (None, why): 'release' (no release, or a flipped one),
+    'swing' (the swing failed), 'budget' (the release used up the budget).
+    Appends the reason of a failure to `reasons`; adds the solve times to `times`."""
+    name = attempt.name
+    t1 = time.perf_counter()
+    try:
+        rs = plan_release_arm(scenario, p, flips, options=cfg.release_call_options(attempt))
+    except ReleaseInfeasible as e:
+        times['release'] += time.perf_counter() - t1
+        reasons.append(f'{name}: release {e}')
+        return None, 'release'
+    t2 = time.perf_counter()
+    times['release'] += t2 - t1
+    flipped = flipped_release(rs, p) if cfg.skip_flipped_releases else None
+    if flipped:
+        reasons.append(f'{name}: {flipped}')
+        return None, 'release'
+    if t2 - t0 > budget:      # the release used up the budget: no swing solve (seconds of CPU each)
+        reasons.append(f'{name}: swing skipped, planning time budget {budget:.0f} s used up by the release')
+        return None, 'budget'
+    try:
+        sw = plan_swing_for_release(scenario, q_start, rs, X_GB, cfg.release_residual,
+                                    SwingOptions(velocity_fraction=attempt.swing_velocity_fraction,
+                                                 **swing_budget))
+    except SwingInfeasible as e:
+        times['swing'] += time.perf_counter() - t2
+        reasons.append(f'{name}: swing {e}')
+        return None, 'swing'
+    times['swing'] += time.perf_counter() - t2
+    info = {'attempt': name, 'release_velocity_fraction': attempt.release_velocity_fraction,
+            'release_solve_time': times['release'], 'swing_solve_time': times['swing'],
+            'release_pad_force_n': sw.diagnostics.get('release_pad_force_n'),
+            'release_pad_torque_G_nm': sw.diagnostics.get('release_pad_torque_G_nm'),
+            'solve_time': time.perf_counter() - t0, 'attempts_failed': list(reasons), 'path': 'nlp'}
+    return ThrowPlan(rs, sw, info), 'ok'
 
 
 def _fast_path(scenario, p, flips, q_start, X_GB, cfg, t0):

@@ -72,6 +72,14 @@ throw:
   # bottle, low COM, ~2.0 m); in whole throws the target check gives it one, and the guard
   # acted in none of 400 held-out throws. docs/ARCHITECTURE.md, "Plan failures in randomised worlds".
   # skip_flipped_releases: true
+  # An attempt whose swing fails is planned once more with its release at this fraction of the
+  # joint velocity limits (when below the attempt's own) before the next attempt. The release NLP
+  # spends whatever fraction it is given (its cost prefers a higher flight that spins less), so at
+  # 0.97 the swing must bring joints 2, 4 and 6 to 97 % of their limits at once; at 0.90 the same
+  # targets have releases with as much landing margin, and the swing solves where it hit its CPU cap
+  # (low-COM bottles at 2.0-2.1 m). Only throws whose swing failed change. null: no retry.
+  # docs/ARCHITECTURE.md, "Plan failures in randomised worlds".
+  headroom_velocity_fraction: 0.90
   attempts:
     - name: arm vf 0.97 flip 306
       release_velocity_fraction: 0.97   # of the joint velocity limits at release

@@ -40,7 +40,8 @@ def test_a_release_without_its_configuration_is_not_judged():
 def test_plan_throw_skips_flipped_releases_and_tries_the_next_attempt(monkeypatch, skip):
     """The first two attempts' releases are flipped, the third's faces the target:
     with the setting on the swing is solved once (for the third), off three times."""
-    cfg = dataclasses.replace(default_planner_config(), skip_flipped_releases=skip)
+    cfg = dataclasses.replace(default_planner_config(), skip_flipped_releases=skip,
+                              headroom_velocity_fraction=None)
     q1s = iter([PSI - 2.8, PSI - 2.7, PSI + 0.1])
     swings = []
     monkeypatch.setattr(tp, 'plan_release_arm', lambda sc, p, flips, options: _release(next(q1s)))

@@ -45,5 +45,7 @@ def test_within_the_budget_every_attempt_gets_its_swing(monkeypatch):
     calls = _stand_ins(monkeypatch, release_s=0.0)
     with pytest.raises(tp.ThrowInfeasible) as e:
         tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=60.0)
-    assert calls == {'release': len(cfg.attempts), 'swing': len(cfg.attempts)}
+    # each attempt, and its headroom retry (planner.yaml headroom_velocity_fraction), gets a swing
+    n = len(cfg.attempts) * (2 if cfg.headroom_velocity_fraction is not None else 1)
+    assert calls == {'release': n, 'swing': n}
     assert 'used up' not in str(e.value)
