@@ -134,9 +134,12 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
             # higher, slower-spinning flight), so the swing has to meet three joints at ~97 % of
             # their limits at once; at a lower fraction the same target usually has a release
             # with as much landing margin, and the swing the headroom (docs/ARCHITECTURE.md,
-            # "Plan failures in randomised worlds").
+            # "Plan failures in randomised worlds"). Like the next attempt, only within the budget.
             retry = dataclasses.replace(attempt, name=f'{attempt.name}, release at vf {hv:g}',
                                         release_velocity_fraction=hv)
+            if time.perf_counter() - t0 > budget:
+                reasons.append(f'{retry.name}: skipped, planning time budget {budget:.0f} s used up')
+                break
             plan, outcome = _try_attempt(scenario, p, flips, q_start, X_GB, cfg, retry, swing_budget, t0, budget,
                                          times, reasons)
         if plan is not None:

@@ -101,3 +101,23 @@ def test_a_fraction_above_the_attempts_never_retries(monkeypatch):
     with pytest.raises(tp.ThrowInfeasible):
         tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=60.0)
     assert calls['release'] == [a.release_velocity_fraction for a in cfg.attempts]
+
+
+def test_no_retry_once_the_budget_is_used_up(monkeypatch):
+    """The first attempt's swing fails after the planning budget is spent: neither the
+    retry nor the next attempt runs (a failing release at the lower fraction can cost
+    minutes at targets where nothing solves)."""
+    cfg = default_planner_config()
+    calls = _stand_ins(monkeypatch, swing_ok_at=0.90)
+    now = [0.0]
+    monkeypatch.setattr(tp.time, 'perf_counter', lambda: now[0])
+    swing = tp.plan_swing_for_release
+
+    def slow_swing(*a, **k):          # the swing solve takes 30 s of the 25 s budget
+        now[0] += 30.0
+        return swing(*a, **k)
+    monkeypatch.setattr(tp, 'plan_swing_for_release', slow_swing)
+    with pytest.raises(tp.ThrowInfeasible) as e:
+        tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=25.0)
+    assert calls['release'] == [cfg.attempts[0].release_velocity_fraction]
+    assert 'release at vf 0.9: skipped, planning time budget 25 s used up' in str(e.value)
