@@ -81,9 +81,9 @@ class PlannerConfig:
     # target) is skipped without a swing solve: the next attempt is tried
     # (throw_planner.flipped_release)
     skip_flipped_releases: bool = True
-    # An attempt whose swing fails is planned once more with its release at this fraction of
-    # the joint velocity limits, when that is below the attempt's own, so the swing gets the
-    # headroom (throw_planner.plan_throw; None: no retry)
+    # When every attempt failed, those whose swing failed are planned once more with their
+    # release at this fraction of the joint velocity limits (when below their own), so the
+    # swing gets the headroom (throw_planner.plan_throw; None: no retry)
     headroom_velocity_fraction: float | None = None
     # The grasp's motion near the bottle (planner.yaml `grasp`: GraspOptions fields as
     # (name, value) pairs; empty = grasp_plan.GraspOptions' defaults)

@@ -105,7 +105,9 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     from rest at q_start (7 arm joints, rad) holding the bottle with X_GB
     (bottle in the TCP frame, 4x4; None = nominal cap grasp). config: the
     planner settings (None = the packaged planner.yaml); max_time_s: wall-time
-    budget over the attempts (None = config.max_plan_time_s).
+    budget over the attempts (None = config.max_plan_time_s). The attempts
+    (config.attempts) run in order; when all have failed, those whose swing
+    failed run again with the release at config.headroom_velocity_fraction.
 
     Raises TargetError (bad target), ThrowInfeasible (no plan, with reasons)."""
     t0 = time.perf_counter()
@@ -122,19 +124,32 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     swing_budget = {} if cfg.swing_max_cpu_time_s is None else {'max_cpu_time_s': cfg.swing_max_cpu_time_s}
     swing_budget['release_configuration_search'] = cfg.release_configuration == 'search'
     times = {'release': 0.0, 'swing': 0.0}
+    swing_failed = []
     for attempt in cfg.attempts:
         if time.perf_counter() - t0 > budget:
             reasons.append(f'{attempt.name}: skipped, planning time budget {budget:.0f} s used up')
             break
         plan, outcome = _try_attempt(scenario, p, flips, q_start, X_GB, cfg, attempt, swing_budget, t0, budget,
                                      times, reasons)
+        if plan is not None:
+            plan.info['fast_path_failed'] = fast_reason
+            return plan
+        if outcome == 'budget':
+            break
+        if outcome == 'swing':
+            swing_failed.append(attempt)
+    else:
+        # Every attempt failed. The release NLP spends the whole velocity fraction it is given
+        # (its cost prefers a higher, slower-spinning flight), so each swing had to meet three
+        # joints at ~97 % of their limits at once; at a lower fraction the same target usually
+        # has a release with as much landing margin, and the swing the headroom. Last, so that
+        # every throw the attempts plan is planned as before (on seed 53 a retry placed before
+        # the next attempt replaced plans that landed more often); within the budget only.
+        # docs/ARCHITECTURE.md, "Plan failures in randomised worlds".
         hv = cfg.headroom_velocity_fraction
-        if plan is None and outcome == 'swing' and hv is not None and hv < attempt.release_velocity_fraction:
-            # The release NLP spends the whole velocity fraction it is given (its cost prefers a
-            # higher, slower-spinning flight), so the swing has to meet three joints at ~97 % of
-            # their limits at once; at a lower fraction the same target usually has a release
-            # with as much landing margin, and the swing the headroom (docs/ARCHITECTURE.md,
-            # "Plan failures in randomised worlds"). Like the next attempt, only within the budget.
+        for attempt in swing_failed:
+            if hv is None or not hv < attempt.release_velocity_fraction:
+                continue
             retry = dataclasses.replace(attempt, name=f'{attempt.name}, release at vf {hv:g}',
                                         release_velocity_fraction=hv)
             if time.perf_counter() - t0 > budget:
@@ -142,11 +157,11 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
                 break
             plan, outcome = _try_attempt(scenario, p, flips, q_start, X_GB, cfg, retry, swing_budget, t0, budget,
                                          times, reasons)
-        if plan is not None:
-            plan.info['fast_path_failed'] = fast_reason
-            return plan
-        if outcome == 'budget':
-            break
+            if plan is not None:
+                plan.info['fast_path_failed'] = fast_reason
+                return plan
+            if outcome == 'budget':
+                break
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
 
 

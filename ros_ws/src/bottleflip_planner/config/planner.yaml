@@ -72,12 +72,13 @@ throw:
   # bottle, low COM, ~2.0 m); in whole throws the target check gives it one, and the guard
   # acted in none of 400 held-out throws. docs/ARCHITECTURE.md, "Plan failures in randomised worlds".
   # skip_flipped_releases: true
-  # An attempt whose swing fails is planned once more with its release at this fraction of the
-  # joint velocity limits (when below the attempt's own) before the next attempt. The release NLP
-  # spends whatever fraction it is given (its cost prefers a higher flight that spins less), so at
-  # 0.97 the swing must bring joints 2, 4 and 6 to 97 % of their limits at once; at 0.90 the same
-  # targets have releases with as much landing margin, and the swing solves where it hit its CPU cap
-  # (low-COM bottles at 2.0-2.1 m). Only throws whose swing failed change. null: no retry.
+  # When every attempt has failed, those whose swing failed are planned once more, in order,
+  # with their release at this fraction of the joint velocity limits (when below their own),
+  # within max_plan_time_s. The release NLP spends whatever fraction it is given (its cost
+  # prefers a higher flight that spins less), so at 0.97 the swing must bring joints 2, 4 and 6
+  # to 97 % of their limits at once; at 0.90 the same targets have releases with as much landing
+  # margin, and the swing solves where it hit its CPU cap (low-COM bottles at 2.0-2.1 m). A throw
+  # the attempts plan is planned as without it. null: no retry.
   # docs/ARCHITECTURE.md, "Plan failures in randomised worlds".
   headroom_velocity_fraction: 0.90
   attempts:

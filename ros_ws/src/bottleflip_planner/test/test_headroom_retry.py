@@ -1,7 +1,8 @@
 """plan_throw's headroom retry (planner.yaml throw.headroom_velocity_fraction):
-an attempt whose swing fails is planned once more with its release at the
-lower velocity fraction, before the next attempt; a release that fails is not
-retried (a lower fraction only shrinks the release NLP's feasible set); null
+when every attempt has failed, those whose swing failed are planned once more,
+in order, with their release at the lower velocity fraction; a release that
+failed is not retried (a lower fraction only shrinks the release NLP's
+feasible set); a throw the attempts plan is planned as without the retry; null
 turns it off. The release and swing solvers are stand-ins: only plan_throw's
 attempt logic is under test (what it changes in whole throws is measured in
 bench/results/learning/rigid_headroom_seed53/). No ROS."""
@@ -45,16 +46,36 @@ def test_the_packaged_planner_retries_at_090():
     assert all(a.release_velocity_fraction > 0.90 for a in cfg.attempts)
 
 
-def test_a_failed_swing_is_retried_with_headroom_before_the_next_attempt(monkeypatch):
+def test_failed_swings_are_retried_with_headroom_after_every_attempt(monkeypatch):
     cfg = default_planner_config()
     calls = _stand_ins(monkeypatch, swing_ok_at=0.90)
     plan = tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=60.0)
     first = cfg.attempts[0]
-    assert calls['release'] == [first.release_velocity_fraction, 0.90]
-    assert calls['swing'] == [first.release_velocity_fraction, 0.90]
+    own = [a.release_velocity_fraction for a in cfg.attempts]
+    assert calls['release'] == own + [0.90]
+    assert calls['swing'] == own + [0.90]
     assert plan.info['attempt'] == f'{first.name}, release at vf 0.9'
     assert plan.info['release_velocity_fraction'] == pytest.approx(0.90)
-    assert plan.info['attempts_failed'] == [f'{first.name}: swing optimisation failed (Maximum_CpuTime_Exceeded)']
+    assert plan.info['attempts_failed'] == [f'{a.name}: swing optimisation failed (Maximum_CpuTime_Exceeded)'
+                                            for a in cfg.attempts]
+
+
+def test_a_later_attempt_that_plans_comes_before_any_retry(monkeypatch):
+    cfg = default_planner_config()
+    second = cfg.attempts[1]
+    calls = _stand_ins(monkeypatch, swing_ok_at=None)
+    swing = tp.plan_swing_for_release
+    n = []
+
+    def second_solves(sc, q_start, rs, X_GB, residual, options):
+        n.append(1)
+        if len(n) == 2:
+            return SimpleNamespace(diagnostics={}, t_release=1.0)
+        return swing(sc, q_start, rs, X_GB, residual, options)
+    monkeypatch.setattr(tp, 'plan_swing_for_release', second_solves)
+    plan = tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=60.0)
+    assert plan.info['attempt'] == second.name
+    assert 0.90 not in calls['release']
 
 
 def test_a_swing_that_solves_is_not_retried(monkeypatch):
@@ -104,8 +125,8 @@ def test_a_fraction_above_the_attempts_never_retries(monkeypatch):
 
 
 def test_no_retry_once_the_budget_is_used_up(monkeypatch):
-    """The first attempt's swing fails after the planning budget is spent: neither the
-    retry nor the next attempt runs (a failing release at the lower fraction can cost
+    """Every attempt's swing fails, the last one's after the planning budget is
+    spent: no retry runs (a failing release at the lower fraction can cost
     minutes at targets where nothing solves)."""
     cfg = default_planner_config()
     calls = _stand_ins(monkeypatch, swing_ok_at=0.90)
@@ -113,11 +134,11 @@ def test_no_retry_once_the_budget_is_used_up(monkeypatch):
     monkeypatch.setattr(tp.time, 'perf_counter', lambda: now[0])
     swing = tp.plan_swing_for_release
 
-    def slow_swing(*a, **k):          # the swing solve takes 30 s of the 25 s budget
-        now[0] += 30.0
+    def slow_swing(*a, **k):          # each swing solve takes 10 s of the 25 s budget
+        now[0] += 10.0
         return swing(*a, **k)
     monkeypatch.setattr(tp, 'plan_swing_for_release', slow_swing)
     with pytest.raises(tp.ThrowInfeasible) as e:
         tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=25.0)
-    assert calls['release'] == [cfg.attempts[0].release_velocity_fraction]
-    assert 'release at vf 0.9: skipped, planning time budget 25 s used up' in str(e.value)
+    assert calls['release'] == [a.release_velocity_fraction for a in cfg.attempts]
+    assert f'{cfg.attempts[0].name}, release at vf 0.9: skipped, planning time budget 25 s used up' in str(e.value)
