@@ -124,8 +124,9 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     swing_budget = {} if cfg.swing_max_cpu_time_s is None else {'max_cpu_time_s': cfg.swing_max_cpu_time_s}
     swing_budget['release_configuration_search'] = cfg.release_configuration == 'search'
     times = {'release': 0.0, 'swing': 0.0}
-    swing_failed = []
-    for attempt in cfg.attempts:
+    pending, retries = list(cfg.attempts), []
+    while pending:
+        attempt = pending.pop(0)
         if time.perf_counter() - t0 > budget:
             reasons.append(f'{attempt.name}: skipped, planning time budget {budget:.0f} s used up')
             break
@@ -136,33 +137,29 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
             return plan
         if outcome == 'budget':
             break
-        if outcome == 'swing':
-            swing_failed.append(attempt)
-    else:
-        # Every attempt failed. The release NLP spends the whole velocity fraction it is given
-        # (its cost prefers a higher, slower-spinning flight), so each swing had to meet three
-        # joints at ~97 % of their limits at once; at a lower fraction the same target usually
-        # has a release with as much landing margin, and the swing the headroom. Last, so that
-        # every throw the attempts plan is planned as before (on seed 53 a retry placed before
-        # the next attempt replaced plans that landed more often); within the budget only.
-        # docs/ARCHITECTURE.md, "Plan failures in randomised worlds".
-        hv = cfg.headroom_velocity_fraction
-        for attempt in swing_failed:
-            if hv is None or not hv < attempt.release_velocity_fraction:
-                continue
-            retry = dataclasses.replace(attempt, name=f'{attempt.name}, release at vf {hv:g}',
-                                        release_velocity_fraction=hv)
-            if time.perf_counter() - t0 > budget:
-                reasons.append(f'{retry.name}: skipped, planning time budget {budget:.0f} s used up')
-                break
-            plan, outcome = _try_attempt(scenario, p, flips, q_start, X_GB, cfg, retry, swing_budget, t0, budget,
-                                         times, reasons)
-            if plan is not None:
-                plan.info['fast_path_failed'] = fast_reason
-                return plan
-            if outcome == 'budget':
-                break
+        retry = _headroom_retry(attempt, cfg.headroom_velocity_fraction) if outcome == 'swing' else None
+        if retry is not None:
+            retries.append(retry)
+        if not pending:                 # every attempt failed: the retries, in order
+            pending, retries = retries, []
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
+
+
+def _headroom_retry(attempt, fraction):
+    """The attempt again with its release at `fraction` of the joint velocity
+    limits, or None (no fraction, or not below the attempt's own). The release
+    NLP spends the whole velocity fraction it is given (its cost prefers a
+    higher, slower-spinning flight), so each swing had to meet three joints at
+    ~97 % of their limits at once; at a lower fraction the same target usually
+    has a release with as much landing margin, and the swing the headroom. Tried
+    only after every attempt, so that a throw the attempts plan is planned as
+    without it (on seed 53 a retry placed before the next attempt replaced plans
+    that landed more often). docs/ARCHITECTURE.md, "Plan failures in randomised
+    worlds"."""
+    if fraction is None or not fraction < attempt.release_velocity_fraction:
+        return None
+    return dataclasses.replace(attempt, name=f'{attempt.name}, release at vf {fraction:g}',
+                               release_velocity_fraction=fraction)
 
 
 def _try_attempt(scenario, p, flips, q_start, X_GB, cfg, attempt, swing_budget, t0, budget, times, reasons):
