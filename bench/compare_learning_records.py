@@ -22,20 +22,15 @@ import sys
 
 import numpy as np
 
+import _paths  # noqa: F401  (workspace packages on sys.path)
+from bottleflip_executive import campaign  # noqa: E402
+
 RETRY_MARK = 'release at vf'
 
 
 def load(path: str) -> list:
     with open(path) as f:
         return [json.loads(line) for line in f if line.strip()]
-
-
-def positions(recs: list) -> dict:
-    """index -> 0-based position of the throw in its world (by index order)."""
-    by_world = {}
-    for r in sorted(recs, key=lambda r: r['index']):
-        by_world.setdefault((r.get('world') or {}).get('seed'), []).append(r['index'])
-    return {i: k for idx in by_world.values() for k, i in enumerate(idx)}
 
 
 def _stats(x) -> dict:
@@ -47,7 +42,7 @@ def _stats(x) -> dict:
 
 
 def summarize(recs: list, late_from: int) -> dict:
-    pos = positions(recs)
+    pos = campaign.throw_order(recs)
     reasons = {}
     for r in recs:
         if not r['success']:

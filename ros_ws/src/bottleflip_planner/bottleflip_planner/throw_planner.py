@@ -124,9 +124,8 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     swing_budget = {} if cfg.swing_max_cpu_time_s is None else {'max_cpu_time_s': cfg.swing_max_cpu_time_s}
     swing_budget['release_configuration_search'] = cfg.release_configuration == 'search'
     times = {'release': 0.0, 'swing': 0.0}
-    pending, retries = list(cfg.attempts), []
-    while pending:
-        attempt = pending.pop(0)
+    queue = list(cfg.attempts)          # the headroom retries are appended: they run after every attempt
+    for attempt in queue:
         if time.perf_counter() - t0 > budget:
             reasons.append(f'{attempt.name}: skipped, planning time budget {budget:.0f} s used up')
             break
@@ -139,23 +138,16 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
             break
         retry = _headroom_retry(attempt, cfg.headroom_velocity_fraction) if outcome == 'swing' else None
         if retry is not None:
-            retries.append(retry)
-        if not pending:                 # every attempt failed: the retries, in order
-            pending, retries = retries, []
+            queue.append(retry)
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
 
 
 def _headroom_retry(attempt, fraction):
     """The attempt again with its release at `fraction` of the joint velocity
-    limits, or None (no fraction, or not below the attempt's own). The release
-    NLP spends the whole velocity fraction it is given (its cost prefers a
-    higher, slower-spinning flight), so each swing had to meet three joints at
-    ~97 % of their limits at once; at a lower fraction the same target usually
-    has a release with as much landing margin, and the swing the headroom. Tried
-    only after every attempt, so that a throw the attempts plan is planned as
-    without it (on seed 53 a retry placed before the next attempt replaced plans
-    that landed more often). docs/ARCHITECTURE.md, "Plan failures in randomised
-    worlds"."""
+    limits (the swing's headroom: the release NLP spends whatever fraction it is
+    given), or None (no fraction, or not below the attempt's own, so a retry is
+    never retried). Why, and why after every attempt: planner.yaml and
+    docs/ARCHITECTURE.md, "Plan failures in randomised worlds"."""
     if fraction is None or not fraction < attempt.release_velocity_fraction:
         return None
     return dataclasses.replace(attempt, name=f'{attempt.name}, release at vf {fraction:g}',
