@@ -60,7 +60,8 @@ def run(args) -> None:
                                     identify_payload=args.identify_payload, plan_water=args.plan_water,
                                     calibrate_gripper=args.calibrate_gripper,
                                     planner_config_path=args.planner_config,
-                                    learn_state_dir=os.path.join(args.out, 'learning_state'))
+                                    learn_state_dir=os.path.join(args.out, 'learning_state'),
+                                    learn_params=args.learn_params)
               for m in args.modes}
     done = {m: {r['index'] for r in read(args.out, m)} for m in args.modes}
     by_world: dict = {}
@@ -248,12 +249,29 @@ def main(argv=None):
     ap.add_argument('--modes', nargs='+', choices=MODES, default=list(MODES),
                     help='run only these (two processes, one per mode, at the same time on one OUT: '
                          'both write their own records file)')
+    ap.add_argument('--learn-param', action='append', default=[], metavar='NAME=VALUE',
+                    help='a throw_learning.LearningParams field for the learn mode, repeatable (for example '
+                         'fall_aim_step_rad_s=0: the learner without the fall set-point)')
     ap.add_argument('--late-from', type=int, default=5, help='0-based throw position from which "late" counts')
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'learning', 'rigid'))
     ap.add_argument('--report', action='store_true', help='only rebuild summary, plot and report from the records')
     args = ap.parse_args(argv)
     if args.plan_water and not args.identify_payload:
         ap.error('--plan-water needs --identify-payload (the fill comes from the identified mass)')
+    args.learn_params = {}
+    for item in args.learn_param:
+        name, eq, value = item.partition('=')
+        try:
+            args.learn_params[name.strip()] = float(value)
+        except ValueError:
+            ap.error(f'--learn-param {item!r}: expected NAME=NUMBER')
+        if not eq:
+            ap.error(f'--learn-param {item!r}: expected NAME=NUMBER')
+    from bottleflip_executive.throw_learning import LearningParams
+    try:
+        LearningParams(**args.learn_params)
+    except TypeError as e:
+        ap.error(f'--learn-param: {e}')
     if not args.report:
         run(args)
     s = report(args.out, args.late_from)

@@ -85,6 +85,7 @@ class WorkerSetup:
     # world changes), its state saved under learn_state_dir after every throw.
     learn: bool = False
     learn_state_dir: str = ''
+    learn_params: dict = field(default_factory=dict)   # throw_learning.LearningParams fields (unset: defaults)
     # Debugging: each throw's plan pickled to plan_dir/throw_NNNN.pkl ('failed':
     # throws that did not succeed, 'all': every one) so that bench/release_contacts.py
     # can replay exactly the commanded swing (the swing NLP's CPU-time cap makes a
@@ -110,7 +111,7 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
                planner_config_path: str = '', viewer_port: int = 0, randomize: dict | None = None,
                identify_payload: bool = False, plan_water: bool = False, learn: bool = False,
                learn_state_dir: str = '', plan_dir: str = '', save_plans: str = '',
-               calibrate_gripper: bool = False) -> WorkerSetup:
+               calibrate_gripper: bool = False, learn_params: dict | None = None) -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -127,13 +128,20 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
         raise ValueError(f"save_plans must be '', 'failed' or 'all', got {save_plans!r}")
     if save_plans and not plan_dir:
         raise ValueError('save_plans needs a plan_dir')
+    if learn_params:
+        from bottleflip_executive.throw_learning import LearningParams
+        try:
+            LearningParams(**learn_params)          # checked here: a bad name fails before any worker starts
+        except TypeError as e:
+            raise ValueError(f'learn_params: {e}') from None
     if randomize:
         from bottleflip_sim.world_randomizer import RandomizeSpec
         randomize = RandomizeSpec.from_dict(randomize).to_dict()     # checked here, before any worker starts
     setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
                         planner_overrides=planner, viewer_port=int(viewer_port), randomize=randomize or {},
                         identify_payload=bool(identify_payload), plan_water=bool(plan_water),
-                        learn=bool(learn), learn_state_dir=learn_state_dir, plan_dir=plan_dir,
+                        learn=bool(learn), learn_state_dir=learn_state_dir, learn_params=dict(learn_params or {}),
+                        plan_dir=plan_dir,
                         save_plans=save_plans, calibrate_gripper=bool(calibrate_gripper))
     load_setup_scenario(setup)
     return setup
@@ -201,10 +209,10 @@ def world_learner(backend, world_seed, setup: WorkerSetup):
     """The backend's ThrowLearner for `world_seed`: a fresh one when the
     world changed (a world is one bottle: what was learned on another does
     not carry over), kept on the backend otherwise."""
-    from bottleflip_executive.throw_learning import ThrowLearner
+    from bottleflip_executive.throw_learning import LearningParams, ThrowLearner
     held = getattr(backend, 'learner', None)
     if held is None or held[0] != world_seed:
-        backend.learner = (world_seed, ThrowLearner())
+        backend.learner = (world_seed, ThrowLearner(LearningParams(**setup.learn_params)))
     return backend.learner[1]
 
 

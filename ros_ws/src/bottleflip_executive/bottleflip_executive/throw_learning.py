@@ -39,6 +39,25 @@ inputs the planner already has:
   no-learning throws of the campaign (bench/results/learning/); the impact
   frames are used where they exist.
 
+Falls with the impact view: the spin estimate centres the impact angle on the
+plan, but the plan's window is the model's, for a bottle that does not bounce.
+In randomised worlds the bottle's restitution on the platform (U(0, 0.2)) is
+not in the model, and bouncier bottles fall on the window's over-rotated side
+with impacts the model calls safe: on seeds 50 and 53 (971 thrown,
+restitution 0.15-0.2) 48 of 235 fell, 13 of 54 with an impact 0-2 deg
+over-rotated of the plan, against 26 of 736 below 0.15 restitution. So a
+fall seen with the impact view (its direction gives the side) moves the
+spin's set-point `fall_aim_rad_s` by `fall_aim_step_rad_s` into the window,
+away from the side it fell to (bounded by `max_fall_aim_rad_s`), when its
+impact was within `fall_aim_max_error_rad` of the set-point's on that side (a
+fall further out is the release scatter, which a set-point cannot remove:
+in a synthetic window +-4..6 deg about the plan the set-point then changes
+nothing, in one whose edge is 1 deg past the plan it takes the falls of
+throws 6-10 from 38 % to 21 %, test_throw_learning.py); the
+correction's flip rate is the spin estimate plus that set-point, and the spin
+estimate learns from the impact error beyond the set-point's, so it does not
+undo it.
+
 Where the bottle rests says where it landed only if it rests on the
 platform top, or clearly beyond it: a bottle that hit the platform and fell
 off (seen in randomised world 41000: over-rotated ones bounced back towards
@@ -99,6 +118,14 @@ class LearningParams:
     max_spin_step_rad_s: float = 0.15    # largest spin change per throw
     max_spin_error_rad_s: float = 1.0    # an implied pitch-rate error beyond this is not believed
     fall_axis_min_cos: float = 0.5       # fall direction within 60 deg of +-d to count
+    # A fall seen together with the impact view (module docstring, "Falls with the impact
+    # view"): the spin's set-point moves into the window by this much of pitch rate
+    # (0.04 rad/s: ~2 deg of impact angle), at most max_fall_aim_rad_s in all. 0: off.
+    fall_aim_step_rad_s: float = 0.04
+    max_fall_aim_rad_s: float = 0.12
+    # ... only for a fall whose impact was at most this far (4 deg: ~1.1 sd of the release
+    # scatter) beyond the set-point's on its side: a fall further out needs no narrower window.
+    fall_aim_max_error_rad: float = 0.07
 
 
 def flip_error_sign(landed, d_W: np.ndarray, params: LearningParams) -> int:
@@ -142,14 +169,18 @@ class ThrowLearner:
         p = self.params
         self.state = {'version': STATE_VERSION, 'bias_m': [0.0, 0.0], 'bias_var_m2': [p.prior_aim_std_m ** 2] * 2,
                       'dw_flip_rad_s': 0.0, 'flip_step_rad_s': p.flip_step0_rad_s, 'last_flip_sign': 0,
-                      'spin_var': p.prior_spin_std_rad_s ** 2,
+                      'spin_var': p.prior_spin_std_rad_s ** 2, 'fall_aim_rad_s': 0.0,
                       'updates': 0, 'rejected': 0, 'history': []}
 
     @property
     def correction(self) -> ThrowCorrection:
         b = self.state['bias_m']
         return ThrowCorrection(aim_along_m=-float(b[0]), aim_lateral_m=-float(b[1]),
-                               dw_flip_rad_s=float(self.state['dw_flip_rad_s']))
+                               dw_flip_rad_s=float(self.state['dw_flip_rad_s']) + self._fall_aim())
+
+    def _fall_aim(self) -> float:
+        # the set-point from falls seen with the impact view (absent in a state saved before it)
+        return float(self.state.get('fall_aim_rad_s', 0.0))
 
     def save(self, path: str) -> None:
         """Write the state as JSON (atomically: a temporary file renamed)."""
@@ -171,8 +202,8 @@ class ThrowLearner:
             state = data['state']
             if state.get('version') != STATE_VERSION:
                 raise ValueError(f"state version {state.get('version')!r}, expected {STATE_VERSION}")
-            for k in ('bias_m', 'bias_var_m2', 'dw_flip_rad_s', 'flip_step_rad_s'):
-                v = np.asarray(state[k], float)
+            for k in ('bias_m', 'bias_var_m2', 'dw_flip_rad_s', 'flip_step_rad_s', 'fall_aim_rad_s'):
+                v = np.asarray(state.get(k, 0.0) if k == 'fall_aim_rad_s' else state[k], float)
                 if not np.all(np.isfinite(v)):
                     raise ValueError(f'{k} is not finite')
         except (OSError, KeyError, TypeError, json.JSONDecodeError) as e:
@@ -184,7 +215,9 @@ class ThrowLearner:
         """Scalar RLS on q = the release residual's true flip rate minus the
         packaged one (rad/s): each throw shows y = impact error / sensitivity
         (the spin the bottle had beyond the plan) with the correction dw it
-        was planned with, so q = y + dw; the next correction is q's estimate."""
+        was planned with, so q = dw - y; the next correction is q's estimate
+        plus the fall set-point u, so with dw = q_hat + u applied the
+        innovation is u - y."""
         prm, st = self.params, self.state
         # y: backflip spin beyond the plan. The residual's flip rate is along a = z x d, and a
         # backflip turns about -a: more backflip spin is a more negative w.a, so the residual
@@ -195,7 +228,7 @@ class ThrowLearner:
             st['rejected'] += 1
             return f'rejected: implied pitch-rate error {y:+.2f} rad/s (gate {prm.max_spin_error_rad_s})'
         P, R = float(st.get('spin_var', prm.prior_spin_std_rad_s ** 2)), prm.spin_noise_std_rad_s ** 2
-        innov = -y                  # q_obs - q_hat = (dw - y) - dw
+        innov = self._fall_aim() - y    # q_obs - q_hat = (q_hat + u - y) - q_hat
         if abs(innov) > prm.gate_sigmas * np.sqrt(P + R):
             st['rejected'] += 1
             return f'rejected: pitch-rate innovation {innov:+.2f} rad/s beyond {prm.gate_sigmas} sd'
@@ -205,6 +238,22 @@ class ThrowLearner:
         st['spin_var'] = float(min((1.0 - K) * P / prm.forgetting, prm.prior_spin_std_rad_s ** 2))
         return (f'impact {np.degrees(impact_error_rad):+.1f} deg off the plan: residual change '
                 f"{st['dw_flip_rad_s']:+.3f} rad/s (step {step:+.3f})")
+
+    def _step_fall_aim(self, sign: int, impact_error_rad: float) -> str:
+        """A fall to `sign`'s side (+1 over-rotated) seen with the impact view
+        (impact_error_rad: seen minus planned): the set-point moves one step the
+        other way, unless the impact was that far off the set-point's on that
+        side that the fall needs no narrower window (module docstring)."""
+        prm = self.params
+        if prm.fall_aim_step_rad_s <= 0.0:
+            return ''
+        beyond = sign * (impact_error_rad - prm.impact_sensitivity_s * self._fall_aim())
+        if beyond > prm.fall_aim_max_error_rad:
+            return f"; fell {'under' if sign < 0 else 'over'}-rotated {np.degrees(beyond):.1f} deg off: set-point kept"
+        u = float(np.clip(self._fall_aim() - sign * prm.fall_aim_step_rad_s,
+                          -prm.max_fall_aim_rad_s, prm.max_fall_aim_rad_s))
+        self.state['fall_aim_rad_s'] = u
+        return f"; fell {'under' if sign < 0 else 'over'}-rotated: set-point {u:+.3f} rad/s"
 
     def update(self, landed, p_W_target, p_W_aim, impact_error_rad: float | None = None) -> dict:
         """Update from one throw: `landed` the scene camera's LandedBottle
@@ -253,7 +302,7 @@ class ThrowLearner:
             sign = flip_error_sign(landed, d, prm)
             rec['flip_sign'] = sign
             if rec_spin is not None:
-                rec['flip'] = rec_spin
+                rec['flip'] = rec_spin + (self._step_fall_aim(sign, float(impact_error_rad)) if sign else '')
             elif sign:
                 last = st['last_flip_sign']
                 if last and sign != last:

@@ -172,3 +172,99 @@ def test_spin_from_the_impact_frames_converges_and_ignores_a_wild_view():
     lr = ThrowLearner(p)
     lr.update(seen(TARGET), TARGET, TARGET, impact_error_rad=math.radians(40))
     assert -p.max_spin_step_rad_s - 1e-12 <= lr.correction.dw_flip_rad_s < 0
+
+
+def _bouncy_world(params, rng, throws=10, q_true=0.0, edge_deg=1.0):
+    """A 1-D world whose window's over-rotated edge is `edge_deg` past the
+    planned impact (a bottle that bounces: the model's window is wider than
+    the real one); release scatter 0.07 rad/s. Returns the falls per throw
+    and the learner."""
+    learner = ThrowLearner(params)
+    d, _ = throw_frame_W(TARGET)
+    falls = []
+    for _ in range(throws):
+        dw = learner.correction.dw_flip_rad_s
+        e = params.impact_sensitivity_s * (-(q_true - dw) + rng.normal(0, 0.07))
+        fell = e > math.radians(edge_deg)
+        falls.append(fell)
+        learner.update(seen(TARGET, 'fallen', fall=-d) if fell else seen(TARGET), TARGET, TARGET, impact_error_rad=e)
+    return falls, learner
+
+
+def _late_falls(params, **world):
+    rng = np.random.default_rng(7)
+    return np.mean([f for _ in range(300) for f in _bouncy_world(params, rng, **world)[0][5:]])
+
+
+def test_falls_seen_with_the_impact_view_move_the_set_point_into_the_window():
+    """Over 300 such worlds the set-point takes the falls of throws 6-10 from
+    38 % to 21 % (measured); without it the spin estimate keeps the impact on
+    the plan and more than a third of the late throws fall."""
+    on, off = _late_falls(LearningParams()), _late_falls(LearningParams(fall_aim_step_rad_s=0.0))
+    assert off > 0.3
+    assert on < 0.65 * off
+
+
+def test_falls_of_the_scatter_leave_the_set_point():
+    """A window +-5 deg about the plan: the falls are the release scatter's
+    (>= 5 deg off), beyond fall_aim_max_error_rad, so nothing changes."""
+    p = LearningParams()
+    rng = np.random.default_rng(5)
+    learner = ThrowLearner(p)
+    d, _ = throw_frame_W(TARGET)
+    edge = math.radians(5.0)
+    for _ in range(60):
+        e = p.impact_sensitivity_s * (learner.correction.dw_flip_rad_s + rng.normal(0, 0.07))
+        side = 1 if e > edge else -1 if e < -edge else 0
+        obs = seen(TARGET, 'fallen', fall=-side * d) if side else seen(TARGET)
+        learner.update(obs, TARGET, TARGET, impact_error_rad=e)
+    assert learner.state['fall_aim_rad_s'] == 0.0
+    assert any('set-point kept' in h['flip'] for h in learner.state['history'])
+
+
+def test_the_spin_estimate_does_not_undo_the_fall_set_point():
+    p = LearningParams()
+    rng = np.random.default_rng(3)
+    falls, learner = _bouncy_world(p, rng, throws=40, q_true=0.1)
+    st = learner.state
+    assert st['fall_aim_rad_s'] < 0 and sum(falls) >= 1
+    assert st['dw_flip_rad_s'] == pytest.approx(0.1, abs=0.06)          # the estimate is of q_true ...
+    assert learner.correction.dw_flip_rad_s == pytest.approx(st['dw_flip_rad_s'] + st['fall_aim_rad_s'])
+
+
+def test_fall_set_point_is_bounded_steps_back_and_needs_the_impact_view():
+    p = LearningParams()
+    d, _ = throw_frame_W(TARGET)
+    lr = ThrowLearner(p)
+    for _ in range(10):                      # ten over-rotated falls where the set-point put the impact
+        at = p.impact_sensitivity_s * lr.state['fall_aim_rad_s']
+        lr.update(seen(TARGET, 'fallen', fall=-d), TARGET, TARGET, impact_error_rad=at)
+    assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s)
+    at = p.impact_sensitivity_s * lr.state['fall_aim_rad_s']
+    lr.update(seen(TARGET, 'fallen', fall=-d), TARGET, TARGET, impact_error_rad=at + 0.08)   # 4.6 deg further
+    assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s)             # ... over: kept
+    lr.update(seen(TARGET, 'fallen', fall=d), TARGET, TARGET, impact_error_rad=at)        # one under-rotated
+    assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s + p.fall_aim_step_rad_s)
+    lr.update(seen(TARGET), TARGET, TARGET, impact_error_rad=0.0)                         # upright: no change
+    assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s + p.fall_aim_step_rad_s)
+    blind = ThrowLearner(p)                  # no impact view (the ROS executive): the sign steps, no set-point
+    blind.update(seen(TARGET, 'fallen', fall=-d), TARGET, TARGET)
+    assert blind.state['fall_aim_rad_s'] == 0.0
+    assert blind.correction.dw_flip_rad_s == pytest.approx(-p.flip_step0_rad_s)
+
+
+def test_a_state_file_saved_before_the_fall_set_point_loads(tmp_path):
+    lr = ThrowLearner()
+    lr.update(seen(TARGET + [0.03, 0, 0]), TARGET, TARGET, impact_error_rad=0.02)
+    path = tmp_path / 'old.json'
+    lr.save(str(path))
+    data = json.loads(path.read_text())
+    del data['state']['fall_aim_rad_s']
+    del data['params']['fall_aim_step_rad_s'], data['params']['max_fall_aim_rad_s']
+    path.write_text(json.dumps(data))
+    back = ThrowLearner.load(str(path))
+    assert back.correction == lr.correction and back.params.fall_aim_step_rad_s == LearningParams().fall_aim_step_rad_s
+    data['state']['fall_aim_rad_s'] = float('nan')
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match='fall_aim_rad_s'):
+        ThrowLearner.load(str(path))
