@@ -59,3 +59,26 @@ def test_executive_learns_from_the_scene_camera_and_resets(ros, tmp_path):
     corr = ros.collect(ThrowCorrection, '/executive/throw_correction', qos=LATCHED, timeout=30)[-1]
     assert (corr.aim_along_m, corr.aim_lateral_m, corr.dw_flip_rad_s) == (0.0, 0.0, 0.0)
     assert json.loads(state.read_text())['state']['updates'] == 0
+
+
+def test_executive_starts_from_a_saved_fall_set_point(ros, tmp_path):
+    """A state file whose learner had moved the spin's set-point after falls
+    (throw_learning.py, fall_aim_rad_s): the executive loads it, publishes the
+    correction with it, and /executive/reset_learning clears it (no throw;
+    the executive node alone)."""
+    from bottleflip_executive.throw_learning import ThrowLearner
+    from bottleflip_interfaces.msg import ThrowCorrection
+    state = tmp_path / 'learning.json'
+    learner = ThrowLearner()
+    learner.state['dw_flip_rad_s'], learner.state['fall_aim_rad_s'] = 0.05, -0.08
+    learner.save(str(state))
+    ros.start_node('bottleflip_executive', 'executive_node',
+                   {'use_sim_time': True, 'learn': True, 'learning_state_file': str(state)}, name='executive')
+    ros.wait_for_service('/executive/reset_learning', timeout=120)
+    corr = ros.collect(ThrowCorrection, '/executive/throw_correction', qos=LATCHED, timeout=30)[-1]
+    assert math.isclose(corr.dw_flip_rad_s, 0.05 - 0.08, abs_tol=1e-9)
+    r = ros.call(Trigger, '/executive/reset_learning', Trigger.Request())
+    assert r.success, r.message
+    corr = ros.collect(ThrowCorrection, '/executive/throw_correction', qos=LATCHED, timeout=30)[-1]
+    assert corr.dw_flip_rad_s == 0.0
+    assert json.loads(state.read_text())['state']['fall_aim_rad_s'] == 0.0
