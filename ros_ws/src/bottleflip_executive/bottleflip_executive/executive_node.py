@@ -70,6 +70,9 @@ from bottleflip_executive.throw_sequence import SequenceOptions
 from bottleflip_executive.throw_service import PARAMETERS, TIMEOUTS_S, ThrowArgs, ThrowHooks, ThrowService
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The scene camera's frames: a history as deep as the sim's (bottleflip_sim.sim_publishers
+# SCENE_CAMERA_DEPTH), so that the two impact frames, 20 ms of sim time apart, both arrive.
+SCENE_FRAMES = QoSProfile(depth=4, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class ExecutiveNode(Node):
@@ -116,7 +119,7 @@ class ExecutiveNode(Node):
         for kind, typ, topic in (('depth', Image, 'scene_camera/depth/image_raw'),
                                  ('info', CameraInfo, 'scene_camera/camera_info'),
                                  ('pose', PoseStamped, 'scene_camera/pose')):
-            self.create_subscription(typ, topic, lambda m, k=kind: self.inputs.on_scene(k, m), LATCHED,
+            self.create_subscription(typ, topic, lambda m, k=kind: self.inputs.on_scene(k, m), SCENE_FRAMES,
                                      callback_group=cb)
         self.learning = LearningSession(str(self.get_parameter('learning_state_file').value))
         self.pub_correction = self.create_publisher(ThrowCorrection, 'executive/throw_correction', LATCHED)

@@ -21,6 +21,10 @@ from bottleflip_perception.landed_bottle import LandedParams, observe_landed_bot
 
 # Frames before the planned impact (s before it): the bottle still in the air, near the platform.
 IMPACT_FRAME_LEADS_S = (0.05, 0.03)
+# A frame requested for sim time t is stamped with the first physics step at or after it
+# (0.5 ms at 2 kHz, 1 ms at 1 kHz): stamps further than this from every requested time are
+# other renders (the settled landing, a /scene_camera/render), not impact frames.
+FRAME_STAMP_TOL_S = 0.002
 IN_AIR = LandedParams(max_height_m=0.6, min_pixels=15)
 
 
@@ -28,6 +32,21 @@ def frame_times(t_release_s: float, flight_time_s: float) -> list:
     """Times (s, on the swing trajectory's axis) of the impact frames."""
     t_impact = float(t_release_s) + float(flight_time_s)
     return sorted(t_impact - lead for lead in IMPACT_FRAME_LEADS_S)
+
+
+def frames_at(stamped, expected_s, tol_s: float = FRAME_STAMP_TOL_S) -> list:
+    """[(k, (t_s, item))]: for each expected time expected_s[k] (s) the item of
+    `stamped` [(t_s, item)] stamped nearest to it, if within tol_s; the ks
+    with none are left out (k ascending). Pairing frames with their requested
+    times by order instead would put a frame that arrived in place of a
+    lost one (the settled landing's, rendered after the execution) at the
+    wrong instant of the flight."""
+    out = []
+    for k, te in enumerate(expected_s):
+        best = min(stamped, key=lambda p: abs(p[0] - te), default=None)
+        if best is not None and abs(best[0] - te) <= tol_s:
+            out.append((k, best))
+    return out
 
 
 def flip_error(frames, model, X_WS, scene, shape, v_WBcm_release, w_WB_release, impact_angle_plan_rad: float,

@@ -33,7 +33,7 @@ from bottleflip_planner.payload_id import IdentificationError, TorqueModel, hold
 from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
 
 from bottleflip_executive.dependency_watch import DependencyWatch
-from bottleflip_executive.impact_view import IMPACT_FRAME_LEADS_S, flip_error, frame_times
+from bottleflip_executive.impact_view import flip_error, frame_times, frames_at
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
 from bottleflip_executive.throw_steps import HOLD_SAMPLE_S, HOLD_SETTLE_S, cap_frame_W, hold_move, observation_move
 
@@ -109,17 +109,18 @@ class RosInputs:
                 self.scene_frames.pop(min(self.scene_frames))
             self._scene_cond.notify_all()
 
-    def scene_frames_since(self, t0_s: float, count: int, timeout_s: float) -> list:
-        """Up to `count` whole scene-camera frames [(t_s, depth, info, pose)]
-        stamped at sim time >= t0_s, waiting at most timeout_s (wall) for them."""
+    def scene_frames_at(self, stamps_s, timeout_s: float) -> list:
+        """[(k, depth, info, pose)]: the whole scene-camera frames stamped at the
+        sim times stamps_s[k] (s, impact_view.frames_at), waiting at most
+        timeout_s (wall) for all of them; the ks that have none are left out."""
         end = time.monotonic() + timeout_s
         with self._scene_cond:
             while True:
-                got = [(t, f['depth'], f['info'], f['pose']) for t, f in sorted(self.scene_frames.items())
-                       if t >= t0_s - 1e-9 and all(k in f for k in ('depth', 'info', 'pose'))]
+                whole = [(t, f) for t, f in self.scene_frames.items() if all(k in f for k in ('depth', 'info', 'pose'))]
+                got = frames_at(whole, stamps_s)
                 left = end - time.monotonic()
-                if len(got) >= count or left <= 0:
-                    return got[:count]
+                if len(got) == len(stamps_s) or left <= 0:
+                    return [(k, f['depth'], f['info'], f['pose']) for k, (_, f) in got]
                 self._scene_cond.wait(min(left, 0.2))
 
     def wait_for_scene_frame(self, since_s: float, timeout_s: float):
@@ -277,7 +278,8 @@ class RosBackend:
         self.correction = ThrowCorrection()   # learned correction sent with /plan_throw
         self.last_aim = None                  # the aim point the last /plan_throw planned for (world, m)
         self.capture_impact = False           # ask the sim for scene-camera frames before the impact
-        self.impact_times = None              # (sim time the swing was sent, planned impact), s
+        # (sim time of the swing's t = 0, impact frame times on its axis, planned impact on it), s
+        self.impact_times = None
         self.last_plan = None
         self.shape = BottleShape.from_scenario(scenario)
         # identify: after the grasp, identify the held bottle from the joint torques
@@ -579,12 +581,14 @@ class RosBackend:
         self.impact_times = None
         if self.capture_impact:   # scene-camera frames just before the planned impact (impact_view)
             cam_times = frame_times(plan.t_release, plan.release.flight_time)
-            t0 = self.inputs.sim_now()
-            self.impact_times = (t0, cam_times, plan.t_release + float(plan.release.flight_time))
         req = self._request('execute', trajectory=plan.resp.trajectory,
                             gripper_events=list(mc.gripper_events_to_msgs(gripper_events)), is_throw=True,
                             owner=self.owner, scene_camera_times=cam_times)
         r = self._call('execute', req, self.timeout['swing'], 'swing', 'trajectory execution')
+        if cam_times and math.isfinite(r.start_time):
+            # the sim stamps frame k at its sim time start_time + cam_times[k] (to one physics step)
+            self.impact_times = (float(r.start_time), cam_times,
+                                 plan.t_release + float(plan.release.flight_time))
         if not r.success and not r.outcome.failure_reason:
             raise PhaseFailed('swing', f'swing execution failed: {r.message}')
         return RosExecution(r, r.outcome)
@@ -618,17 +622,17 @@ class RosBackend:
         no frame came, or none showed the bottle)."""
         if self.impact_times is None or self.last_plan is None:
             return None
-        t0, cam_times, t_impact = self.impact_times
-        frames = self.inputs.scene_frames_since(t0, len(IMPACT_FRAME_LEADS_S), 2.0)
+        start, cam_times, t_impact = self.impact_times
+        frames = self.inputs.scene_frames_at([start + t for t in cam_times], 2.0)
         if not frames:
             return None
         p = self.sc.p_W_target if p_W_target is None else np.asarray(p_W_target, float)
         try:
             model = mc.camera_info_to_model(frames[0][2], like=scene_camera_model(self.sc))
             X_WS = mc.pose_stamped_to_X(frames[0][3], '/scene_camera/pose')
-            # frame k was rendered at cam_times[k] on the trajectory's axis (to the 1 ms step): the
-            # time left to the planned impact is known exactly, whatever the clocks' offsets
-            depths = [(tk, mc.image_to_depth(dm)) for tk, (_, dm, _, _) in zip(cam_times, frames)]
+            # frame k was rendered at cam_times[k] on the trajectory's axis (to one physics step):
+            # the time left to the planned impact is known exactly, whatever the clocks' offsets
+            depths = [(cam_times[k], mc.image_to_depth(dm)) for k, dm, _, _ in frames]
             rel = mc.msg_to_release(self.last_plan.release)
         except ValueError:
             return None

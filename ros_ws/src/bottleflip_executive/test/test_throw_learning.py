@@ -247,7 +247,7 @@ def test_fall_set_point_is_bounded_steps_back_and_needs_the_impact_view():
     assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s + p.fall_aim_step_rad_s)
     lr.update(seen(TARGET), TARGET, TARGET, impact_error_rad=0.0)                         # upright: no change
     assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s + p.fall_aim_step_rad_s)
-    blind = ThrowLearner(p)                  # no impact view (the ROS executive): the sign steps, no set-point
+    blind = ThrowLearner(p)                  # no view before the impact: the sign steps, no set-point
     blind.update(seen(TARGET, 'fallen', fall=-d), TARGET, TARGET)
     assert blind.state['fall_aim_rad_s'] == 0.0
     assert blind.correction.dw_flip_rad_s == pytest.approx(-p.flip_step0_rad_s)

@@ -26,6 +26,8 @@ from bottleflip_core.scene_camera import SCENE_CAMERA_FRAME
 from bottleflip_interfaces.msg import ThrowOutcome
 
 WORLD_FRAME = 'world'
+# History of the scene camera's topics (frames): the impact frames and the settled landing's.
+SCENE_CAMERA_DEPTH = 4
 
 
 class SimPublishers:
@@ -44,7 +46,10 @@ class SimPublishers:
         self.info = node.create_publisher(CameraInfo, 'camera/camera_info', sensor)
         self.pose = node.create_publisher(PoseStamped, 'sim/bottle_pose', sensor)
         # The scene camera: rare frames, kept for a late subscriber (reliable, transient local).
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+        # Depth SCENE_CAMERA_DEPTH: the two impact frames come 20 ms of sim time apart, often
+        # within a millisecond of wall time; with a history of one the second replaced the first
+        # before a loaded subscriber had taken it (the executive then had no view of the flight).
+        latched = QoSProfile(depth=SCENE_CAMERA_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.scene_rgb = node.create_publisher(Image, 'scene_camera/color/image_raw', latched)
         self.scene_depth = node.create_publisher(Image, 'scene_camera/depth/image_raw', latched)
