@@ -43,9 +43,10 @@ Falls with the impact view: the spin estimate centres the impact angle on the
 plan, but the plan's window is the model's, for a bottle that does not bounce.
 In randomised worlds the bottle's restitution on the platform (U(0, 0.2)) is
 not in the model, and bouncier bottles fall on the window's over-rotated side
-with impacts the model calls safe: on seeds 50 and 53 (971 thrown,
-restitution 0.15-0.2) 48 of 235 fell, 13 of 54 with an impact 0-2 deg
-over-rotated of the plan, against 26 of 736 below 0.15 restitution. So a
+with impacts the model calls safe: of the 971 throws of seeds 50 and 53 that
+flew, 48 of the 235 at restitution 0.15-0.2 fell (13 of the 54 whose impact
+was 0-2 deg over-rotated of the plan), 36 of the 736 below 0.15
+(bench/falls_by_world.py). So a
 fall seen with the impact view (its direction gives the side) moves the
 spin's set-point `fall_aim_rad_s` by `fall_aim_step_rad_s` into the window,
 away from the side it fell to (bounded by `max_fall_aim_rad_s`), when its
