@@ -9,8 +9,11 @@ learner's).
         --out bench/results/learning/falls_by_world.json
 
 Prints, for the throws that flew (planned and released, with an impact angle):
-the fall rate per bin of restitution, COM height and platform friction, and
-per restitution bin the falls per impact-error bin. Writes the tables as JSON.
+the fall rate per bin of restitution, COM height and platform friction, per
+restitution bin the falls per impact-error bin, and how the scene camera's
+fall direction (`landed_seen.flip_sign`: -1 "fell on along the throw",
+under-rotated; +1 "fell back", over-rotated) compares with the impact error's
+sign. Writes the tables as JSON.
 """
 from __future__ import annotations
 
@@ -43,6 +46,19 @@ def flown(recs: list) -> list:
     return out
 
 
+def fall_signs(recs: list) -> dict:
+    """'<seen sign> seen / <true side>' -> count over the falls with a seen fall direction."""
+    out = {}
+    for r in recs:
+        o, p = r.get('outcome') or {}, r.get('release_planned') or {}
+        sign = (r.get('landed_seen') or {}).get('flip_sign')
+        if r.get('failure_reason') != 'fell_over' or not sign or None in (o.get('impact_angle'), p.get('impact_angle')):
+            continue
+        key = f"{'under' if sign < 0 else 'over'} seen / {'over' if o['impact_angle'] > p['impact_angle'] else 'under'}"
+        out[key] = out.get(key, 0) + 1
+    return dict(sorted(out.items()))
+
+
 def _bins(edges) -> list:
     return list(zip(edges[:-1], edges[1:]))
 
@@ -68,9 +84,15 @@ def main(argv=None) -> int:
     ap.add_argument('records', nargs='+')
     ap.add_argument('--out', default='')
     a = ap.parse_args(argv)
-    rows = [row for p in a.records for row in flown(load(p))]
+    recs = [load(p) for p in a.records]
+    rows = [row for rs in recs for row in flown(rs)]
     t = tables(rows)
     t['files'] = a.records
+    signs = {}
+    for rs in recs:
+        for k, n in fall_signs(rs).items():
+            signs[k] = signs.get(k, 0) + n
+    t['fall_direction_vs_impact_error'] = signs
     print(f"{t['throws']} throws flew, {t['fell']} fell")
     for name, cells in t['by'].items():
         print(f'{name}:')
@@ -79,6 +101,8 @@ def main(argv=None) -> int:
             print(f"  {c['lo']:>6g} - {c['hi']:<7g} throws {c['throws']:>4} fell {c['fell']:>3} {rate}")
             for b in c.get('by_impact_error_deg', []):
                 print(f"      impact error {b['lo']:>+5g} .. {b['hi']:<+5g} deg: throws {b['throws']:>4} fell {b['fell']:>3}")
+    print('fall direction seen / true side (impact error sign): '
+          + ', '.join(f'{k} {n}' for k, n in signs.items()))
     if a.out:
         with open(a.out, 'w') as f:
             json.dump(t, f, indent=1)

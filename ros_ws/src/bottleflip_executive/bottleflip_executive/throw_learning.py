@@ -47,10 +47,13 @@ with impacts the model calls safe: of the 971 throws of seeds 50 and 53 that
 flew, 48 of the 235 at restitution 0.15-0.2 fell (13 of the 54 whose impact
 was 0-2 deg over-rotated of the plan), 36 of the 736 below 0.15
 (bench/falls_by_world.py). So a
-fall seen with the impact view (its direction gives the side) moves the
-spin's set-point `fall_aim_rad_s` by `fall_aim_step_rad_s` into the window,
-away from the side it fell to (bounded by `max_fall_aim_rad_s`), when its
-impact was within `fall_aim_max_error_rad` of the set-point's on that side (a
+fall seen with the impact view moves the spin's set-point `fall_aim_rad_s`
+by `fall_aim_step_rad_s` into the window, away from the side it fell off
+(bounded by `max_fall_aim_rad_s`): the over-rotated side, unless the view
+saw the impact more than `fall_aim_under_rad` under-rotated of the
+set-point's (not the fall direction: a bottle over-rotated by a few degrees
+tips forward along the throw as often as back), when its impact was within
+`fall_aim_max_error_rad` of the set-point's on that side (a
 fall further out is the release scatter, which a set-point cannot remove:
 in a synthetic window +-4..6 deg about the plan the set-point then changes
 nothing, in one whose edge is 1 deg past the plan it takes the falls of
@@ -127,6 +130,12 @@ class LearningParams:
     # ... only for a fall whose impact was at most this far (4 deg: ~1.1 sd of the release
     # scatter) beyond the set-point's on its side: a fall further out needs no narrower window.
     fall_aim_max_error_rad: float = 0.07
+    # ... on the under-rotated side only when the view saw it more than this (2 deg) under the
+    # set-point's impact: of the 119 falls of seeds 50, 53 and 55 (8 runs), 116 were over-rotated
+    # of the plan or within 2 deg of it (the other 3: 11-29 deg under), and "fell on along the
+    # throw", the fall direction's under-rotated sign, was over-rotated in 51 of 55
+    # (bench/falls_by_world.py).
+    fall_aim_under_rad: float = 0.035
 
 
 def flip_error_sign(landed, d_W: np.ndarray, params: LearningParams) -> int:
@@ -240,21 +249,25 @@ class ThrowLearner:
         return (f'impact {np.degrees(impact_error_rad):+.1f} deg off the plan: residual change '
                 f"{st['dw_flip_rad_s']:+.3f} rad/s (step {step:+.3f})")
 
-    def _step_fall_aim(self, sign: int, impact_error_rad: float) -> str:
-        """A fall to `sign`'s side (+1 over-rotated) seen with the impact view
-        (impact_error_rad: seen minus planned): the set-point moves one step the
-        other way, unless the impact was that far off the set-point's on that
-        side that the fall needs no narrower window (module docstring)."""
+    def _step_fall_aim(self, impact_error_rad: float) -> str:
+        """A fall seen with the impact view (impact_error_rad: seen minus planned,
+        + over-rotated): the side of the window it fell off is the over-rotated
+        one unless the view saw it more than fall_aim_under_rad under-rotated of
+        the set-point's impact; the set-point moves one step away from that side,
+        unless the impact was more than fall_aim_max_error_rad beyond the
+        set-point's on it (the scatter; module docstring)."""
         prm = self.params
         if prm.fall_aim_step_rad_s <= 0.0:
             return ''
-        beyond = sign * (impact_error_rad - prm.impact_sensitivity_s * self._fall_aim())
-        if beyond > prm.fall_aim_max_error_rad:
-            return f"; fell {'under' if sign < 0 else 'over'}-rotated {np.degrees(beyond):.1f} deg off: set-point kept"
-        u = float(np.clip(self._fall_aim() - sign * prm.fall_aim_step_rad_s,
+        off = impact_error_rad - prm.impact_sensitivity_s * self._fall_aim()
+        side = -1 if off < -prm.fall_aim_under_rad else 1
+        name = 'under' if side < 0 else 'over'
+        if side * off > prm.fall_aim_max_error_rad:
+            return f'; fell, {np.degrees(off):+.1f} deg off the set-point: kept (the scatter)'
+        u = float(np.clip(self._fall_aim() - side * prm.fall_aim_step_rad_s,
                           -prm.max_fall_aim_rad_s, prm.max_fall_aim_rad_s))
         self.state['fall_aim_rad_s'] = u
-        return f"; fell {'under' if sign < 0 else 'over'}-rotated: set-point {u:+.3f} rad/s"
+        return f'; fell, {np.degrees(off):+.1f} deg off the set-point ({name}-rotated side): set-point {u:+.3f} rad/s'
 
     def update(self, landed, p_W_target, p_W_aim, impact_error_rad: float | None = None) -> dict:
         """Update from one throw: `landed` the scene camera's LandedBottle
@@ -303,7 +316,9 @@ class ThrowLearner:
             sign = flip_error_sign(landed, d, prm)
             rec['flip_sign'] = sign
             if rec_spin is not None:
-                rec['flip'] = rec_spin + (self._step_fall_aim(sign, float(impact_error_rad)) if sign else '')
+                fell = (landed.status == 'fallen' and (_on_top(landed) or fell_off(landed, prm))
+                        and not rec_spin.startswith('rejected'))
+                rec['flip'] = rec_spin + (self._step_fall_aim(float(impact_error_rad)) if fell else '')
             elif sign:
                 last = st['last_flip_sign']
                 if last and sign != last:

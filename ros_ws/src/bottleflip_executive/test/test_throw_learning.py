@@ -219,7 +219,7 @@ def test_falls_of_the_scatter_leave_the_set_point():
         obs = seen(TARGET, 'fallen', fall=-side * d) if side else seen(TARGET)
         learner.update(obs, TARGET, TARGET, impact_error_rad=e)
     assert learner.state['fall_aim_rad_s'] == 0.0
-    assert any('set-point kept' in h['flip'] for h in learner.state['history'])
+    assert any('kept (the scatter)' in h['flip'] for h in learner.state['history'])
 
 
 def test_the_spin_estimate_does_not_undo_the_fall_set_point():
@@ -243,7 +243,11 @@ def test_fall_set_point_is_bounded_steps_back_and_needs_the_impact_view():
     at = p.impact_sensitivity_s * lr.state['fall_aim_rad_s']
     lr.update(seen(TARGET, 'fallen', fall=-d), TARGET, TARGET, impact_error_rad=at + 0.08)   # 4.6 deg further
     assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s)             # ... over: kept
-    lr.update(seen(TARGET, 'fallen', fall=d), TARGET, TARGET, impact_error_rad=at)        # one under-rotated
+    # the fall direction does not give the side: on the set-point's impact it is the over-rotated one
+    lr.update(seen(TARGET, 'fallen', fall=d), TARGET, TARGET, impact_error_rad=at)
+    assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s)
+    # seen 2.9 deg under-rotated of the set-point's impact: the under-rotated side
+    lr.update(seen(TARGET, 'fallen', fall=d), TARGET, TARGET, impact_error_rad=at - 0.05)
     assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s + p.fall_aim_step_rad_s)
     lr.update(seen(TARGET), TARGET, TARGET, impact_error_rad=0.0)                         # upright: no change
     assert lr.state['fall_aim_rad_s'] == pytest.approx(-p.max_fall_aim_rad_s + p.fall_aim_step_rad_s)
