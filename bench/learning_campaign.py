@@ -260,17 +260,15 @@ def main(argv=None):
         ap.error('--plan-water needs --identify-payload (the fill comes from the identified mass)')
     args.learn_params = {}
     for item in args.learn_param:
-        name, eq, value = item.partition('=')
+        name, _, value = item.partition('=')
         try:
-            args.learn_params[name.strip()] = float(value)
+            args.learn_params[name.strip()] = float(value)      # no '=': float('') fails too
         except ValueError:
             ap.error(f'--learn-param {item!r}: expected NAME=NUMBER')
-        if not eq:
-            ap.error(f'--learn-param {item!r}: expected NAME=NUMBER')
-    from bottleflip_executive.throw_learning import LearningParams
+    from bottleflip_executive.throw_learning import learning_params
     try:
-        LearningParams(**args.learn_params)
-    except TypeError as e:
+        learning_params(args.learn_params)
+    except ValueError as e:
         ap.error(f'--learn-param: {e}')
     if not args.report:
         run(args)

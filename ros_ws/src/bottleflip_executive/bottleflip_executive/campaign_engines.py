@@ -129,11 +129,8 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
     if save_plans and not plan_dir:
         raise ValueError('save_plans needs a plan_dir')
     if learn_params:
-        from bottleflip_executive.throw_learning import LearningParams
-        try:
-            LearningParams(**learn_params)          # checked here: a bad name fails before any worker starts
-        except TypeError as e:
-            raise ValueError(f'learn_params: {e}') from None
+        from bottleflip_executive.throw_learning import learning_params
+        learning_params(learn_params)               # checked here: a bad name fails before any worker starts
     if randomize:
         from bottleflip_sim.world_randomizer import RandomizeSpec
         randomize = RandomizeSpec.from_dict(randomize).to_dict()     # checked here, before any worker starts
@@ -209,10 +206,10 @@ def world_learner(backend, world_seed, setup: WorkerSetup):
     """The backend's ThrowLearner for `world_seed`: a fresh one when the
     world changed (a world is one bottle: what was learned on another does
     not carry over), kept on the backend otherwise."""
-    from bottleflip_executive.throw_learning import LearningParams, ThrowLearner
+    from bottleflip_executive.throw_learning import ThrowLearner, learning_params
     held = getattr(backend, 'learner', None)
     if held is None or held[0] != world_seed:
-        backend.learner = (world_seed, ThrowLearner(LearningParams(**setup.learn_params)))
+        backend.learner = (world_seed, ThrowLearner(learning_params(setup.learn_params)))
     return backend.learner[1]
 
 

@@ -138,6 +138,15 @@ class LearningParams:
     fall_aim_under_rad: float = 0.035
 
 
+def learning_params(overrides: dict | None) -> LearningParams:
+    """LearningParams with `overrides` (field name -> value) over the defaults;
+    ValueError naming a field that does not exist."""
+    try:
+        return LearningParams(**(overrides or {}))
+    except TypeError as e:
+        raise ValueError(f'learning parameters: {e}') from None
+
+
 def flip_error_sign(landed, d_W: np.ndarray, params: LearningParams) -> int:
     """-1 under-rotated, +1 over-rotated, 0 unknown (upright, across the
     throw, not found, off the platform) from a LandedBottle and the throw direction d_W."""
@@ -189,8 +198,8 @@ class ThrowLearner:
                                dw_flip_rad_s=float(self.state['dw_flip_rad_s']) + self._fall_aim())
 
     def _fall_aim(self) -> float:
-        # the set-point from falls seen with the impact view (absent in a state saved before it)
-        return float(self.state.get('fall_aim_rad_s', 0.0))
+        # the set-point from falls seen with the impact view
+        return float(self.state['fall_aim_rad_s'])
 
     def save(self, path: str) -> None:
         """Write the state as JSON (atomically: a temporary file renamed)."""
@@ -212,8 +221,9 @@ class ThrowLearner:
             state = data['state']
             if state.get('version') != STATE_VERSION:
                 raise ValueError(f"state version {state.get('version')!r}, expected {STATE_VERSION}")
+            state.setdefault('fall_aim_rad_s', 0.0)        # a state saved before the fall set-point
             for k in ('bias_m', 'bias_var_m2', 'dw_flip_rad_s', 'flip_step_rad_s', 'fall_aim_rad_s'):
-                v = np.asarray(state.get(k, 0.0) if k == 'fall_aim_rad_s' else state[k], float)
+                v = np.asarray(state[k], float)
                 if not np.all(np.isfinite(v)):
                     raise ValueError(f'{k} is not finite')
         except (OSError, KeyError, TypeError, json.JSONDecodeError) as e:
@@ -393,5 +403,5 @@ class LearningSession:
         seen = 'no landing' if landed is None else landed.message
         return f'learning: saw {seen}; aim {upd["aim"]}; flip {upd["flip"]}'
 
-__all__ = ['LearningSession', 'ThrowCorrection', 'LearningParams', 'ThrowLearner', 'aim_point', 'flip_error_sign', 'fell_off',
+__all__ = ['LearningSession', 'ThrowCorrection', 'LearningParams', 'learning_params', 'ThrowLearner', 'aim_point', 'flip_error_sign', 'fell_off',
            'throw_frame_W']
