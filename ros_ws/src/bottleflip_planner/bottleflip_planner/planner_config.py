@@ -85,6 +85,9 @@ class PlannerConfig:
     # release at this fraction of the joint velocity limits (when below their own), so the
     # swing gets the headroom (throw_planner.plan_throw; None: no retry)
     headroom_velocity_fraction: float | None = None
+    # Where that retry runs: 'last' (after every attempt has failed) or 'next' (right
+    # after the attempt whose swing failed, before the next attempt)
+    headroom_retry: str = 'last'
     # The grasp's motion near the bottle (planner.yaml `grasp`: GraspOptions fields as
     # (name, value) pairs; empty = grasp_plan.GraspOptions' defaults)
     grasp_options: tuple = ()
@@ -132,8 +135,9 @@ _THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swin
                'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False),
                'release_warm_start_from_first_bottle': (bool, False),
                'plan_library': (bool, False), 'skip_flipped_releases': (bool, False),
-               'headroom_velocity_fraction': (float, False)}
+               'headroom_velocity_fraction': (float, False), 'headroom_retry': (str, False)}
 RELEASE_CONFIGURATIONS = ('search', 'local')
+HEADROOM_RETRY_PLACES = ('last', 'next')
 _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True),
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
                  'impact_bias_deg': (float, False), 'robust_aim': (bool, False)}
@@ -219,6 +223,10 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
     headroom = throw.get('headroom_velocity_fraction')
     if headroom is not None and not 0.0 < headroom <= 1.0:
         raise PlannerConfigError(f'{source}: throw.headroom_velocity_fraction: {headroom} not in (0, 1]')
+    retry_place = throw.get('headroom_retry') or 'last'
+    if retry_place not in HEADROOM_RETRY_PLACES:
+        raise PlannerConfigError(f'{source}: throw.headroom_retry: {retry_place!r} not one of '
+                                 f'{list(HEADROOM_RETRY_PLACES)}')
     conf = throw.get('release_configuration') or 'search'
     if conf not in RELEASE_CONFIGURATIONS:
         raise PlannerConfigError(f'{source}: throw.release_configuration: {conf!r} not one of '
@@ -232,6 +240,7 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                          plan_library=bool(throw.get('plan_library') or False),
                          skip_flipped_releases=bool(throw.get('skip_flipped_releases', True)),
                          headroom_velocity_fraction=None if headroom is None else float(headroom),
+                         headroom_retry=retry_place,
                          grasp_options=tuple(sorted(grasp.items())), source=source)
 
 

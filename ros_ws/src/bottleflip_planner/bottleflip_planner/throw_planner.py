@@ -106,8 +106,9 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     (bottle in the TCP frame, 4x4; None = nominal cap grasp). config: the
     planner settings (None = the packaged planner.yaml); max_time_s: wall-time
     budget over the attempts (None = config.max_plan_time_s). The attempts
-    (config.attempts) run in order; when all have failed, those whose swing
-    failed run again with the release at config.headroom_velocity_fraction.
+    (config.attempts) run in order; one whose swing failed runs again with the
+    release at config.headroom_velocity_fraction, right after it
+    (config.headroom_retry 'next') or when all attempts have failed ('last').
 
     Raises TargetError (bad target), ThrowInfeasible (no plan, with reasons)."""
     t0 = time.perf_counter()
@@ -124,8 +125,11 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
     swing_budget = {} if cfg.swing_max_cpu_time_s is None else {'max_cpu_time_s': cfg.swing_max_cpu_time_s}
     swing_budget['release_configuration_search'] = cfg.release_configuration == 'search'
     times = {'release': 0.0, 'swing': 0.0}
-    queue = list(cfg.attempts)          # the headroom retries are appended: they run after every attempt
-    for attempt in queue:
+    queue = list(cfg.attempts)          # a headroom retry goes next or after every attempt (cfg.headroom_retry)
+    i = 0
+    while i < len(queue):
+        attempt = queue[i]
+        i += 1
         if time.perf_counter() - t0 > budget:
             reasons.append(f'{attempt.name}: skipped, planning time budget {budget:.0f} s used up')
             break
@@ -138,7 +142,7 @@ def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: Pla
             break
         retry = _headroom_retry(attempt, cfg.headroom_velocity_fraction) if outcome == 'swing' else None
         if retry is not None:
-            queue.append(retry)
+            queue.insert(i if cfg.headroom_retry == 'next' else len(queue), retry)
     raise ThrowInfeasible('no feasible throw: ' + '; '.join(reasons))
 
 

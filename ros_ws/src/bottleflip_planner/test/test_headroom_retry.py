@@ -142,3 +142,37 @@ def test_no_retry_once_the_budget_is_used_up(monkeypatch):
         tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=25.0)
     assert calls['release'] == [a.release_velocity_fraction for a in cfg.attempts]
     assert f'{cfg.attempts[0].name}, release at vf 0.9: skipped, planning time budget 25 s used up' in str(e.value)
+
+
+def test_next_puts_the_retry_right_after_the_failing_attempt(monkeypatch, tmp_path):
+    """headroom_retry: next: the first attempt's swing fails, its 0.90 retry
+    runs before the second attempt (and plans)."""
+    f = tmp_path / 'planner.yaml'
+    f.write_text('throw:\n  headroom_retry: next\n')
+    cfg = load_planner_config(str(f))
+    assert cfg.headroom_retry == 'next'
+    calls = _stand_ins(monkeypatch, swing_ok_at=0.90)
+    plan = tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=60.0)
+    first = cfg.attempts[0]
+    assert calls['release'] == [first.release_velocity_fraction, 0.90]
+    assert plan.info['attempt'] == f'{first.name}, release at vf 0.9'
+
+
+def test_next_goes_on_with_the_attempts_when_the_retry_fails(monkeypatch, tmp_path):
+    f = tmp_path / 'planner.yaml'
+    f.write_text('throw:\n  headroom_retry: next\n')
+    cfg = load_planner_config(str(f))
+    calls = _stand_ins(monkeypatch, swing_ok_at=None)
+    with pytest.raises(tp.ThrowInfeasible) as e:
+        tp.plan_throw(load_scenario(None), TARGET, 1, np.zeros(7), None, cfg, max_time_s=60.0)
+    own = [a.release_velocity_fraction for a in cfg.attempts]
+    assert calls['release'] == [x for v in own for x in (v, 0.90)]      # each attempt, then its retry
+    assert str(e.value).count('release at vf 0.9') == len(cfg.attempts)
+
+
+def test_a_bad_retry_place_is_refused_with_its_key(tmp_path):
+    from bottleflip_planner.planner_config import PlannerConfigError
+    f = tmp_path / 'planner.yaml'
+    f.write_text('throw:\n  headroom_retry: first\n')
+    with pytest.raises(PlannerConfigError, match="throw.headroom_retry: 'first'"):
+        load_planner_config(str(f))
