@@ -273,7 +273,11 @@ def main(argv=None):
     tasks = make_tasks(args.n, args.seed, region, set(args.video),
                        args.throws_per_world if args.randomize_world else 0)
     t0 = time.time()
-    records = run_inprocess(args, tasks) if args.mode == 'inprocess' else run_ros(args, tasks)
+    try:
+        records = run_inprocess(args, tasks) if args.mode == 'inprocess' else run_ros(args, tasks)
+    except engines.PoolWorkerDied as e:
+        print(f'error: {e}; the finished throws are in {os.path.join(args.out, PARTIAL_RECORDS)}', file=sys.stderr)
+        return 1
     paths = campaign.write_records(records, args.out)
     if os.path.exists(os.path.join(args.out, PARTIAL_RECORDS)):
         os.remove(os.path.join(args.out, PARTIAL_RECORDS))

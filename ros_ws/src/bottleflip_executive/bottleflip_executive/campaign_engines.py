@@ -432,33 +432,79 @@ def run_pool_by_world(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: i
     return _in_pool(workers, _world_task, jobs, on_record, records)
 
 
+class PoolWorkerDied(RuntimeError):
+    """A worker process of the local pool died (killed by the OS, for example
+    for memory): the pool is broken. `records` holds the throws that finished
+    (on_record already had each), `not_run` the indices of the others."""
+
+    def __init__(self, records: list, not_run: list):
+        self.records, self.not_run = records, not_run
+        super().__init__(f'a pool worker process died (killed by the OS?): {len(records)} throws finished, '
+                         f'{len(not_run)} not run (indices {not_run[:10]}{" ..." if len(not_run) > 10 else ""}); '
+                         "the Dask engine (--engine dask) retries a dead worker's throw")
+
+
+def _job_indices(job, single: bool) -> list:
+    tasks = [job[0]] if single else job[0]
+    return [t.index for t in tasks]
+
+
 def _in_pool(workers: int, fn, jobs: list, on_record, records: list, single: bool = False) -> list:
-    """Run fn over jobs in a 'spawn' pool of `workers`; each answer is a list of
-    records (one record when `single`), appended to `records` and passed to
-    on_record as it comes; Ctrl-C keeps the finished throws. Sorted by index."""
+    """Run fn over jobs in a 'spawn' process pool of `workers`; each answer is
+    a list of records (one record when `single`), appended to `records` and
+    passed to on_record as it comes; Ctrl-C keeps the finished throws. Sorted
+    by index. A worker that dies breaks the pool: raises PoolWorkerDied (with
+    the finished records) instead of waiting for it forever, as
+    multiprocessing.Pool did."""
     import multiprocessing as mp
-    pool = mp.get_context('spawn').Pool(workers)
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context('spawn'))
+    futures = {pool.submit(fn, job): job for job in jobs}
+    broken = False
     try:
-        for out in pool.imap_unordered(fn, jobs):
-            for rec in ([out] if single else out):
-                records.append(rec)
-                if on_record:
-                    on_record(rec)
-        pool.close()
+        waiting = set(futures)
+        while waiting:
+            done, waiting = wait(waiting, timeout=REFILL_S, return_when=FIRST_COMPLETED)
+            for fut in done:
+                try:
+                    out = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    continue
+                for rec in ([out] if single else out):
+                    records.append(rec)
+                    if on_record:
+                        on_record(rec)
     except KeyboardInterrupt:
         import sys
         sys.stderr.write(f'\ninterrupted: keeping the {len(records)} finished throws\n')
-        pool.terminate()
-    finally:
-        pool.join()
-    return sorted(records, key=lambda r: r['index'])
+        pool.shutdown(wait=False, cancel_futures=True)
+        _stop_workers(pool)
+        return sorted(records, key=lambda r: r['index'])
+    pool.shutdown(wait=True, cancel_futures=True)
+    records.sort(key=lambda r: r['index'])
+    if broken:
+        finished = {r['index'] for r in records}
+        not_run = sorted(i for job in jobs for i in _job_indices(job, single) if i not in finished)
+        raise PoolWorkerDied(records, not_run)
+    return records
+
+
+def _stop_workers(pool) -> None:
+    """Terminate this pool's worker processes (ours, by their PIDs) after Ctrl-C."""
+    for proc in list((getattr(pool, '_processes', None) or {}).values()):
+        if proc.is_alive():
+            proc.terminate()
+    for proc in list((getattr(pool, '_processes', None) or {}).values()):
+        proc.join(timeout=5.0)
 
 
 def run_pool(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: int,
              on_record: OnRecord | None = None) -> list:
     """A 'spawn' process pool of `workers` on this machine; Ctrl-C keeps the
-    finished throws. (A pool worker that dies hangs multiprocessing's pool:
-    that is what the Dask engine is for.)"""
+    finished throws. A pool worker that dies breaks the pool: PoolWorkerDied
+    (with the finished throws); the Dask engine retries a dead worker's throw."""
     tasks = list(tasks)
     if workers <= 1:
         return run_serial(tasks, setup, on_record)

@@ -1,6 +1,7 @@
 """The engine-independent parts of campaign_engines: worker set-up from a
 scenario file, the per-thread warm backend cache, and the record of a throw
-whose worker died (the Dask engine itself: tests/test_campaign_dask.py)."""
+whose worker died, the local pool with a worker that dies (the Dask engine
+itself: tests/test_campaign_dask.py)."""
 import threading
 
 import pytest
@@ -69,3 +70,41 @@ def test_saved_plan_round_trips_with_its_digest(tmp_path):
         engines.make_setup(save_plans='some')
     with pytest.raises(ValueError, match='plan_dir'):
         engines.make_setup(save_plans='all')
+
+
+POOL_FNS = '''
+import os, time
+def answer_or_die(job):
+    task, setup = job
+    if task.index == setup:
+        os._exit(9)             # as the OS's OOM killer would end it: no exception, no answer
+    time.sleep(0.05)
+    return {'index': task.index, 'pid': os.getpid()}
+'''
+
+
+def test_a_dead_pool_worker_is_an_error_not_a_hang(tmp_path, monkeypatch):
+    """The local pool (evaluate.py --workers N) with one worker killed: the
+    campaign ends with PoolWorkerDied naming the throws not run and keeping
+    the finished ones (multiprocessing.Pool waited for the dead worker forever)."""
+    (tmp_path / 'pool_fns.py').write_text(POOL_FNS)
+    monkeypatch.syspath_prepend(str(tmp_path))       # spawned workers get this sys.path
+    import pool_fns
+    tasks = [engines.ThrowTask(i, i, (2.0, 0.0, 0.0)) for i in range(6)]
+    seen = []
+    with pytest.raises(engines.PoolWorkerDied) as e:
+        engines._in_pool(2, pool_fns.answer_or_die, [(t, 3) for t in tasks], seen.append, [], single=True)
+    err = e.value
+    assert 3 in err.not_run and 'pool worker process died' in str(err)
+    assert sorted([r['index'] for r in err.records] + err.not_run) == list(range(6))
+    assert sorted(r['index'] for r in seen) == [r['index'] for r in err.records]   # on_record had each
+
+
+def test_the_pool_returns_every_record_sorted(tmp_path, monkeypatch):
+    (tmp_path / 'pool_fns.py').write_text(POOL_FNS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import pool_fns
+    tasks = [engines.ThrowTask(i, i, (2.0, 0.0, 0.0)) for i in range(5)]
+    out = engines._in_pool(2, pool_fns.answer_or_die, [(t, -1) for t in reversed(tasks)], None, [], single=True)
+    assert [r['index'] for r in out] == list(range(5))
+    assert len({r['pid'] for r in out}) <= 2

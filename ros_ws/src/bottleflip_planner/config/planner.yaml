@@ -81,6 +81,10 @@ throw:
   # the attempts plan is planned as without it. null: no retry.
   # docs/ARCHITECTURE.md, "Plan failures in randomised worlds".
   headroom_velocity_fraction: 0.90
+  # Where that retry runs: last (after every attempt has failed) or next (right after the
+  # attempt whose swing failed, before the next attempt). In loaded campaigns `last` never ran:
+  # the attempts' failing swings used up max_plan_time_s first (seeds 55 and 56).
+  # headroom_retry: last
   attempts:
     - name: arm vf 0.97 flip 306
       release_velocity_fraction: 0.97   # of the joint velocity limits at release
