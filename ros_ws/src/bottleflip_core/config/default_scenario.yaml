@@ -174,7 +174,13 @@ sim:
   settle_speed_m_s: 0.01     # bottle at rest below this speed ...
   settle_omega_rad_s: 0.1    # ... and this angular speed
   max_flight_time_s: 3.0
-  max_settle_time_s: 5.0
+  # How long after the first impact the bottle may take to come to rest (s). In PyBullet the
+  # bottle's cylinder rocks on its base rim for seconds (tilt swinging to ~30 deg, low-COM
+  # bottles on low-friction platforms): over 2235 settled randomised throws the settle time
+  # was median 1.15 s, p99 3.96 s, and its tail halved every ~0.5 s up to the old 5 s window,
+  # beyond which 24 throws were cut off as not_settled, most at rest tilts under 5 deg
+  # (docs/ARCHITECTURE.md, "Physics facts"). 10 s waits out that tail.
+  max_settle_time_s: 10.0
   # The simulated world's own imperfections, unknown to planner and perception
   # (all zero here: the ideal arm; bottleflip_sim/world_randomizer.py draws them).
   joint_friction_nm: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # Coulomb friction per arm joint
