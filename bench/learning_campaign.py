@@ -56,7 +56,7 @@ def run(args) -> None:
     tasks = evaluate.make_tasks(args.worlds * args.throws_per_world, args.seed, region, set(),
                                 args.throws_per_world)
     os.makedirs(args.out, exist_ok=True)
-    setups = {m: engines.make_setup(randomize=spec.to_dict(), learn=(m == 'learn'),
+    setups = {m: engines.make_setup(scenario_path=args.scenario, randomize=spec.to_dict(), learn=(m == 'learn'),
                                     identify_payload=args.identify_payload, plan_water=args.plan_water,
                                     calibrate_gripper=args.calibrate_gripper,
                                     planner_config_path=args.planner_config,
@@ -246,6 +246,10 @@ def main(argv=None):
                     help='planner settings YAML merged over bottleflip_planner/config/planner.yaml, for both '
                          'modes (for example bench/configs/planner_residual_randomized.yaml: the release '
                          'residual calibrated in randomised worlds as the prior the learner starts from)')
+    ap.add_argument('--scenario', default='',
+                    help='scenario YAML merged over the packaged default_scenario.yaml (the nominal world '
+                         'the randomiser draws around; for example bench/configs/scenario_settle5.yaml: the '
+                         'settle window campaigns before session 13 ran with)')
     ap.add_argument('--modes', nargs='+', choices=MODES, default=list(MODES),
                     help='run only these (two processes, one per mode, at the same time on one OUT: '
                          'both write their own records file)')
