@@ -83,7 +83,10 @@ throw:
   headroom_velocity_fraction: 0.90
   # Where that retry runs: last (after every attempt has failed) or next (right after the
   # attempt whose swing failed, before the next attempt). In loaded campaigns `last` never ran:
-  # the attempts' failing swings used up max_plan_time_s first (seeds 55 and 56).
+  # the attempts' failing swings used up max_plan_time_s first (seeds 55 and 56). `next` plans
+  # more throws, but its vf 0.90 releases fall more often than the vf 0.97 attempts they displace
+  # (31 vs 35 of the same 41 throws landed, held-out seeds 53 and 57; seed 57 with learning:
+  # 183/200 next, 186/200 last; bench/results/learning/rigid_retry_next_seed57/README.md).
   # headroom_retry: last
   attempts:
     - name: arm vf 0.97 flip 306
