@@ -124,7 +124,13 @@ def test_node_services_topics_and_shutdown(ros):
     assert len(during) > 10 and during[-1][1] - during[0][1] > 1.0    # sim time advanced > 1 s
     assert len(js) > 10 and len(js[-1].name) == 9
     assert np.abs(np.array(js[-1].position[:7]) - (q0 + 0.15)).max() < 0.05
-    assert got['depth'] and got['info']
+    # The camera topics are matched by discovery on their own; on a loaded machine (a CI run
+    # beside a campaign) none had arrived by the end of the 2 s motion once: wait for them.
+    t_wait = time.monotonic()
+    while not (got['depth'] and got['info']) and time.monotonic() - t_wait < 15.0:
+        time.sleep(0.1)
+    assert got['depth'] and got['info'], (f"camera topics silent {time.monotonic() - t0:.1f} s after the motion "
+                                          f"started: depth {len(got['depth'])}, info {len(got['info'])}")
     model = CameraModel.from_scenario(load_scenario())
     info, depth = got['info'][-1], got['depth'][-1]
     assert np.allclose(np.array(info.k).reshape(3, 3), model.K)
