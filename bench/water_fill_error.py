@@ -22,6 +22,7 @@ import json
 import _paths  # noqa: F401  (workspace packages on sys.path)
 
 from bottleflip_core.scenario import load_scenario  # noqa: E402
+from bottleflip_executive.campaign import read_records  # noqa: E402
 from bottleflip_core.sloshing_water import fill_from_mass  # noqa: E402
 
 BINS = (-1.0, -0.04, -0.015, 0.015, 0.04, 1.0)
@@ -65,9 +66,7 @@ def main(argv=None) -> int:
     bottle = load_scenario().bottle
     out = {'files': a.records, 'runs': {}}
     for path in a.records:
-        with open(path) as f:
-            recs = [json.loads(line) for line in f if line.strip()]
-        rows = per_world(recs, bottle)
+        rows = per_world(read_records(path), bottle)
         bins = by_error(rows)
         out['runs'][path] = {'worlds': rows, 'by_fill_error': bins}
         print(path)

@@ -460,10 +460,9 @@ def _in_pool(workers: int, fn, jobs: list, on_record, records: list, single: boo
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
     pool = ProcessPoolExecutor(workers, mp_context=mp.get_context('spawn'))
-    futures = {pool.submit(fn, job): job for job in jobs}
     broken = False
     try:
-        waiting = set(futures)
+        waiting = {pool.submit(fn, job) for job in jobs}
         while waiting:
             done, waiting = wait(waiting, timeout=REFILL_S, return_when=FIRST_COMPLETED)
             for fut in done:
