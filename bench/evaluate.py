@@ -73,7 +73,7 @@ def run_inprocess(args, tasks):
                                planner_config_path=args.planner_config, viewer_port=args.viewer,
                                randomize=args.randomize_spec, identify_payload=args.identify_payload,
                                learn=args.learn, learn_state_dir=os.path.join(args.out, 'learning_state'),
-                               plan_water=args.plan_water, save_plans=args.save_plans or '',
+                               plan_water=args.plan_water, save_plans=args.save_plans or '', identify_fill=args.identify_fill,
                                calibrate_gripper=args.calibrate_gripper,
                                plan_dir=os.path.join(args.out, 'plans') if args.save_plans else '')
     records = []
@@ -215,6 +215,10 @@ def main(argv=None):
                     help='learn from misses: after each throw the scene camera sees the landing and the '
                          'throw correction (aim, spin) of that world is updated (a fresh learner per world; '
                          'the throws of a world run in order on one worker; state in OUT/learning_state/)')
+    ap.add_argument('--identify-fill', choices=('mass', 'water'), default='mass',
+                    help="with --plan-water: the fill from the identified mass and the nominal empty shell "
+                         "('mass') or also from how far the water moves the COM when the bottle is held "
+                         "cap-down ('water', payload_id.identify_fill)")
     ap.add_argument('--plan-water', action='store_true',
                     help='with --identify-payload: plan with the water sliding, at the fill the identified mass '
                          'gives (empty nominal bottle + water; the planner predicts the flip the water takes)')
@@ -241,6 +245,8 @@ def main(argv=None):
         ap.error('--engine dask runs in-process throws (--mode inprocess)')
     if args.plan_water and not args.identify_payload:
         ap.error('--plan-water needs --identify-payload (the fill comes from the identified mass)')
+    if args.identify_fill != 'mass' and not args.plan_water:
+        ap.error('--identify-fill water needs --plan-water')
     if args.identify_payload and args.mode != 'inprocess':
         ap.error('--identify-payload runs in-process throws')
     if args.planner_config and args.mode != 'inprocess':

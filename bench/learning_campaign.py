@@ -58,6 +58,7 @@ def run(args) -> None:
     os.makedirs(args.out, exist_ok=True)
     setups = {m: engines.make_setup(scenario_path=args.scenario, randomize=spec.to_dict(), learn=(m == 'learn'),
                                     identify_payload=args.identify_payload, plan_water=args.plan_water,
+                                    identify_fill=args.identify_fill,
                                     calibrate_gripper=args.calibrate_gripper,
                                     planner_config_path=args.planner_config,
                                     learn_state_dir=os.path.join(args.out, 'learning_state'),
@@ -237,6 +238,10 @@ def main(argv=None):
     ap.add_argument('--fill-range', type=float, nargs=2, default=None)
     ap.add_argument('--identify-payload', action='store_true',
                     help='identify the bottle mass and COM height after the lift (bench/evaluate.py --identify-payload)')
+    ap.add_argument('--identify-fill', choices=('mass', 'water'), default='mass',
+                    help="with --plan-water: the fill from the identified mass and the nominal empty shell "
+                         "('mass') or also from how far the water moves the COM when the bottle is held "
+                         "cap-down ('water', payload_id.identify_fill)")
     ap.add_argument('--plan-water', action='store_true',
                     help='with --identify-payload: plan with the water at the identified fill')
     ap.add_argument('--calibrate-gripper', action='store_true',
@@ -262,6 +267,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.plan_water and not args.identify_payload:
         ap.error('--plan-water needs --identify-payload (the fill comes from the identified mass)')
+    if args.identify_fill != 'mass' and not args.plan_water:
+        ap.error('--identify-fill water needs --plan-water')
     args.learn_params = {}
     for item in args.learn_param:
         name, _, value = item.partition('=')

@@ -224,3 +224,93 @@ def fill_from_mass(mass_kg: float, nominal_bottle) -> float:
     empty = float(b.mass_kg) - float(b.water_mass_kg)
     per_fill = float(b.water_mass_kg) / float(b.water.fill_fraction)    # kg of water per unit fill
     return float(np.clip((float(mass_kg) - empty) / per_fill, 0.01, 0.99))
+
+
+# The empty shell's weight is known to this share (+-, uniform): a bottle's
+# plastic, cap and label differ from the nominal one's (issue 13's +-10 %).
+SHELL_MASS_TOLERANCE = 0.10
+# The shift is read to no better than this (m): a floor for its 1-sigma.
+MIN_SHIFT_SIGMA_M = 3e-4
+
+
+def water_shift_m(bottle, mass_kg: float, com_z_m: float, fill: float) -> float:
+    """How far (m, along z_B towards the cap) the whole bottle's COM moves
+    when all its sliding water runs from settled low to the shoulder (the
+    bottle held cap-down), for a bottle of the nominal geometry and water
+    density weighing mass_kg with its rest COM at com_z_m and filled to
+    `fill`: the mass split of split_mass, m_w travel / M."""
+    L = float(bottle.body_length_m)
+    per_len = float(bottle.water.density_kg_m3) * math.pi * float(bottle.body_radius_m) ** 2
+    h = float(fill) * L
+    m_w = per_len * max(h - float(com_z_m), 0.0)
+    if m_w <= MIN_SLIDING_KG:
+        return 0.0
+    return m_w * max(L - h, 0.0) / float(mass_kg)
+
+
+@dataclass(frozen=True)
+class FillEstimate:
+    """The fill identified from the water's motion (fill_from_water_shift):
+    fill and its 1-sigma; the prior from the mass alone (fill_from_mass, the
+    nominal empty shell) and its 1-sigma; the measured COM shift and the
+    shift the estimate predicts (m)."""
+
+    fill: float
+    sigma: float
+    fill_from_mass: float
+    sigma_from_mass: float
+    shift_m: float
+    sigma_shift_m: float
+    predicted_shift_m: float
+
+    def describe(self) -> str:
+        return (f'fill {self.fill:.3f} (+-{self.sigma:.3f}) from the water shift '
+                f'{self.shift_m * 1e3:.1f} mm (+-{self.sigma_shift_m * 1e3:.1f} mm; the estimate predicts '
+                f'{self.predicted_shift_m * 1e3:.1f} mm); the mass alone gives {self.fill_from_mass:.3f} '
+                f'(+-{self.sigma_from_mass:.3f})')
+
+    def to_dict(self) -> dict:
+        return {k: float(getattr(self, k)) for k in ('fill', 'sigma', 'fill_from_mass', 'sigma_from_mass',
+                                                     'shift_m', 'sigma_shift_m', 'predicted_shift_m')}
+
+
+def fill_from_water_shift(nominal_bottle, mass_kg: float, com_z_m: float, shift_m: float,
+                          sigma_shift_m: float, shell_tolerance: float = SHELL_MASS_TOLERANCE) -> FillEstimate:
+    """The fill of a held bottle from how far its COM moved along its axis
+    between a base-down and a cap-down hold (shift_m, m, 1-sigma
+    sigma_shift_m), with its identified mass (kg) and rest COM height (m).
+
+    Mass alone cannot tell water from plastic: a shell 1 % heavier than the
+    nominal reads as 0.0075 more fill. The water's shift (water_shift_m)
+    tells them apart: it grows with the sliding water and shrinks with the
+    travel left above the column, so it has one maximum, at a column
+    (L + com) / 2 high; the mass prior (fill_from_mass, 1-sigma from
+    shell_tolerance: the empty shell's weight known to +-that share,
+    uniform) picks the side of it. Maximum a posteriori over a fill grid
+    (0.01-0.99, 5e-4 steps) of the two Gaussian terms; the sigma is the
+    linearised one. ValueError for a non-finite or non-positive input."""
+    vals = {'mass_kg': mass_kg, 'com_z_m': com_z_m, 'shift_m': shift_m, 'sigma_shift_m': sigma_shift_m,
+            'shell_tolerance': shell_tolerance}
+    for k, v in vals.items():
+        if not math.isfinite(float(v)):
+            raise ValueError(f'{k}: must be a finite number, got {v!r}')
+    if not float(mass_kg) > 0.0:
+        raise ValueError(f'mass_kg: must be > 0 kg, got {mass_kg!r}')
+    if not float(shell_tolerance) > 0.0:
+        raise ValueError(f'shell_tolerance: must be > 0, got {shell_tolerance!r}')
+    b = nominal_bottle
+    f_mass = fill_from_mass(mass_kg, b)
+    per_fill = float(b.water_mass_kg) / float(b.water.fill_fraction)
+    empty = float(b.mass_kg) - float(b.water_mass_kg)
+    sig_prior = float(shell_tolerance) / math.sqrt(3.0) * empty / per_fill
+    sig_d = max(float(sigma_shift_m), MIN_SHIFT_SIGMA_M)
+    grid = np.arange(0.01, 0.99 + 1e-12, 5e-4)
+    pred = np.array([water_shift_m(b, mass_kg, com_z_m, f) for f in grid])
+    cost = ((pred - float(shift_m)) / sig_d) ** 2 + ((grid - f_mass) / sig_prior) ** 2
+    k = int(np.argmin(cost))
+    f = float(grid[k])
+    df = 1e-3
+    slope = (water_shift_m(b, mass_kg, com_z_m, min(f + df, 0.99))
+             - water_shift_m(b, mass_kg, com_z_m, max(f - df, 0.01))) / (min(f + df, 0.99) - max(f - df, 0.01))
+    sigma = 1.0 / math.sqrt((slope / sig_d) ** 2 + 1.0 / sig_prior ** 2)
+    return FillEstimate(f, sigma, f_mass, sig_prior, float(shift_m), sig_d, float(pred[k]))

@@ -7,8 +7,8 @@ import math
 import pytest
 
 from bottleflip_core.scenario import load_scenario
-from bottleflip_core.sloshing_water import (WATER_LINK_INERTIA, fill_from_mass, planar_flight, planar_flight_series,
-                                           slides, split_mass)
+from bottleflip_core.sloshing_water import (WATER_LINK_INERTIA, fill_from_mass, fill_from_water_shift, planar_flight,
+                                           planar_flight_series, slides, split_mass, water_shift_m)
 
 
 def _I(sp, s):
@@ -101,3 +101,67 @@ def test_fill_from_mass_inverts_the_water_mass():
     for fill in (0.3, 0.7):
         assert fill_from_mass(empty + per_fill * fill, nominal) == pytest.approx(fill, abs=1e-12)
     assert fill_from_mass(0.0, nominal) == 0.01          # clipped: no negative water
+
+
+def _drawn_bottle(nominal, fill, shell_scale=1.0, com_scale=1.0):
+    """A BottleSpec as the randomiser draws one (coupled mass): the nominal
+    shell x shell_scale plus the water at `fill`, rest COM x com_scale."""
+    per_fill = nominal.water_mass_kg / nominal.water.fill_fraction
+    empty = nominal.mass_kg - nominal.water_mass_kg
+    sc = load_scenario().with_overrides({'bottle': {
+        'mass_kg': empty * shell_scale + per_fill * fill, 'com_z_m': nominal.com_z_m * com_scale,
+        'water': {'model': 'slosh', 'fill_fraction': fill}}})
+    return sc.bottle
+
+
+def test_water_shift_is_the_split_of_the_simulated_water():
+    """water_shift_m is m_w travel / M of split_mass (the simulator's water
+    body), to 1e-12 m, over fills 0.2-0.9 and shells +-10 %, COM +-20 %; zero
+    when the column ends below the COM."""
+    nominal = load_scenario().bottle
+    for fill in (0.2, 0.3, 0.45, 0.6, 0.75, 0.9):
+        for shell, com in ((0.9, 1.2), (1.0, 1.0), (1.1, 0.8)):
+            b = _drawn_bottle(nominal, fill, shell, com)
+            sp = split_mass(b)
+            want = sp.m_water * sp.travel_m / sp.m_total if slides(sp) else 0.0
+            assert water_shift_m(nominal, b.mass_kg, b.com_z_m, fill) == pytest.approx(want, abs=1e-12)
+    assert water_shift_m(nominal, 0.4, 0.03, 0.2) == 0.0          # column 28 mm < COM 30 mm
+
+
+@pytest.mark.parametrize('fill', [0.3, 0.4, 0.5, 0.6, 0.7])
+@pytest.mark.parametrize('shell', [0.9, 1.1])
+def test_fill_from_water_shift_sees_through_the_shell_mass(fill, shell):
+    """A shell 10 % off the nominal: the mass alone misreads the fill by
+    0.075; the exact shift (sigma 0.5 mm) brings it within 0.02 at fills
+    0.3-0.5 and within the mass's own error elsewhere (near the shift's
+    maximum, fill ~0.6, the shift cannot tell fills apart); the estimate's
+    sigma covers its error (2.5 sigma)."""
+    nominal = load_scenario().bottle
+    b = _drawn_bottle(nominal, fill, shell, 1.0)
+    shift = water_shift_m(nominal, b.mass_kg, b.com_z_m, fill)
+    est = fill_from_water_shift(nominal, b.mass_kg, b.com_z_m, shift, 5e-4)
+    assert abs(est.fill_from_mass - fill) == pytest.approx(0.0763, abs=0.002)
+    err = abs(est.fill - fill)
+    assert err < (0.02 if fill <= 0.5 else abs(est.fill_from_mass - fill))
+    assert err < 2.5 * est.sigma
+    assert est.sigma < est.sigma_from_mass
+    assert est.predicted_shift_m == pytest.approx(shift, abs=2e-3)
+
+
+def test_fill_from_water_shift_without_sliding_water_keeps_the_mass():
+    """No shift (column below the COM): the mass prior decides, within the
+    fills that slide nothing."""
+    nominal = load_scenario().bottle
+    est = fill_from_water_shift(nominal, 0.38, 0.03, 0.0, 5e-4)
+    assert est.fill == pytest.approx(est.fill_from_mass, abs=0.01)
+    assert water_shift_m(nominal, 0.38, 0.03, est.fill) < 1e-3
+
+
+def test_fill_from_water_shift_refuses_bad_numbers():
+    nominal = load_scenario().bottle
+    with pytest.raises(ValueError, match='shift_m'):
+        fill_from_water_shift(nominal, 0.5, 0.03, math.nan, 5e-4)
+    with pytest.raises(ValueError, match='mass_kg'):
+        fill_from_water_shift(nominal, -0.1, 0.03, 0.01, 5e-4)
+    with pytest.raises(ValueError, match='shell_tolerance'):
+        fill_from_water_shift(nominal, 0.5, 0.03, 0.01, 5e-4, shell_tolerance=0.0)

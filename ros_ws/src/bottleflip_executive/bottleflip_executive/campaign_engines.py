@@ -80,6 +80,7 @@ class WorkerSetup:
     randomize: dict = field(default_factory=dict)   # world_randomizer.RandomizeSpec.to_dict() of seeded tasks
     identify_payload: bool = False   # identify the held bottle from joint torques, plan with it
     plan_water: bool = False         # ... and plan with its water sliding, at the fill its mass gives
+    identify_fill: str = 'mass'      # ... or ('water') at the fill its water's shift gives (cap-down holds)
     calibrate_gripper: bool = False  # measure the gripper's open response, time the release with it
     # Learn from misses (throw_learning.py): one learner per world (reset when the
     # world changes), its state saved under learn_state_dir after every throw.
@@ -95,7 +96,8 @@ class WorkerSetup:
 
     def key(self) -> str:
         return json.dumps([self.profile, self.scenario_overrides, self.planner_overrides, self.identify_payload,
-                           self.plan_water, self.calibrate_gripper], sort_keys=True)
+                           self.plan_water, self.calibrate_gripper]
+                          + ([self.identify_fill] if self.identify_fill != 'mass' else []), sort_keys=True)
 
 
 def _read_mapping(path: str, error) -> dict:
@@ -111,7 +113,8 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
                planner_config_path: str = '', viewer_port: int = 0, randomize: dict | None = None,
                identify_payload: bool = False, plan_water: bool = False, learn: bool = False,
                learn_state_dir: str = '', plan_dir: str = '', save_plans: str = '',
-               calibrate_gripper: bool = False, learn_params: dict | None = None) -> WorkerSetup:
+               calibrate_gripper: bool = False, learn_params: dict | None = None,
+               identify_fill: str = 'mass') -> WorkerSetup:
     """A WorkerSetup from a scenario YAML and a planner-settings YAML on this
     machine (read and checked here: an error names the bad key before any
     worker starts)."""
@@ -131,13 +134,18 @@ def make_setup(profile: str = '', scenario_path: str = '', video_dir: str = '', 
     if learn_params:
         from bottleflip_executive.throw_learning import learning_params
         learning_params(learn_params)               # checked here: a bad name fails before any worker starts
+    from bottleflip_planner.payload_id import IDENTIFY_FILL
+    if identify_fill not in IDENTIFY_FILL:
+        raise ValueError(f"identify_fill must be one of {', '.join(IDENTIFY_FILL)}, got {identify_fill!r}")
+    if identify_fill != 'mass' and not plan_water:
+        raise ValueError("identify_fill 'water' needs plan_water (the fill is for planning the water)")
     if randomize:
         from bottleflip_sim.world_randomizer import RandomizeSpec
         randomize = RandomizeSpec.from_dict(randomize).to_dict()     # checked here, before any worker starts
     setup = WorkerSetup(profile=profile, scenario_overrides=overrides, video_dir=video_dir, nice=nice,
                         planner_overrides=planner, viewer_port=int(viewer_port), randomize=randomize or {},
                         identify_payload=bool(identify_payload), plan_water=bool(plan_water),
-                        learn=bool(learn), learn_state_dir=learn_state_dir, learn_params=dict(learn_params or {}),
+                        identify_fill=identify_fill, learn=bool(learn), learn_state_dir=learn_state_dir, learn_params=dict(learn_params or {}),
                         plan_dir=plan_dir,
                         save_plans=save_plans, calibrate_gripper=bool(calibrate_gripper))
     load_setup_scenario(setup)
@@ -180,7 +188,8 @@ def worker_backend(setup: WorkerSetup):
                                                     planner_config=load_setup_planner_config(setup),
                                                     identify_payload=setup.identify_payload,
                                                     plan_water=setup.plan_water,
-                                                    calibrate_gripper=setup.calibrate_gripper)
+                                                    calibrate_gripper=setup.calibrate_gripper,
+                                                    identify_fill=setup.identify_fill)
     return backend
 
 
@@ -304,6 +313,11 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
                                            com_z_error_m=est.com_z_B_m - float(truth.com_z_m))
             if truth.water.model == 'slosh':
                 rec['payload_estimate']['true_fill'] = float(truth.water.fill_fraction)
+            fill = backend.last.get('fill_estimate')
+            if fill is not None:          # the fill from the water's shift (identify_fill 'water')
+                rec['fill_estimate'] = dict(fill.to_dict(), cap_down=backend.last['payload_cap_down'].to_dict())
+                if truth.water.model == 'slosh':
+                    rec['fill_estimate']['fill_error'] = fill.fill - float(truth.water.fill_fraction)
         plan = backend.last.get('throw_plan')
         water = plan.release.meta.get('water') if plan is not None else None
         if water is not None:      # the planner's sliding water: fill used, predicted flip

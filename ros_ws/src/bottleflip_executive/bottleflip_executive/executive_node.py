@@ -53,6 +53,7 @@ from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import (DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
+from rclpy.exceptions import InvalidParameterValueException
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Empty, String
 from std_srvs.srv import Trigger
@@ -63,6 +64,7 @@ from bottleflip_core.node_startup import exit_code_for
 from bottleflip_core.ros_executor import SteadyMultiThreadedExecutor
 from bottleflip_executive.dependency_watch import DependencyWatch
 
+from bottleflip_planner.payload_id import IDENTIFY_FILL
 from bottleflip_planner.planner_config import default_planner_config
 from bottleflip_executive.ros_backend import Recorder, RosBackend, RosInputs
 from bottleflip_executive.throw_learning import LearningSession, LearningStateFileError
@@ -84,6 +86,9 @@ class ExecutiveNode(Node):
             self.declare_parameter(f'timeout_{name}_s', default,
                                    descriptor=ParameterDescriptor(description=f'wall-clock timeout of {name}, s'))
 
+        fill_mode = self.get_parameter('identify_fill').value
+        if fill_mode not in IDENTIFY_FILL:
+            raise InvalidParameterValueException('identify_fill', fill_mode, f"one of {', '.join(IDENTIFY_FILL)}")
         self.scenario = load_scenario(self.get_parameter('scenario').value or None)
         self.inputs = RosInputs()
         cb = ReentrantCallbackGroup()
@@ -175,7 +180,7 @@ class ExecutiveNode(Node):
                              on_target=lambda p_W: self.pub_target.publish(mc.position_to_pose_stamped(p_W)),
                              on_plan=lambda traj, rel: (self.pub_swing.publish(traj), self.pub_release.publish(rel)))
         self.service.configure(backend, p('identify_payload').value, p('plan_water').value,
-                               p('calibrate_gripper').value)
+                               p('calibrate_gripper').value, p('identify_fill').value)
         return backend
 
 

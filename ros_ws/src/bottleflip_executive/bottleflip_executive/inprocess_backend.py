@@ -25,15 +25,15 @@ from bottleflip_sim.world import World
 
 from bottleflip_core.targets import TargetError
 from bottleflip_planner.grasp import GraspInfeasible, plan_grasp
-from bottleflip_planner.payload_id import (IdentificationError, PayloadEstimate, TorqueModel, hold_poses,
-                                           identify, planning_scenario)
+from bottleflip_planner.payload_id import (IDENTIFY_FILL, IdentificationError, PayloadEstimate, TorqueModel,
+                                           planning_scenario)
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
 from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, release_stage
 from bottleflip_planner.release import ReleaseInfeasible
 from bottleflip_planner.throw_planner import ThrowInfeasible, corrected_inputs, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
 from bottleflip_executive.impact_view import flip_error, frame_times
-from bottleflip_executive.throw_steps import HOLD_SAMPLE_S, HOLD_SETTLE_S, hold_move, observation_move
+from bottleflip_executive.throw_steps import hold_move, identify_held_bottle, observation_move
 
 # With the fingers closed on nothing the pads meet at the centre line; on the
 # 20 mm cap each pad stops ~10 mm out. Below this the grasp missed.
@@ -45,7 +45,7 @@ class InProcessBackend:
 
     def __init__(self, scenario: Scenario, world: World | None = None, gui: bool = False,
                  planner_config: PlannerConfig | None = None, identify_payload: bool = False,
-                 plan_water: bool = False, calibrate_gripper: bool = False):
+                 plan_water: bool = False, calibrate_gripper: bool = False, identify_fill: str = 'mass'):
         self.sc = scenario           # the nominal model: planner, perception, executive
         # calibrate_gripper: at the start of the grasp approach, close the fingers part way and
         # open them again, measure the open response from the finger encoders and send the
@@ -63,6 +63,14 @@ class InProcessBackend:
         self.plan_water = bool(plan_water)
         if self.plan_water and not self.identify:
             raise ValueError('plan_water needs identify_payload (the fill comes from the identified mass)')
+        # identify_fill (with plan_water): 'mass' (the nominal empty shell + water) or
+        # 'water': also hold the bottle cap-down and take the fill from how far the
+        # water moves its COM (payload_id.identify_fill).
+        if identify_fill not in IDENTIFY_FILL:
+            raise ValueError(f"identify_fill: one of {', '.join(IDENTIFY_FILL)}, got {identify_fill!r}")
+        if identify_fill == 'water' and not self.plan_water:
+            raise ValueError("identify_fill 'water' needs plan_water (the fill is for planning the water)")
+        self.identify_fill = identify_fill
         self._torque_model = None
         self.gui = gui
         self.world = world or World(scenario, gui=gui)
@@ -201,37 +209,42 @@ class InProcessBackend:
 
     def identify_payload(self, X_GB) -> PayloadEstimate:
         """Hold the bottle still in the wrist orientations of
-        payload_id.hold_poses (joint 6 tilted 0, +-0.45 rad from the pose after
-        the lift), average the joint torque sensors over HOLD_SAMPLE_S in each,
-        come back, and identify mass and COM height (payload_id.identify);
+        payload_id.hold_plan (joint 6 tilted 0, +-0.45 rad from the pose after
+        the lift; with identify_fill 'water' also cap-down), average the joint
+        torque sensors in each, come back, and identify mass and COM height
+        (and the fill from the water's shift) (throw_steps.identify_held_bottle);
         the throw is then planned with them. PhaseFailed('grasp') if a hold
         move fails or the estimate is degenerate."""
         w = self.world
         if self._torque_model is None:
             self._torque_model = TorqueModel(pinocchio_model(self.sc, fingers_m=None))
-        q_lift = w.arm_state()[0].copy()
-        samples = []
-        for q_goal in hold_poses(q_lift, w.q_lower, w.q_upper) + [q_lift]:
+
+        def move(q_goal):
             r = w.execute(hold_move(self.sc, w.arm_state()[0], q_goal), [], is_throw=False)
             if not r.success:
                 raise PhaseFailed('grasp', f'payload identification: hold move failed: {r.message}')
-            if len(samples) == 3:
-                break                                       # back at the lift pose
-            w.step(int(HOLD_SETTLE_S / w.dt))
+
+        def sample(settle_s, sample_s):
+            w.step(int(round(settle_s / w.dt)))
             taus, qs, qfs = [], [], []
-            for _ in range(int(HOLD_SAMPLE_S / w.dt)):
+            for _ in range(int(round(sample_s / w.dt))):
                 w.step()
                 names, q, _, eff = w.joint_state()
                 taus.append(eff[:7])
                 qs.append(q[:7])
                 qfs.append(q[7:9])
-            samples.append((np.mean(qs, axis=0), np.mean(qfs, axis=0), np.mean(taus, axis=0)))
+            return (np.mean(qs, axis=0), np.mean(qfs, axis=0), np.mean(taus, axis=0)) if taus else None
+
         try:
-            est = identify(self._torque_model, samples, X_GB)
+            ident = identify_held_bottle(self.sc, w.arm_state()[0].copy(), w.q_lower, w.q_upper, self.identify_fill,
+                                         move, sample, self._torque_model, X_GB)
         except IdentificationError as e:
             raise PhaseFailed('grasp', f'payload identification: {e}') from None
-        self.last['payload_estimate'] = est
-        return est
+        self.last['payload_estimate'] = ident.estimate
+        if ident.fill is not None:
+            self.last['payload_cap_down'] = ident.cap_down
+            self.last['fill_estimate'] = ident.fill
+        return ident.estimate
 
     def plan_scenario(self) -> Scenario:
         """The scenario the throw is planned with: the nominal one, with the
@@ -239,7 +252,9 @@ class InProcessBackend:
         est = self.last.get('payload_estimate')
         if est is None:
             return self.sc
-        return planning_scenario(self.sc, est.mass_kg, est.com_z_B_m, self.plan_water)
+        fill = self.last.get('fill_estimate')
+        return planning_scenario(self.sc, est.mass_kg, est.com_z_B_m, self.plan_water,
+                                 None if fill is None else fill.fill)
 
     def planning_inputs(self, p_W_target):
         """(aim point (world, m), PlannerConfig) a throw to p_W_target is

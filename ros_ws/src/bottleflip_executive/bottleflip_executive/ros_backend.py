@@ -29,13 +29,13 @@ from bottleflip_core.throw_correction import ThrowCorrection, aim_point
 from bottleflip_core.robot_model import pinocchio_model
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES
 from bottleflip_perception.bottle_fit import BottleShape
-from bottleflip_planner.payload_id import IdentificationError, TorqueModel, hold_poses, identify
+from bottleflip_planner.payload_id import IdentificationError, TorqueModel
 from bottleflip_perception.landed_bottle import LandedBottle, LandingScene, observe_landed_bottle
 
 from bottleflip_executive.dependency_watch import DependencyWatch
 from bottleflip_executive.impact_view import flip_error, frame_times, frames_at
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
-from bottleflip_executive.throw_steps import HOLD_SAMPLE_S, HOLD_SETTLE_S, cap_frame_W, hold_move, observation_move
+from bottleflip_executive.throw_steps import cap_frame_W, hold_move, identify_held_bottle, observation_move
 
 
 def call_and_wait(client, request, timeout_s: float, missing: str) -> tuple[bool, str]:
@@ -287,7 +287,9 @@ class RosBackend:
         # water sliding at the fill its mass gives (issue 13)
         self.identify = False
         self.plan_water = False
+        self.identify_fill = 'mass'        # with plan_water: 'water' also holds it cap-down (payload_id)
         self.payload_estimate = None
+        self.fill_estimate = None          # sloshing_water.FillEstimate of the last identification
         # calibrate_gripper: the grasp starts with the gripper calibration (gripper_calibration.py),
         # timed with /sim/execute_trajectory's start_time and read from the /joint_states finger
         # positions; the throw's release then uses the measured lead
@@ -470,7 +472,7 @@ class RosBackend:
                               self.timeout['grasp'])
         if not r.success:
             raise PhaseFailed('grasp', f'grasp execution failed: {r.message}')
-        self.payload_estimate = None
+        self.payload_estimate = self.fill_estimate = None
         if self.identify:
             self.identify_payload(grasp.X_GB)
 
@@ -524,37 +526,41 @@ class RosBackend:
 
     def identify_payload(self, X_GB):
         """Hold the bottle still in the wrist orientations of
-        payload_id.hold_poses (joint 6 at 0, +-0.45 rad from the pose after the
-        lift) through /sim/execute_trajectory, average the /joint_states
-        efforts (the simulated torque sensors) over HOLD_SAMPLE_S after
-        HOLD_SETTLE_S of sim time in each, come back, and identify the mass and
-        COM height (payload_id.identify), as InProcessBackend.identify_payload
-        does. PhaseFailed('grasp') when a move fails, the samples do not come
-        or the estimate is degenerate."""
+        payload_id.hold_plan (joint 6 at 0, +-0.45 rad from the pose after the
+        lift; with identify_fill 'water' also cap-down) through
+        /sim/execute_trajectory, average the /joint_states efforts (the
+        simulated torque sensors) over each hold's sample time after its
+        settle time of sim time, come back, and identify the mass and COM
+        height (and the fill from the water's shift) as
+        InProcessBackend.identify_payload does (throw_steps.identify_held_bottle).
+        PhaseFailed('grasp') when a move fails, the samples do not come or the
+        estimate is degenerate."""
         model = pinocchio_model(self.sc, fingers_m=None)
         lo, hi = np.asarray(model.lowerPositionLimit)[:7], np.asarray(model.upperPositionLimit)[:7]
-        q_lift = self.current_q()
-        samples = []
+        self.fill_estimate = None
+
+        def move(q_goal):
+            r = self._execute(mc.traj_to_msg(hold_move(self.sc, self.current_q(), q_goal)), [], False, 'grasp',
+                              self.timeout['grasp'])
+            if not r.success:
+                raise PhaseFailed('grasp', f'payload identification: hold move failed: {r.message}')
+
+        def sample(settle_s, sample_s):
+            t0 = self.inputs.sim_now() + settle_s
+            msgs = self.inputs.joint_states_between(t0, t0 + sample_s, self.timeout['grasp'])
+            return _held_sample(msgs) if sample_s > 0 else None
+
         self.inputs.record_joint_states(True)
         try:
-            for q_goal in hold_poses(q_lift, lo, hi) + [q_lift]:
-                r = self._execute(mc.traj_to_msg(hold_move(self.sc, self.current_q(), q_goal)), [], False, 'grasp',
-                                  self.timeout['grasp'])
-                if not r.success:
-                    raise PhaseFailed('grasp', f'payload identification: hold move failed: {r.message}')
-                if len(samples) == 3:
-                    break                                       # back at the lift pose
-                t0 = self.inputs.sim_now() + HOLD_SETTLE_S
-                msgs = self.inputs.joint_states_between(t0, t0 + HOLD_SAMPLE_S, self.timeout['grasp'])
-                samples.append(_held_sample(msgs))
-        finally:
-            self.inputs.record_joint_states(False)
-        try:
-            est = identify(TorqueModel(model), samples, X_GB)
+            ident = identify_held_bottle(self.sc, self.current_q(), lo, hi, self.identify_fill, move, sample,
+                                         TorqueModel(model), X_GB)
         except IdentificationError as e:
             raise PhaseFailed('grasp', f'payload identification: {e}') from None
-        self.payload_estimate = est
-        return est
+        finally:
+            self.inputs.record_joint_states(False)
+        self.payload_estimate = ident.estimate
+        self.fill_estimate = ident.fill
+        return ident.estimate
 
     def plan_throw(self, p_W_target, flips, q_start, X_GB) -> RosPlan:
         p = self.sc.p_W_target if p_W_target is None else p_W_target
@@ -567,6 +573,8 @@ class RosBackend:
         if est is not None:
             req.use_bottle_estimate, req.bottle_mass_kg, req.bottle_com_z_m = True, est.mass_kg, est.com_z_B_m
             req.plan_water = bool(self.plan_water)
+            if self.plan_water and self.fill_estimate is not None:
+                req.bottle_fill_fraction = float(self.fill_estimate.fill)
         self.last_aim = aim_point(p, self.correction)
         resp = self._call('plan_throw', req, self.timeout['plan'], 'plan_throw', 'throw planning')
         if not resp.success:

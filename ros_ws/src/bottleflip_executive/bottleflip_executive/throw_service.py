@@ -50,6 +50,9 @@ PARAMETERS = (   # the executive node's: name, default, description
                                 'throw with them'),
     ('plan_water', False, 'with identify_payload: plan with the water sliding, at the fill the identified mass '
                           'gives'),
+    ('identify_fill', 'mass', "with plan_water: the fill from the identified mass and the nominal empty shell "
+                              "('mass'), or also from how far the water moves the COM when the bottle is "
+                              "held cap-down ('water')"),
     ('calibrate_gripper', False, "at the start of the grasp, close the fingers part way and open them again, "
                                  "time their response from /joint_states and release with the measured lead "
                                  "instead of release_lead_s"),
@@ -162,7 +165,8 @@ class ThrowService:
             self.gate.release()
             self.hooks.publish_phase('idle')
 
-    def configure(self, backend, identify_payload: bool, plan_water: bool, calibrate_gripper: bool) -> None:
+    def configure(self, backend, identify_payload: bool, plan_water: bool, calibrate_gripper: bool,
+                  identify_fill: str = 'mass') -> None:
         """Set a new throw's backend up: learning (the correction, and the scene camera
         rendered just before the impact), payload identification, gripper calibration."""
         if self.learn:
@@ -170,6 +174,7 @@ class ThrowService:
             backend.capture_impact = True     # the sim renders the scene camera just before the impact
         backend.identify = bool(identify_payload)
         backend.plan_water = backend.identify and bool(plan_water)
+        backend.identify_fill = identify_fill if backend.plan_water else 'mass'
         backend.calibrate_gripper = bool(calibrate_gripper)
 
     def reset_learning(self) -> tuple[bool, str]:
@@ -224,8 +229,10 @@ class ThrowService:
         est = backend.payload_estimate
         if est is not None:
             ans.payload_identified, ans.payload_mass_kg, ans.payload_com_z_m = True, est.mass_kg, est.com_z_B_m
+            fill = backend.fill_estimate
             h.info(f'payload identified from the joint torques: {est.describe()}; the throw was '
-                   f'planned with it' + (' and its water sliding' if backend.plan_water else ''))
+                   f'planned with it' + (' and its water sliding' if backend.plan_water else '')
+                   + (f' ({fill.describe()})' if fill is not None else ''))
         if rep.outcome is not None and not args.record_dir:   # (recorded throws published it before the bag closed)
             h.publish_outcome(rep.outcome)
         text = f'throw {"succeeded" if rep.success else "failed"} in {rep.total_time:.1f} s: {rep.message}'

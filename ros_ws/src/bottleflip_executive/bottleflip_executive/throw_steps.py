@@ -5,11 +5,14 @@ Frames: world W; joints in ARM_JOINT_NAMES order (rad).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import JointTrajectoryData
 
 from bottleflip_planner.kinematics import joint_move
+from bottleflip_planner.payload_id import WATER_HOLD_SETTLE_S, hold_plan, identify, identify_fill
 
 # The arm is at the observation pose (home_q) when no joint is farther than this, rad.
 AT_OBSERVE_TOLERANCE_RAD = 0.01
@@ -46,10 +49,9 @@ def cap_frame_W(p_W_cap, axis_W) -> np.ndarray:
 
 
 # Payload identification (issue 13, both backends): hold moves at this share of the joint
-# limits, then settle, then average the joint torque sensors over the sample window (s).
+# limits, then settle, then average the joint torque sensors over the sample window
+# (payload_id.HOLD_SETTLE_S / HOLD_SAMPLE_S, longer with the water: hold_plan).
 HOLD_MOVE_FRACTION = 0.3
-HOLD_SETTLE_S = 0.3
-HOLD_SAMPLE_S = 0.3
 
 
 def hold_move(sc, q_from, q_goal) -> JointTrajectoryData:
@@ -57,3 +59,37 @@ def hold_move(sc, q_from, q_goal) -> JointTrajectoryData:
     identification hold poses (payload_id.hold_poses), rad."""
     return joint_move(ARM_JOINT_NAMES, np.asarray(q_from, float), np.asarray(q_goal, float), sc.velocity_limits,
                       sc.acceleration_limits, limit_fraction=HOLD_MOVE_FRACTION)
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What the holds identified: estimate (PayloadEstimate, base down: the
+    mass and rest COM the throw is planned with), and with the water
+    cap_down (PayloadEstimate of the cap-down holds) and fill
+    (sloshing_water.FillEstimate); None without."""
+
+    estimate: object
+    cap_down: object = None
+    fill: object = None
+
+
+def identify_held_bottle(sc, q_lift, q_lower, q_upper, identify_fill_mode: str, move, sample, torque_model,
+                         X_GB) -> Identification:
+    """Both backends' identification holds (payload_id.hold_plan): for each
+    hold, move(q_goal) (raises on failure) and sample(settle_s, sample_s) ->
+    (q (7,), q_fingers (2,), tau (7,)) averaged while held still; then back
+    to q_lift (after cap-down holds, sample-free WATER_HOLD_SETTLE_S for the
+    water to run back: sample(settle, 0.0)); then identify. Raises
+    payload_id.IdentificationError when the holds do not determine the
+    bottle."""
+    holds = hold_plan(np.asarray(q_lift, float), q_lower, q_upper, identify_fill_mode, torque_model)
+    got = {'down': [], 'up': []}
+    for h in holds:
+        move(h.q)
+        got[h.group].append(sample(h.settle_s, h.sample_s))
+    move(np.asarray(q_lift, float))
+    if got['up']:
+        sample(WATER_HOLD_SETTLE_S, 0.0)
+        down, up, fill = identify_fill(torque_model, got['down'], got['up'], X_GB, sc.bottle)
+        return Identification(down, up, fill)
+    return Identification(identify(torque_model, got['down'], X_GB))

@@ -16,6 +16,21 @@ the COM height on the bottle axis is z_B of c_G.
 
 `identify(model, samples, X_GB)` returns a PayloadEstimate; `hold_poses`
 proposes the wrist orientations from the pose after the lift.
+
+The water (identify_fill='water'): the mass cannot tell water from plastic
+(a shell 1 % heavier reads as 0.0075 more fill). So the arm also holds the
+bottle cap-down (`water_hold_poses`: joint 6 turned 1.9 and 2.6 rad, the axis
+19 and 59 deg past horizontal, joint 7 turned first so that the pads' normal
+is across joint 6's axis: the bottle's weight then turns it against the pads'
+normal forces, not their torsional friction), where the water that can slide runs
+to the shoulder and the COM moves up the axis by m_w travel / M; `identify`
+of those samples with the same X_GB gives the moved COM, and
+`identify_fill` turns the shift into the fill
+(bottleflip_core.sloshing_water.fill_from_water_shift). An error in X_GB
+cancels in the shift. Measured in the simulator (world 6, fill 0.45): shift
+15.66 mm against the model's 15.74 mm; the torque noise (0.1 N m per 1 kHz
+sample) needs about 1.5 s of samples per pose for a 0.4 mm COM (0.3 s gave
+3-4 mm).
 """
 from __future__ import annotations
 
@@ -24,11 +39,36 @@ from dataclasses import dataclass
 import numpy as np
 
 from bottleflip_core.robot_model import TCP_FRAME
+from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES
+
+_FINGER = FINGER_JOINT_NAMES[0]     # the left finger: a prismatic joint along its x, the pads' normal
 
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 # Wrist tilts of the hold poses (rad, joint 6 relative to the pose after the
 # lift): the bottle stays base-down (water settled), gravity turns in G.
 DEFAULT_TILTS_RAD = (0.0, 0.45, -0.45)
+# Cap-down holds (water_hold_poses): joint 6 turned this far from the pose
+# after the lift (rad; the bottle axis 109 and 149 deg from base-down), in the
+# plane of the pads' normal. Rolling joint 7 in a cap-down pose instead turns
+# the weight's torque onto the pads' torsional friction: in world 102
+# (pad friction 1.04) the bottle slipped 29 mm and 12 deg in the pads; with
+# the two tilts in the normal's plane, 0.6 mm and 0.2 deg.
+CAP_DOWN_TILTS_RAD = (1.9, 2.6)
+# A tilt that leaves joint 6's limits is cut to them, down to this (rad): the
+# axis 9 deg past horizontal (MIN_CAP_DOWN_SIN).
+MIN_CAP_DOWN_TILT_RAD = 1.72
+# The base must be at least this far above the cap (sin of the axis angle
+# below horizontal) for the water to run to the shoulder.
+MIN_CAP_DOWN_SIN = 0.15
+# Hold timing (s): after each move, let the arm (and the water) come to rest
+# for settle_s, then average the torque sensors over sample_s. Mass-only
+# identification keeps the short holds; with the water, the COM shift needs
+# the long ones (module docstring).
+HOLD_SETTLE_S = 0.3
+HOLD_SAMPLE_S = 0.3
+WATER_HOLD_SETTLE_S = 1.0
+WATER_HOLD_SAMPLE_S = 1.5
+IDENTIFY_FILL = ('mass', 'water')
 
 
 class IdentificationError(ValueError):
@@ -76,6 +116,85 @@ def hold_poses(q_lift: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray,
     return out
 
 
+@dataclass(frozen=True)
+class HoldPose:
+    """One identification hold: arm configuration q (rad), its settle and
+    sample times (s), and its group: 'down' (base down, the water settled)
+    or 'up' (cap down, the water at the shoulder)."""
+
+    q: np.ndarray
+    settle_s: float
+    sample_s: float
+    group: str
+
+
+def _within(v: float, lo: float, hi: float, margin: float = 0.05) -> bool:
+    return lo + margin < v < hi - margin
+
+
+def pads_across_joint6(torque_model, q_lift: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray) -> float:
+    """Joint 7 (rad) near q_lift's with which the pads' normal (the left
+    finger's axis) is at right angles to joint 6's axis: of the two such
+    turns, the smaller one inside joint 7's limits."""
+    pin = torque_model.pin
+    model, data = torque_model.model, torque_model.data
+    q = torque_model._q(np.asarray(q_lift, float), np.zeros(2))
+    pin.forwardKinematics(model, data, q)
+    R6 = np.asarray(data.oMi[model.getJointId(ARM_JOINT_NAMES[5])].rotation)
+    R7 = np.asarray(data.oMi[model.getJointId(ARM_JOINT_NAMES[6])].rotation)
+    Rf = np.asarray(data.oMi[model.getJointId(_FINGER)].rotation)
+    z7, a6, n = R7[:, 2], R6[:, 2], Rf[:, 0]
+    # signed angle from joint 6's axis to the pad normal about joint 7's axis (both lie across it)
+    phi = float(np.arctan2(z7 @ np.cross(a6, n), a6 @ n))
+    turns = sorted(((np.pi / 2 - phi + np.pi) % (2 * np.pi) - np.pi, (-np.pi / 2 - phi + np.pi) % (2 * np.pi) - np.pi),
+                   key=abs)
+    for d in turns:
+        if _within(q_lift[6] + d, q_lower[6], q_upper[6]):
+            return float(q_lift[6] + d)
+    raise IdentificationError('joint 7 cannot turn the pads across joint 6 inside its limits')
+
+
+def water_hold_poses(q_lift: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray, q7: float | None = None,
+                     tilts=CAP_DOWN_TILTS_RAD) -> list:
+    """Cap-down hold configurations: q_lift with joint 7 at q7 (None: as in
+    q_lift; pads_across_joint6 gives the one to use) and joint 6 turned by
+    each of `tilts` (rad), all the same way (the way with more room inside
+    its limits), a tilt past the limit cut to it. IdentificationError when
+    joint 6 has not room for MIN_CAP_DOWN_TILT_RAD either way."""
+    lo, hi = q_lower[5] + 0.05, q_upper[5] - 0.05
+    room = {-1.0: q_lift[5] - lo, 1.0: hi - q_lift[5]}
+    sign = max(room, key=room.get)
+    if room[sign] < MIN_CAP_DOWN_TILT_RAD:
+        raise IdentificationError(f'joint 6 at {q_lift[5]:.2f} rad cannot turn the bottle cap-down '
+                                  f'({room[sign]:.2f} rad of room, {MIN_CAP_DOWN_TILT_RAD:.2f} needed)')
+    out = []
+    for t in tilts:
+        q = np.array(q_lift, float)
+        q[5] = q_lift[5] + sign * min(float(t), room[sign])
+        if q7 is not None:
+            q[6] = float(q7)
+        out.append(q)
+    return out
+
+
+def hold_plan(q_lift: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray, identify_fill: str = 'mass',
+              torque_model=None) -> list:
+    """The identification holds in order (HoldPose): the base-down tilts of
+    hold_poses, and with identify_fill 'water' (needs the torque_model) the
+    cap-down poses of water_hold_poses after them, joint 7 turned by
+    pads_across_joint6, all with the long water timing. The caller moves back
+    to q_lift afterwards (and, after cap-down, lets the water settle back for
+    WATER_HOLD_SETTLE_S)."""
+    if identify_fill not in IDENTIFY_FILL:
+        raise ValueError(f"identify_fill: one of {', '.join(IDENTIFY_FILL)}, got {identify_fill!r}")
+    if identify_fill == 'mass':
+        return [HoldPose(q, HOLD_SETTLE_S, HOLD_SAMPLE_S, 'down') for q in hold_poses(q_lift, q_lower, q_upper)]
+    return ([HoldPose(q, HOLD_SETTLE_S, WATER_HOLD_SAMPLE_S, 'down') for q in hold_poses(q_lift, q_lower, q_upper)]
+            + [HoldPose(q, WATER_HOLD_SETTLE_S, WATER_HOLD_SAMPLE_S, 'up')
+               for q in water_hold_poses(q_lift, q_lower, q_upper,
+                                         pads_across_joint6(torque_model, q_lift, q_lower, q_upper))])
+
+
 class TorqueModel:
     """Gravity torques and TCP Jacobians of the arm without payload
     (a pinocchio model of bottleflip_core.robot_model.pinocchio_model with the
@@ -83,7 +202,6 @@ class TorqueModel:
 
     def __init__(self, model):
         import pinocchio as pin
-        from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES
         self.pin = pin
         self.model = model
         self.data = model.createData()
@@ -153,11 +271,38 @@ def identify(torque_model: TorqueModel, samples, X_GB: np.ndarray) -> PayloadEst
                            float(np.sqrt(cov[0, 0])), sig_z, len(rows))
 
 
-def planning_scenario(scenario, mass_kg: float, com_z_m: float, plan_water: bool = False):
+def identify_fill(torque_model: TorqueModel, samples_down, samples_up, X_GB: np.ndarray, nominal_bottle,
+                  shell_tolerance: float | None = None):
+    """(base-down PayloadEstimate, cap-down PayloadEstimate, FillEstimate)
+    from the samples of the two groups of hold_plan(..., 'water'): identify
+    each group with the same X_GB, check that the cap-down holds had the
+    base above the cap (IdentificationError otherwise), and turn the COM
+    shift into the fill (sloshing_water.fill_from_water_shift with the
+    base-down mass and COM)."""
+    from bottleflip_core.sloshing_water import SHELL_MASS_TOLERANCE, fill_from_water_shift
+    down = identify(torque_model, samples_down, X_GB)
+    up = identify(torque_model, samples_up, X_GB)
+    z_G = np.asarray(X_GB, float)[:3, 2]                # the bottle axis (base -> cap) in G
+    for q, qf, _tau in samples_up:
+        torque_model.pin.framesForwardKinematics(torque_model.model, torque_model.data, torque_model._q(q, qf))
+        z_W = np.asarray(torque_model.data.oMf[torque_model.frame].rotation) @ z_G
+        if not z_W[2] < -MIN_CAP_DOWN_SIN:
+            raise IdentificationError(f'a cap-down hold had the bottle axis at {np.degrees(np.arcsin(-z_W[2])):.0f} '
+                                      'deg below horizontal: the water does not run to the shoulder')
+    fill = fill_from_water_shift(nominal_bottle, down.mass_kg, down.com_z_B_m, up.com_z_B_m - down.com_z_B_m,
+                                 float(np.hypot(down.sigma_com_z_m, up.sigma_com_z_m)),
+                                 SHELL_MASS_TOLERANCE if shell_tolerance is None else float(shell_tolerance))
+    return down, up, fill
+
+
+def planning_scenario(scenario, mass_kg: float, com_z_m: float, plan_water: bool = False,
+                      fill_fraction: float | None = None):
     """The scenario a throw is planned with for an identified bottle: the
     nominal one with its mass (kg) and COM height on the bottle axis (m), and,
-    with plan_water, its water sliding at the fill the mass gives (empty
-    nominal bottle + water, bottleflip_core.sloshing_water.fill_from_mass).
+    with plan_water, its water sliding at fill_fraction (identified from the
+    water's motion, identify_fill) or, when that is None, at the fill the
+    mass gives (empty nominal bottle + water,
+    bottleflip_core.sloshing_water.fill_from_mass).
     ValueError naming the value when it cannot be a bottle."""
     import math
     b = scenario.bottle
@@ -169,5 +314,9 @@ def planning_scenario(scenario, mass_kg: float, com_z_m: float, plan_water: bool
     bottle = {'mass_kg': round(float(mass_kg), 4), 'com_z_m': round(float(com_z_m), 5)}
     if plan_water:
         from bottleflip_core.sloshing_water import fill_from_mass
-        bottle['water'] = {'model': 'slosh', 'fill_fraction': round(fill_from_mass(float(mass_kg), b), 4)}
+        if fill_fraction is None:
+            fill_fraction = fill_from_mass(float(mass_kg), b)
+        elif not (math.isfinite(fill_fraction) and 0.0 < fill_fraction < 1.0):
+            raise ValueError(f'bottle_fill_fraction = {fill_fraction:.4g}: must be in (0, 1)')
+        bottle['water'] = {'model': 'slosh', 'fill_fraction': round(float(fill_fraction), 4)}
     return scenario.with_overrides({'bottle': bottle})

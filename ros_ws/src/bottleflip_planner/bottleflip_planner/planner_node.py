@@ -91,7 +91,8 @@ class PlannerNode(Node):
                                         mc.bottle_in_gripper_from_request(req),
                                         mc.msg_to_throw_correction(req.correction),
                                         bottle_estimate(req.use_bottle_estimate, req.bottle_mass_kg,
-                                                        req.bottle_com_z_m, req.plan_water))
+                                                        req.bottle_com_z_m, req.plan_water,
+                                                        req.bottle_fill_fraction))
             resp.release_solve_time = plan.info['release_solve_time']
             resp.swing_solve_time = plan.info['swing_solve_time']
             resp.release = mc.release_to_msg(plan.release)

@@ -115,16 +115,27 @@ def node_parameters(config: PlannerConfig) -> tuple:
     )
 
 
-def bottle_estimate(use_bottle_estimate: bool, mass_kg: float, com_z_m: float, plan_water: bool):
-    """(mass kg, COM height m, plan_water) of an identified bottle for
-    PlannerServices.plan_throw, or None for the scenario's when
-    use_bottle_estimate is false; estimate fields set without it are refused
+def bottle_estimate(use_bottle_estimate: bool, mass_kg: float, com_z_m: float, plan_water: bool,
+                    fill_fraction: float = 0.0):
+    """(mass kg, COM height m, plan_water, fill fraction or None) of an
+    identified bottle for PlannerServices.plan_throw, or None for the
+    scenario's when use_bottle_estimate is false; fill_fraction 0 = the fill
+    the mass gives (None), else it must be in (0, 1) and needs plan_water;
+    estimate fields set without use_bottle_estimate are refused
     (RequestError: they would be ignored)."""
+    fill_fraction = float(fill_fraction)
     if use_bottle_estimate:
-        return float(mass_kg), float(com_z_m), bool(plan_water)
-    if mass_kg != 0.0 or com_z_m != 0.0 or plan_water:
-        raise RequestError('bottle_mass_kg / bottle_com_z_m / plan_water: set, but use_bottle_estimate is '
-                           'false (they would be ignored)')
+        if fill_fraction == 0.0:
+            return float(mass_kg), float(com_z_m), bool(plan_water), None
+        if not plan_water:
+            raise RequestError('bottle_fill_fraction: set, but plan_water is false (it would be ignored)')
+        if not (math.isfinite(fill_fraction) and 0.0 < fill_fraction < 1.0):
+            raise RequestError(f'bottle_fill_fraction = {fill_fraction!r}: must be in (0, 1), or 0 for the fill '
+                               'the mass gives')
+        return float(mass_kg), float(com_z_m), True, fill_fraction
+    if mass_kg != 0.0 or com_z_m != 0.0 or plan_water or fill_fraction != 0.0:
+        raise RequestError('bottle_mass_kg / bottle_com_z_m / plan_water / bottle_fill_fraction: set, but '
+                           'use_bottle_estimate is false (they would be ignored)')
     return None
 
 
@@ -193,8 +204,8 @@ class PlannerServices:
         """Release + swing to p_W_target (world, m) from q_start (7, rad; None =
         default start) holding the bottle with X_GB (4x4; None = the default grasp);
         correction: a learned ThrowCorrection (aim and release residual), None = none;
-        bottle: (mass kg, COM height m, plan_water) of an identified bottle
-        (payload_id.planning_scenario), None = the scenario's."""
+        bottle: (mass kg, COM height m, plan_water[, fill fraction or None]) of an
+        identified bottle (payload_id.planning_scenario), None = the scenario's."""
         flips = check_flips(flips)
         scenario = self.scenario
         if bottle is not None:
