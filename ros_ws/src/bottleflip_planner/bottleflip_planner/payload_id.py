@@ -54,6 +54,11 @@ DEFAULT_TILTS_RAD = (0.0, 0.45, -0.45)
 # (pad friction 1.04) the bottle slipped 29 mm and 12 deg in the pads; with
 # the two tilts in the normal's plane, 0.6 mm and 0.2 deg.
 CAP_DOWN_TILTS_RAD = (1.9, 2.6)
+# One more base-down hold in that plane, the axis 69 deg from base-down (the
+# water still settled: 0.36 g along the axis towards the base): gravity across
+# the axis makes the rest COM height as observable as the moved one (with the
+# small tilts alone its 1-sigma was 0.5-0.8 mm, the shift's error up to 2 mm).
+SIDE_TILT_RAD = 1.2
 # A tilt that leaves joint 6's limits is cut to them, down to this (rad): the
 # axis 9 deg past horizontal (MIN_CAP_DOWN_SIN).
 MIN_CAP_DOWN_TILT_RAD = 1.72
@@ -155,18 +160,18 @@ def pads_across_joint6(torque_model, q_lift: np.ndarray, q_lower: np.ndarray, q_
 
 
 def water_hold_poses(q_lift: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray, q7: float | None = None,
-                     tilts=CAP_DOWN_TILTS_RAD) -> list:
+                     tilts=CAP_DOWN_TILTS_RAD, min_tilt: float = MIN_CAP_DOWN_TILT_RAD) -> list:
     """Cap-down hold configurations: q_lift with joint 7 at q7 (None: as in
     q_lift; pads_across_joint6 gives the one to use) and joint 6 turned by
     each of `tilts` (rad), all the same way (the way with more room inside
     its limits), a tilt past the limit cut to it. IdentificationError when
-    joint 6 has not room for MIN_CAP_DOWN_TILT_RAD either way."""
+    joint 6 has not room for min_tilt (rad) either way."""
     lo, hi = q_lower[5] + 0.05, q_upper[5] - 0.05
     room = {-1.0: q_lift[5] - lo, 1.0: hi - q_lift[5]}
     sign = max(room, key=room.get)
-    if room[sign] < MIN_CAP_DOWN_TILT_RAD:
+    if room[sign] < min_tilt:
         raise IdentificationError(f'joint 6 at {q_lift[5]:.2f} rad cannot turn the bottle cap-down '
-                                  f'({room[sign]:.2f} rad of room, {MIN_CAP_DOWN_TILT_RAD:.2f} needed)')
+                                  f'({room[sign]:.2f} rad of room, {min_tilt:.2f} needed)')
     out = []
     for t in tilts:
         q = np.array(q_lift, float)
@@ -180,19 +185,23 @@ def water_hold_poses(q_lift: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarra
 def hold_plan(q_lift: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray, identify_fill: str = 'mass',
               torque_model=None) -> list:
     """The identification holds in order (HoldPose): the base-down tilts of
-    hold_poses, and with identify_fill 'water' (needs the torque_model) the
-    cap-down poses of water_hold_poses after them, joint 7 turned by
-    pads_across_joint6, all with the long water timing. The caller moves back
+    hold_poses, and with identify_fill 'water' (needs the torque_model) a
+    base-down hold at SIDE_TILT_RAD and the cap-down poses of water_hold_poses
+    after them, joint 7 turned by pads_across_joint6, all with the long water
+    timing. The caller moves back
     to q_lift afterwards (and, after cap-down, lets the water settle back for
     WATER_HOLD_SETTLE_S)."""
     if identify_fill not in IDENTIFY_FILL:
         raise ValueError(f"identify_fill: one of {', '.join(IDENTIFY_FILL)}, got {identify_fill!r}")
     if identify_fill == 'mass':
         return [HoldPose(q, HOLD_SETTLE_S, HOLD_SAMPLE_S, 'down') for q in hold_poses(q_lift, q_lower, q_upper)]
+    q7 = pads_across_joint6(torque_model, q_lift, q_lower, q_upper)
+    up = water_hold_poses(q_lift, q_lower, q_upper, q7)
+    side = np.array(up[0], float)
+    side[5] = q_lift[5] + np.sign(up[0][5] - q_lift[5]) * SIDE_TILT_RAD
     return ([HoldPose(q, HOLD_SETTLE_S, WATER_HOLD_SAMPLE_S, 'down') for q in hold_poses(q_lift, q_lower, q_upper)]
-            + [HoldPose(q, WATER_HOLD_SETTLE_S, WATER_HOLD_SAMPLE_S, 'up')
-               for q in water_hold_poses(q_lift, q_lower, q_upper,
-                                         pads_across_joint6(torque_model, q_lift, q_lower, q_upper))])
+            + [HoldPose(side, HOLD_SETTLE_S, WATER_HOLD_SAMPLE_S, 'down')]
+            + [HoldPose(q, WATER_HOLD_SETTLE_S, WATER_HOLD_SAMPLE_S, 'up') for q in up])
 
 
 class TorqueModel:
@@ -274,25 +283,66 @@ def identify(torque_model: TorqueModel, samples, X_GB: np.ndarray) -> PayloadEst
 def identify_fill(torque_model: TorqueModel, samples_down, samples_up, X_GB: np.ndarray, nominal_bottle,
                   shell_tolerance: float | None = None):
     """(base-down PayloadEstimate, cap-down PayloadEstimate, FillEstimate)
-    from the samples of the two groups of hold_plan(..., 'water'): identify
-    each group with the same X_GB, check that the cap-down holds had the
-    base above the cap (IdentificationError otherwise), and turn the COM
-    shift into the fill (sloshing_water.fill_from_water_shift with the
-    base-down mass and COM)."""
+    from the samples of the two groups of hold_plan(..., 'water'): one least
+    squares fit of the mass (shared: the same bottle) and the first moment in
+    each group, so that the shift of the COM along the axis,
+    e_z . (h_up - h_down) / m, is not scaled by a mass error of the two
+    cap-down poses alone (the COM sits 0.15 m from the TCP: 1 % of mass error
+    would be 1.5 mm); a check that the cap-down holds had the base above the
+    cap (IdentificationError otherwise); and the fill from the shift
+    (sloshing_water.fill_from_water_shift with the mass and rest COM)."""
     from bottleflip_core.sloshing_water import SHELL_MASS_TOLERANCE, fill_from_water_shift
-    down = identify(torque_model, samples_down, X_GB)
-    up = identify(torque_model, samples_up, X_GB)
-    z_G = np.asarray(X_GB, float)[:3, 2]                # the bottle axis (base -> cap) in G
+    X_GB = np.asarray(X_GB, float)
+    R_GB, p_GB = X_GB[:3, :3], X_GB[:3, 3]
+    e = R_GB[:, 2]                                      # the bottle axis (base -> cap) in G
     for q, qf, _tau in samples_up:
         torque_model.pin.framesForwardKinematics(torque_model.model, torque_model.data, torque_model._q(q, qf))
-        z_W = np.asarray(torque_model.data.oMf[torque_model.frame].rotation) @ z_G
+        z_W = np.asarray(torque_model.data.oMf[torque_model.frame].rotation) @ e
         if not z_W[2] < -MIN_CAP_DOWN_SIN:
             raise IdentificationError(f'a cap-down hold had the bottle axis at {np.degrees(np.arcsin(-z_W[2])):.0f} '
                                       'deg below horizontal: the water does not run to the shoulder')
-    fill = fill_from_water_shift(nominal_bottle, down.mass_kg, down.com_z_B_m, up.com_z_B_m - down.com_z_B_m,
-                                 float(np.hypot(down.sigma_com_z_m, up.sigma_com_z_m)),
+    if len(samples_down) < 2 or len(samples_up) < 2:
+        raise IdentificationError(f'need two or more holds base down and cap down, got {len(samples_down)} and '
+                                  f'{len(samples_up)}')
+    rows, rhs = [], []
+    for group, samples in ((0, samples_down), (1, samples_up)):
+        for q, qf, tau in samples:
+            A = torque_model.regressor(q, qf)
+            row = np.zeros((7, 7))
+            row[:, 0] = A[:, 0]
+            row[:, 1 + 3 * group:4 + 3 * group] = A[:, 1:]
+            rows.append(row)
+            rhs.append(np.asarray(tau, float) - torque_model.gravity(q, qf))
+    A, b = np.vstack(rows), np.concatenate(rhs)
+    sv = np.linalg.svd(A, compute_uv=False)
+    if sv[-1] < 1e-6 * sv[0]:
+        raise IdentificationError('the hold poses do not turn gravity in the gripper frame: '
+                                  'the COM is not observable (tilt the wrist)')
+    x, *_ = np.linalg.lstsq(A, b, rcond=None)
+    m = float(x[0])
+    if not m > 0:
+        raise IdentificationError(f'estimated mass {m:.3f} kg is not positive: no bottle held?')
+    res = b - A @ x
+    s2 = float(res @ res) / max(len(b) - 7, 1)
+    cov = s2 * np.linalg.inv(A.T @ A)
+    h_d, h_u = x[1:4], x[4:7]
+    ests = []
+    for k, h in enumerate((h_d, h_u)):
+        c_G = h / m
+        grad = np.zeros(7)
+        grad[0] = -float(e @ c_G) / m
+        grad[1 + 3 * k:4 + 3 * k] = e / m
+        sig_z = float(np.sqrt(max(grad @ cov @ grad, 0.0)))
+        n = len(samples_down) if k == 0 else len(samples_up)
+        ests.append(PayloadEstimate(m, tuple(float(v) for v in c_G), float((R_GB.T @ (c_G - p_GB))[2]),
+                                    float(np.sqrt(s2)), float(np.sqrt(cov[0, 0])), sig_z, n))
+    shift = float(e @ (h_u - h_d)) / m
+    g = np.zeros(7)
+    g[0], g[1:4], g[4:7] = -shift / m, -e / m, e / m
+    sig_shift = float(np.sqrt(max(g @ cov @ g, 0.0)))
+    fill = fill_from_water_shift(nominal_bottle, m, ests[0].com_z_B_m, shift, sig_shift,
                                  SHELL_MASS_TOLERANCE if shell_tolerance is None else float(shell_tolerance))
-    return down, up, fill
+    return ests[0], ests[1], fill
 
 
 def planning_scenario(scenario, mass_kg: float, com_z_m: float, plan_water: bool = False,
