@@ -46,3 +46,30 @@ def test_executive_identifies_the_bottle_and_plans_with_it(ros):
     assert abs(resp.payload_com_z_m - 0.03) < 0.008, resp.payload_com_z_m
     names = list(resp.phase_names)
     assert names.index('grasp') < names.index('plan_throw'), names
+
+
+def test_executive_identifies_the_fill_from_the_water_shift(ros):
+    """identify_fill:=water: the executive also holds the bottle cap-down, takes
+    the fill from how far the water moves the COM and plans the water with it
+    (/plan_throw bottle_fill_fraction); the Throw response reports it. World
+    102 (the shell 7 % lighter than nominal, fill 0.419: the mass alone reads
+    0.368). Bound 0.05: the 100 Hz /joint_states carry a tenth of the
+    in-process samples (in-process: within 0.035, test_randomized_world.py)."""
+    from bottleflip_interfaces.srv import Throw
+    ros.start_node('bottleflip_sim', 'bottleflip_sim', {'randomize_world_seed': 102,
+                                                        'randomize_only': 'mass,com,fill,pad_friction',
+                                                        'water_model': 'slosh'}, name='sim')
+    for pkg, exe, name, extra in (('bottleflip_perception', 'perception_node', 'perception', {}),
+                                  ('bottleflip_planner', 'planner_node', 'planner', {}),
+                                  ('bottleflip_executive', 'executive_node', 'executive',
+                                   {'identify_payload': True, 'plan_water': True, 'identify_fill': 'water'})):
+        ros.start_node(pkg, exe, {'use_sim_time': True, **extra}, name=name)
+    for s in ('/sim/reset', '/plan_throw', '/throw'):
+        ros.wait_for_service(s, timeout=240)
+    req = Throw.Request()
+    req.reset_scene, req.randomize_bottle, req.seed = True, True, 3
+    resp = ros.call(Throw, '/throw', req, timeout=THROW_TIMEOUT_S)
+    assert resp.payload_identified, resp.message
+    assert abs(resp.payload_fill_fraction - 0.419) < 0.05, resp.payload_fill_fraction
+    names = list(resp.phase_names)
+    assert names.index('grasp') < names.index('plan_throw'), names

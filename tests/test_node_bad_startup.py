@@ -14,6 +14,8 @@ CASES = [
      ['bottleflip_executive: scenario file not found: /nonexistent/scenario.yaml']),
     ('bottleflip_executive', 'executive_node', {'learning_state_file': '/proc/version'},
      ['bottleflip_executive: learning_state_file:']),
+    ('bottleflip_executive', 'executive_node', {'identify_fill': 'volume'},
+     ["bottleflip_executive: bad parameter:", 'identify_fill', 'volume', 'one of mass, water']),
     ('bottleflip_sim', 'bottleflip_sim', {'rate': 1},
      ["bottleflip_sim: bad parameter: Trying to set parameter 'rate' to '1'", 'write 1.0, not 1']),
     ('bottleflip_sim', 'bottleflip_sim', {'randomize_world_seed': 3, 'water_model': 'honey'},

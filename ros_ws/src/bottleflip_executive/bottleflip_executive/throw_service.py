@@ -85,6 +85,7 @@ class ThrowAnswer:
     payload_identified: bool = False
     payload_mass_kg: float = 0.0
     payload_com_z_m: float = 0.0
+    payload_fill_fraction: float = 0.0     # identified from the water's shift; 0 = not
 
 
 @dataclass
@@ -230,6 +231,8 @@ class ThrowService:
         if est is not None:
             ans.payload_identified, ans.payload_mass_kg, ans.payload_com_z_m = True, est.mass_kg, est.com_z_B_m
             fill = backend.fill_estimate
+            if fill is not None:
+                ans.payload_fill_fraction = float(fill.fill)
             h.info(f'payload identified from the joint torques: {est.describe()}; the throw was '
                    f'planned with it' + (' and its water sliding' if backend.plan_water else '')
                    + (f' ({fill.describe()})' if fill is not None else ''))

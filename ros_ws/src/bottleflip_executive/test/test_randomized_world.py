@@ -100,3 +100,41 @@ def test_identification_after_the_lift_finds_the_worlds_bottle():
         assert np.allclose(be.current_q(), be.last['grasp_plan'].q_post_grasp, atol=2e-3)   # back at the lift pose
     finally:
         be.world.close()
+
+
+def test_the_fill_from_the_water_shift_sees_through_the_shell_mass():
+    """identify_fill 'water' in a randomised world whose shell weighs 7 % less
+    than the nominal one (world 102: fill 0.419, the mass alone reads 0.368):
+    grasp, lift, hold base down and cap down; the fill from the water's shift
+    within 0.035 of the truth (measured +0.019; the grasp sits ~1 mm off the
+    planned one along the axis, which moves the rest COM the split starts
+    from) and better than the mass's; the bottle stayed in the pads (slip
+    under 3 mm, 1.5 deg: the cap-down tilts are in the plane of the pads'
+    normal); the water back at the base and the arm back at the lift pose;
+    the throw is planned with that fill."""
+    from bottleflip_sim import bodies
+    nominal = load_scenario()
+    be = InProcessBackend(nominal, identify_payload=True, plan_water=True, identify_fill='water')
+    try:
+        rec = be.use_world(102, RandomizeSpec(only=('mass', 'com', 'fill', 'pad_friction')))
+        be.reset(ThrowRequest(p_W_target=None, flips=1, reset_scene=True, randomize_bottle=True, seed=3))
+        be.move_to_observe()
+        cap = be.perceive()
+        assert cap.ok
+        be.execute_grasp(be.plan_grasp(cap, be.current_q()))
+        fill = be.last['fill_estimate']
+        truth = rec['fill_fraction']
+        assert abs(fill.fill - truth) < 0.035, fill.describe()
+        assert abs(fill.fill - truth) < abs(fill.fill_from_mass - truth) - 0.02, fill.describe()
+        assert 0.0 < fill.sigma < 0.03
+        slip_m, slip_rad = be.world.slip_since_grasp()
+        assert slip_m < 3e-3 and slip_rad < np.radians(1.5)
+        assert bodies.water_state(be.world.client, be.world.bottle)[0] < 1e-3          # settled at the base
+        assert np.allclose(be.current_q(), be.last['grasp_plan'].q_post_grasp, atol=2e-3)
+        assert be.plan_scenario().bottle.water.fill_fraction == pytest.approx(fill.fill, abs=1e-4)
+        with pytest.raises(ValueError, match='identify_fill'):
+            InProcessBackend(nominal, world=be.world, identify_payload=True, plan_water=True, identify_fill='cup')
+        with pytest.raises(ValueError, match='needs plan_water'):
+            InProcessBackend(nominal, world=be.world, identify_payload=True, identify_fill='water')
+    finally:
+        be.world.close()

@@ -41,7 +41,9 @@ class FakeBackend:
         self.outcome = Outcome() if outcome is None else outcome
         self.gripper_calibration = None
         self.payload_estimate = None
+        self.fill_estimate = None
         self.plan_water = False
+        self.identify_fill = 'mass'
         self.released = 0
 
     def _step(self, name):
@@ -251,6 +253,21 @@ def test_the_gripper_calibration_and_the_payload_estimate_are_answered():
     be.gripper_calibration = SimpleNamespace(ok=True, message='dead time 2.0 ms')
     svc.throw(be, args(), SequenceOptions())
     assert 'gripper calibration: dead time 2.0 ms' in logged(events, 'info')
+    be.fill_estimate = SimpleNamespace(fill=0.412, describe=lambda: 'fill 0.412 (+-0.010) from the water shift')
+    ans = svc.throw(be, args(), SequenceOptions())
+    assert ans.payload_fill_fraction == 0.412
+    assert any(t.endswith('its water sliding (fill 0.412 (+-0.010) from the water shift)')
+               for t in logged(events, 'info'))
+
+
+def test_configure_sets_the_fill_identification_with_the_water_only():
+    events = []
+    svc, _ = make(events)
+    be = FakeBackend(events)
+    svc.configure(be, True, True, False, 'water')
+    assert (be.identify, be.plan_water, be.identify_fill) == (True, True, 'water')
+    svc.configure(be, True, False, False, 'water')       # no water planned: the mass is enough
+    assert (be.plan_water, be.identify_fill) == (False, 'mass')
 
 
 def test_a_failed_throw_is_warned_and_answered_with_its_phase():

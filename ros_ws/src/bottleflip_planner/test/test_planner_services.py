@@ -22,12 +22,18 @@ def test_node_parameters_default_to_the_planner_settings():
 
 
 def test_an_identified_bottle_is_used_only_when_asked_for():
-    assert bottle_estimate(True, 0.61, 0.085, 1) == (0.61, 0.085, True)
+    assert bottle_estimate(True, 0.61, 0.085, 1) == (0.61, 0.085, True, None)      # fill from the mass
+    assert bottle_estimate(True, 0.61, 0.085, True, 0.42) == (0.61, 0.085, True, 0.42)
     assert bottle_estimate(False, 0.0, 0.0, False) is None
-    for fields in ((0.61, 0.0, False), (0.0, 0.085, False), (0.0, 0.0, True)):
-        with pytest.raises(RequestError, match='^bottle_mass_kg / bottle_com_z_m / plan_water: set, but '
-                                               'use_bottle_estimate is false'):
+    for fields in ((0.61, 0.0, False), (0.0, 0.085, False), (0.0, 0.0, True), (0.0, 0.0, False, 0.4)):
+        with pytest.raises(RequestError, match='^bottle_mass_kg / bottle_com_z_m / plan_water / '
+                                               'bottle_fill_fraction: set, but use_bottle_estimate is false'):
             bottle_estimate(False, *fields)
+    with pytest.raises(RequestError, match='bottle_fill_fraction: set, but plan_water is false'):
+        bottle_estimate(True, 0.61, 0.085, False, 0.42)
+    for bad in (1.0, -0.2, math.nan):
+        with pytest.raises(RequestError, match='bottle_fill_fraction = .*must be in \\(0, 1\\)'):
+            bottle_estimate(True, 0.61, 0.085, True, bad)
 
 
 def test_the_answers_lines():
