@@ -244,6 +244,21 @@ class TorqueModel:
         return np.column_stack([-J[:3].T @ g, J[3:].T @ gx @ R])
 
 
+def _least_squares(A: np.ndarray, b: np.ndarray):
+    """(x, residual variance, covariance of x) of A x = b, x[0] the mass;
+    IdentificationError when A is degenerate or the mass is not positive."""
+    sv = np.linalg.svd(A, compute_uv=False)
+    if sv[-1] < 1e-6 * sv[0]:
+        raise IdentificationError('the hold poses do not turn gravity in the gripper frame: '
+                                  'the COM is not observable (tilt the wrist)')
+    x, *_ = np.linalg.lstsq(A, b, rcond=None)
+    if not x[0] > 0:
+        raise IdentificationError(f'estimated mass {float(x[0]):.3f} kg is not positive: no bottle held?')
+    res = b - A @ x
+    s2 = float(res @ res) / max(len(b) - A.shape[1], 1)
+    return x, s2, s2 * np.linalg.inv(A.T @ A)
+
+
 def identify(torque_model: TorqueModel, samples, X_GB: np.ndarray) -> PayloadEstimate:
     """The payload from `samples`: (q_arm (7,), q_fingers (2,), tau (7,)
     measured N m) tuples taken while held still in two or more wrist
@@ -255,20 +270,9 @@ def identify(torque_model: TorqueModel, samples, X_GB: np.ndarray) -> PayloadEst
         rhs.append(np.asarray(tau, float) - torque_model.gravity(q, qf))
     if len(rows) < 2:
         raise IdentificationError(f'need samples in two or more wrist orientations, got {len(rows)} samples')
-    A, b = np.vstack(rows), np.concatenate(rhs)
-    sv = np.linalg.svd(A, compute_uv=False)
-    if sv[-1] < 1e-6 * sv[0]:
-        raise IdentificationError('the hold poses do not turn gravity in the gripper frame: '
-                                  'the COM is not observable (tilt the wrist)')
-    x, *_ = np.linalg.lstsq(A, b, rcond=None)
+    x, s2, cov = _least_squares(np.vstack(rows), np.concatenate(rhs))
     m = float(x[0])
-    if not m > 0:
-        raise IdentificationError(f'estimated mass {m:.3f} kg is not positive: no bottle held?')
     c_G = x[1:] / m
-    res = b - A @ x
-    dof = max(len(b) - 4, 1)
-    s2 = float(res @ res) / dof
-    cov = s2 * np.linalg.inv(A.T @ A)
     X_GB = np.asarray(X_GB, float)
     R_GB, p_GB = X_GB[:3, :3], X_GB[:3, 3]
     com_B = R_GB.T @ (c_G - p_GB)
@@ -313,18 +317,8 @@ def identify_fill(torque_model: TorqueModel, samples_down, samples_up, X_GB: np.
             row[:, 1 + 3 * group:4 + 3 * group] = A[:, 1:]
             rows.append(row)
             rhs.append(np.asarray(tau, float) - torque_model.gravity(q, qf))
-    A, b = np.vstack(rows), np.concatenate(rhs)
-    sv = np.linalg.svd(A, compute_uv=False)
-    if sv[-1] < 1e-6 * sv[0]:
-        raise IdentificationError('the hold poses do not turn gravity in the gripper frame: '
-                                  'the COM is not observable (tilt the wrist)')
-    x, *_ = np.linalg.lstsq(A, b, rcond=None)
+    x, s2, cov = _least_squares(np.vstack(rows), np.concatenate(rhs))
     m = float(x[0])
-    if not m > 0:
-        raise IdentificationError(f'estimated mass {m:.3f} kg is not positive: no bottle held?')
-    res = b - A @ x
-    s2 = float(res @ res) / max(len(b) - 7, 1)
-    cov = s2 * np.linalg.inv(A.T @ A)
     h_d, h_u = x[1:4], x[4:7]
     ests = []
     for k, h in enumerate((h_d, h_u)):
