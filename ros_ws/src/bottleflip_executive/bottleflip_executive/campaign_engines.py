@@ -313,6 +313,8 @@ def run_throw_task(task: ThrowTask, setup: WorkerSetup) -> dict:
                                            com_z_error_m=est.com_z_B_m - float(truth.com_z_m))
             if truth.water.model == 'slosh':
                 rec['payload_estimate']['true_fill'] = float(truth.water.fill_fraction)
+            if backend.last.get('fill_skipped'):
+                rec['fill_skipped'] = backend.last['fill_skipped']
             fill = backend.last.get('fill_estimate')
             if fill is not None:          # the fill from the water's shift (identify_fill 'water')
                 rec['fill_estimate'] = dict(fill.to_dict(), cap_down=backend.last['payload_cap_down'].to_dict())

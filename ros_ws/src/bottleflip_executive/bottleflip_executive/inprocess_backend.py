@@ -241,6 +241,8 @@ class InProcessBackend:
         except IdentificationError as e:
             raise PhaseFailed('grasp', f'payload identification: {e}') from None
         self.last['payload_estimate'] = ident.estimate
+        if ident.fill_skipped:
+            self.last['fill_skipped'] = ident.fill_skipped
         if ident.fill is not None:
             self.last['payload_cap_down'] = ident.cap_down
             self.last['fill_estimate'] = ident.fill

@@ -290,6 +290,7 @@ class RosBackend:
         self.identify_fill = 'mass'        # with plan_water: 'water' also holds it cap-down (payload_id)
         self.payload_estimate = None
         self.fill_estimate = None          # sloshing_water.FillEstimate of the last identification
+        self.fill_skipped = ''            # why the water holds were not made ('' = they were, or not asked)
         # calibrate_gripper: the grasp starts with the gripper calibration (gripper_calibration.py),
         # timed with /sim/execute_trajectory's start_time and read from the /joint_states finger
         # positions; the throw's release then uses the measured lead
@@ -560,6 +561,7 @@ class RosBackend:
             self.inputs.record_joint_states(False)
         self.payload_estimate = ident.estimate
         self.fill_estimate = ident.fill
+        self.fill_skipped = ident.fill_skipped
         return ident.estimate
 
     def plan_throw(self, p_W_target, flips, q_start, X_GB) -> RosPlan:

@@ -12,7 +12,8 @@ from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import JointTrajectoryData
 
 from bottleflip_planner.kinematics import joint_move
-from bottleflip_planner.payload_id import WATER_HOLD_SETTLE_S, hold_plan, identify, identify_fill
+from bottleflip_planner.payload_id import (WATER_HOLD_SETTLE_S, IdentificationError, hold_plan, identify,
+                                           identify_fill)
 
 # The arm is at the observation pose (home_q) when no joint is farther than this, rad.
 AT_OBSERVE_TOLERANCE_RAD = 0.01
@@ -66,11 +67,14 @@ class Identification:
     """What the holds identified: estimate (PayloadEstimate, base down: the
     mass and rest COM the throw is planned with), and with the water
     cap_down (PayloadEstimate of the cap-down holds) and fill
-    (sloshing_water.FillEstimate); None without."""
+    (sloshing_water.FillEstimate); None without. fill_skipped: why the water
+    holds were not made ('' when they were or were not asked for): the fill
+    then comes from the mass, as with identify_fill 'mass'."""
 
     estimate: object
     cap_down: object = None
     fill: object = None
+    fill_skipped: str = ''
 
 
 def identify_held_bottle(sc, q_lift, q_lower, q_upper, identify_fill_mode: str, move, sample, torque_model,
@@ -81,8 +85,14 @@ def identify_held_bottle(sc, q_lift, q_lower, q_upper, identify_fill_mode: str, 
     to q_lift (after cap-down holds, sample-free WATER_HOLD_SETTLE_S for the
     water to run back: sample(settle, 0.0)); then identify. Raises
     payload_id.IdentificationError when the holds do not determine the
-    bottle."""
-    holds = hold_plan(np.asarray(q_lift, float), q_lower, q_upper, identify_fill_mode, torque_model)
+    bottle. When the arm cannot hold it cap-down (joint 6 or 7 without the
+    room), the mass-only holds are made and fill_skipped says why."""
+    skipped = ''
+    try:
+        holds = hold_plan(np.asarray(q_lift, float), q_lower, q_upper, identify_fill_mode, torque_model)
+    except IdentificationError as e:
+        skipped = f'no cap-down holds ({e}): the fill comes from the mass'
+        holds = hold_plan(np.asarray(q_lift, float), q_lower, q_upper, 'mass')
     got = {'down': [], 'up': []}
     for h in holds:
         move(h.q)
@@ -92,4 +102,4 @@ def identify_held_bottle(sc, q_lift, q_lower, q_upper, identify_fill_mode: str, 
         sample(WATER_HOLD_SETTLE_S, 0.0)
         down, up, fill = identify_fill(torque_model, got['down'], got['up'], X_GB, sc.bottle)
         return Identification(down, up, fill)
-    return Identification(identify(torque_model, got['down'], X_GB))
+    return Identification(identify(torque_model, got['down'], X_GB), fill_skipped=skipped)
