@@ -54,11 +54,13 @@ def _arm_functions(scenario):
     return _ARM[key]
 
 
-def _bottle_vector(scenario, opts) -> list:
+def _bottle_vector(scenario, opts, window=None) -> list:
     """The bottle's NLP parameters: COM height on its axis (m) and the stable
-    window's fit (flight_nlp.window_fit: hi, then lo coefficients)."""
+    window's fit (flight_nlp.window_fit: hi, then lo coefficients) of the
+    bottle `window` (BottleParams: the water's at impact,
+    water_flight.WaterTerms.window_params; None: the scenario's)."""
     params = BottleParams.from_scenario(scenario)
-    fit = REL.window_fit(params, opts['mu'], REL.flip_sense_sign(opts))
+    fit = REL.window_fit(params if window is None else window, opts['mu'], REL.flip_sense_sign(opts))
     return [float(params.com_z_m), *(float(v) for v in fit['hi']), *(float(v) for v in fit['lo'])]
 
 
@@ -264,7 +266,8 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
         for _ in range(WF.WATER_MAX_ITERATIONS if water is not None else 1):
             w_vec = terms.as_vector(params.com_z_m)
             best = _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed, settle,
-                                    r_vec + w_vec, vmax, a_bias=used_bias, starts=starts)
+                                    r_vec + w_vec, vmax, a_bias=used_bias, starts=starts,
+                                    window=terms.window_params(params))
             if best is None:
                 break
             q = REL.unpack_solution(best[1][:8], rho_t)
@@ -311,7 +314,7 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
     a = q['th0'] + q_T['w'] * q['T'] - sg * REL.TWO_PI * flips
     rs.impact_angle = sg * a
     win = landing_model.stable_window_near(a, q['vs'], q['vz'] - params.gravity_m_s2 * q['T'],
-                                           w_sc * q['w'], params, opts['mu'])
+                                           w_sc * q['w'], terms.window_params(params), opts['mu'])
     rs.release_time_tolerance, rs.velocity_tolerance = REL.release_tolerances(q_T, params_T, opts, p_t[2],
                                                                               flips, half, win)
     m = _margins(q, terms, params, opts, p_t[2], flips, half, scatter)
@@ -351,7 +354,8 @@ def _lands(xv, terms, water, params, opts, z_t, rho_t, flips, half):
                               q['dist'], params, opts, q['T'], flips, half)
     k, hc_T, w_sc = terms.as_vector(params.com_z_m)
     params_T = dataclasses.replace(params, com_z_m=hc_T)
-    return _landing_ok_water(dict(q, w=k * q['w']), w_sc / k, params, params_T, opts, z_t, flips, half)
+    return _landing_ok_water(dict(q, w=k * q['w']), w_sc / k, terms.window_params(params), params_T, opts, z_t,
+                             flips, half)
 
 
 def _passes(opts) -> list:
@@ -369,11 +373,12 @@ def _passes(opts) -> list:
 
 
 def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed, settle, p_extra, vmax,
-                     a_bias=None, starts='own'):
+                     a_bias=None, starts='own', window=None):
     """The better of the two bottle yaws (B and B Rz(pi)): (cost, x, joint
     velocity ratio, yaw sign), or None when neither solves. p_extra: the
     residual and water parameters of the NLP; a_bias: the impact aim (rad, None: opts');
-    starts: 'own' or 'bound' (_solve_one)."""
+    starts: 'own' or 'bound' (_solve_one); window: the bottle the landing
+    window is fitted for (None: the scenario's)."""
     best = None
     for yaw_sign in (1.0, -1.0):
         key = _entry_key(scenario, params, opts, yaw_sign)
@@ -411,7 +416,7 @@ def _solve_both_yaws(scenario, params, opts, fit, p_t, psi, rho_t, flips, q_seed
             if lib:
                 roots.setdefault(wkey[:2], (wkey[2], lib))
         sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed,
-                         settle, lib, p_extra, a_bias=a_bias, starts=starts, guess_lib=guesses)
+                         settle, lib, p_extra, a_bias=a_bias, starts=starts, guess_lib=guesses, window=window)
         if sol is not None:
             f_val, xv = sol
             ratio = float(np.max(np.abs(xv[15:22]) / vmax))
@@ -442,7 +447,7 @@ def _margins(q, terms, params, opts, z_t, flips, half, scatter):
     sg = REL.flip_sense_sign(opts)
     a = q['th0'] + q_T['w'] * q['T'] - sg * REL.TWO_PI * flips
     win = landing_model.stable_window_near(a, q['vs'], q['vz'] - params.gravity_m_s2 * q['T'],
-                                           w_sc * q['w'], params, opts['mu'])
+                                           w_sc * q['w'], terms.window_params(params), opts['mu'])
     return RA.release_margins(q_T, params_T, opts, z_t, flips, half, win, scatter, spin_gain=k)
 
 
@@ -466,7 +471,8 @@ def _robust_choice(best, terms, water, scenario, params, opts, p_t, psi, rho_t, 
         sol = None
         for _ in range(WF.WATER_MAX_ITERATIONS if water is not None else 1):
             sol = _solve_one(entry, scenario, opts, rho_t, p_t[2], flips, psi, yaw_sign, q_seed, settle, lib,
-                             r_vec + t.as_vector(params.com_z_m), a_bias=bias, flip_extra_rad=extra)
+                             r_vec + t.as_vector(params.com_z_m), a_bias=bias, flip_extra_rad=extra,
+                             window=t.window_params(params))
             if sol is None or water is None:
                 break
             q = REL.unpack_solution(sol[1][:8], rho_t)
@@ -506,8 +512,9 @@ def _landing_ok_water(q_T, w_impact_scale, params, params_T, opts, z_t, flips, h
     """flight_nlp.landing_ok for the sloshing bottle: first contact of the rim
     with the spin k w that turns the predicted flip by T (q_T) and the COM at
     its impact height on the axis (params_T), the landing judged by the
-    calibrated rigid model of the settled bottle (params: the NLP's window fit)
-    at the impact spin. (ok, margin)."""
+    calibrated rigid model of the bottle as it is at impact (params:
+    WaterTerms.window_params, the NLP's window fit) at the impact spin.
+    (ok, margin)."""
     imp = REL.planar_impact(0.0, q_T['z0'], q_T['th0'], q_T['w'], q_T['vs'], q_T['vz'], z_t, params_T, q_T['T'])
     if imp is None:
         return False, -1.0
@@ -530,7 +537,7 @@ def _rigid_water(params) -> tuple:
 
 
 def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, settle, lib,
-               p_extra=None, a_bias=None, flip_extra_rad=0.0, starts='own', guess_lib=None):
+               p_extra=None, a_bias=None, flip_extra_rad=0.0, starts='own', guess_lib=None, window=None):
     """Solve the arm-aware NLP for one target; start from the two library
     solutions nearest in distance (turned by the azimuth difference: the
     scene is symmetric about the base z-axis, so a release for a target at the
@@ -541,7 +548,8 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
     library neighbours 'own' = the planar NLP's release through reach.py's IK
     search (_seed_guesses), 'bound' = the physical bound's optimum with the
     attempt's margins (bound_seeds.py); guess_lib: the library the neighbours
-    come from (None: lib). Returns (cost, x) or None; appends successes to lib."""
+    come from (None: lib); window: the bottle the landing window is fitted for
+    (_bottle_vector). Returns (cost, x) or None; appends successes to lib."""
     near = sorted(lib if guess_lib is None else guess_lib, key=lambda e_: abs(e_[0] - rho_t))[:2]
 
     if p_extra is None:
@@ -556,7 +564,7 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
             yield from BS.seed_guesses(scenario, rho_t, z_t, flips, psi, yaw_sign, p_extra[:3],
                                        BS.planner_margins(opts['flip_margin_rad'] + flip_extra_rad,
                                                           opts['angle_margin_rad']))
-    bottle_p = _bottle_vector(scenario, opts)
+    bottle_p = _bottle_vector(scenario, opts, window)
     for x0 in guesses():
         lbg, ubg = list(entry['lbg']), list(entry['ubg'])
         if flip_extra_rad:

@@ -14,6 +14,16 @@ three numbers from here, evaluated at its last solution (`WaterTerms`):
   com_z_T_m       the COM height on the axis at impact (rim geometry at impact)
   omega_scale_T   |w(T)| / |w0|: the spin the landing window sees
 
+and the landing is judged with the bottle as it is at impact
+(`WaterTerms.window_params`): the COM height and transverse inertia with the
+water where the flight has it. Judged with the settled bottle instead, the
+calibrated model got 233 of 341 simulated water landings right (seeds 52
+and 58, fills 0.3-0.7); with the bottle at impact, 321
+(bench/water_landing_window.py, bench/results/water_landing_window.json):
+the water that has run to the shoulder raises the COM, the stable window
+moves towards upright and narrows (median -31..-17 deg settled, -23..-12 deg
+at impact at fill 0.4-0.5), as the simulator's landings do.
+
 and plan_release_arm iterates (solve, re-evaluate at the new T and w) until
 the predicted flip moves less than WATER_ITERATION_TOL_RAD. The fill comes
 from the planner's scenario: bottle.water with model `slosh` (the nominal
@@ -27,6 +37,7 @@ in the records).
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
 
 from bottleflip_core.sloshing_water import SloshSplit, planar_flight, slides, split_mass
@@ -34,6 +45,11 @@ from bottleflip_core.sloshing_water import SloshSplit, planar_flight, slides, sp
 # plan_release_arm re-solves until the predicted flip changes less than this.
 WATER_ITERATION_TOL_RAD = math.radians(0.3)
 WATER_MAX_ITERATIONS = 6
+# The bottle at impact is rounded to these steps for its landing window (the
+# window's edges move ~1 deg per mm of COM height): 0.25 mm, 5e-6 kg m^2
+# (0.4 % of the nominal transverse inertia).
+WINDOW_COM_STEP_M = 2.5e-4
+WINDOW_INERTIA_STEP = 5e-6
 
 
 @dataclass(frozen=True)
@@ -47,6 +63,20 @@ class WaterTerms:
     rotation_rad: float = float('nan')
     rigid_rotation_rad: float = float('nan')
     s_T_m: float = 0.0
+    inertia_T_kg_m2: float = float('nan')    # transverse inertia about the COM at impact
+
+    def window_params(self, params):
+        """The BottleParams the landing is judged with: `params` for a rigid
+        bottle; with the water, its COM height (rounded to WINDOW_COM_STEP_M)
+        and transverse inertia (to WINDOW_INERTIA_STEP) at impact, so that the
+        window fits of nearby releases are shared (flight_nlp.window_fit caches
+        them per bottle)."""
+        if math.isnan(self.com_z_T_m) or math.isnan(self.inertia_T_kg_m2):
+            return params
+        hc = round(self.com_z_T_m / WINDOW_COM_STEP_M) * WINDOW_COM_STEP_M
+        I = round(self.inertia_T_kg_m2 / WINDOW_INERTIA_STEP) * WINDOW_INERTIA_STEP
+        return dataclasses.replace(params, com_z_m=float(hc),
+                                   inertia_com_kg_m2=(float(I), float(I), float(params.inertia_com_kg_m2[2])))
 
     def as_vector(self, com_z_m: float) -> tuple:
         """(rotation_scale, com_z_T_m, omega_scale_T) for the NLP; com_z_m: the
@@ -76,7 +106,7 @@ def water_terms(split: SloshSplit | None, omega_rad_s: float, flight_time_s: flo
     f = planar_flight(split, omega_rad_s, flight_time_s)
     w0 = abs(float(omega_rad_s))
     return WaterTerms(f.rotation_scale, f.com_z_m, f.omega_rad_s / w0 if w0 > 0 else 1.0,
-                      f.rotation_rad, f.rigid_rotation_rad, f.s_m)
+                      f.rotation_rad, f.rigid_rotation_rad, f.s_m, split.transverse_inertia(f.s_m))
 
 
 def predicted_flip_rad(scenario, omega_rad_s: float, flight_time_s: float) -> float:
