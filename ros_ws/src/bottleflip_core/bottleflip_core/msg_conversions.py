@@ -774,7 +774,7 @@ def throw_answer_to_response(ans, resp):
     if ans.payload_identified:
         resp.payload_identified = True
         resp.payload_mass_kg, resp.payload_com_z_m = float(ans.payload_mass_kg), float(ans.payload_com_z_m)
-        resp.payload_fill_fraction = float(getattr(ans, 'payload_fill_fraction', 0.0))
+        resp.payload_fill_fraction = float(ans.payload_fill_fraction)
     return resp
 
 

@@ -22,7 +22,8 @@ def _report(**kw):
 
 def _answer(**kw):
     ans = dict(success=True, message='success: landed', phase='done', report=_report(), bag_path='',
-               gripper_calibration=None, payload_identified=False, payload_mass_kg=0.0, payload_com_z_m=0.0)
+               gripper_calibration=None, payload_identified=False, payload_mass_kg=0.0, payload_com_z_m=0.0,
+               payload_fill_fraction=0.0)
     ans.update(kw)
     return SimpleNamespace(**ans)
 

@@ -236,7 +236,7 @@ class ThrowService:
             h.info(f'payload identified from the joint torques: {est.describe()}; the throw was '
                    f'planned with it' + (' and its water sliding' if backend.plan_water else '')
                    + (f' ({fill.describe()})' if fill is not None else ''))
-            if getattr(backend, 'fill_skipped', ''):
+            if backend.fill_skipped:
                 h.warn(f'fill identification: {backend.fill_skipped}')
         if rep.outcome is not None and not args.record_dir:   # (recorded throws published it before the bag closed)
             h.publish_outcome(rep.outcome)

@@ -42,6 +42,7 @@ class FakeBackend:
         self.gripper_calibration = None
         self.payload_estimate = None
         self.fill_estimate = None
+        self.fill_skipped = ''
         self.plan_water = False
         self.identify_fill = 'mass'
         self.released = 0

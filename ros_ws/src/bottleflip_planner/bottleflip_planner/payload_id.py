@@ -271,17 +271,23 @@ def identify(torque_model: TorqueModel, samples, X_GB: np.ndarray) -> PayloadEst
     if len(rows) < 2:
         raise IdentificationError(f'need samples in two or more wrist orientations, got {len(rows)} samples')
     x, s2, cov = _least_squares(np.vstack(rows), np.concatenate(rhs))
+    return _estimate(x, s2, cov, 1, np.asarray(X_GB, float), len(rows))
+
+
+def _estimate(x, s2, cov, col: int, X_GB: np.ndarray, n: int) -> PayloadEstimate:
+    """The PayloadEstimate of a fit x (x[0] the mass, x[col:col+3] the first
+    moment h in G) with residual variance s2 and covariance cov; the COM
+    height's sigma linearised: z = e_z^T R_GB^T (h / m - p_GB)."""
     m = float(x[0])
-    c_G = x[1:] / m
-    X_GB = np.asarray(X_GB, float)
+    c_G = np.asarray(x[col:col + 3], float) / m
     R_GB, p_GB = X_GB[:3, :3], X_GB[:3, 3]
-    com_B = R_GB.T @ (c_G - p_GB)
-    # sigma of z_B of h/m: linearised, z = e_z^T R_GB^T (h / m - p_GB)
     e = R_GB[:, 2]
-    grad = np.concatenate([[-float(e @ c_G) / m], e / m])
+    grad = np.zeros(len(x))
+    grad[0] = -float(e @ c_G) / m
+    grad[col:col + 3] = e / m
     sig_z = float(np.sqrt(max(grad @ cov @ grad, 0.0)))
-    return PayloadEstimate(m, tuple(float(v) for v in c_G), float(com_B[2]), float(np.sqrt(s2)),
-                           float(np.sqrt(cov[0, 0])), sig_z, len(rows))
+    return PayloadEstimate(m, tuple(float(v) for v in c_G), float((R_GB.T @ (c_G - p_GB))[2]),
+                           float(np.sqrt(s2)), float(np.sqrt(cov[0, 0])), sig_z, n)
 
 
 def identify_fill(torque_model: TorqueModel, samples_down, samples_up, X_GB: np.ndarray, nominal_bottle,
@@ -297,8 +303,7 @@ def identify_fill(torque_model: TorqueModel, samples_down, samples_up, X_GB: np.
     (sloshing_water.fill_from_water_shift with the mass and rest COM)."""
     from bottleflip_core.sloshing_water import SHELL_MASS_TOLERANCE, fill_from_water_shift
     X_GB = np.asarray(X_GB, float)
-    R_GB, p_GB = X_GB[:3, :3], X_GB[:3, 3]
-    e = R_GB[:, 2]                                      # the bottle axis (base -> cap) in G
+    e = X_GB[:3, 2]                                     # the bottle axis (base -> cap) in G
     for q, qf, _tau in samples_up:
         torque_model.pin.framesForwardKinematics(torque_model.model, torque_model.data, torque_model._q(q, qf))
         z_W = np.asarray(torque_model.data.oMf[torque_model.frame].rotation) @ e
@@ -320,16 +325,7 @@ def identify_fill(torque_model: TorqueModel, samples_down, samples_up, X_GB: np.
     x, s2, cov = _least_squares(np.vstack(rows), np.concatenate(rhs))
     m = float(x[0])
     h_d, h_u = x[1:4], x[4:7]
-    ests = []
-    for k, h in enumerate((h_d, h_u)):
-        c_G = h / m
-        grad = np.zeros(7)
-        grad[0] = -float(e @ c_G) / m
-        grad[1 + 3 * k:4 + 3 * k] = e / m
-        sig_z = float(np.sqrt(max(grad @ cov @ grad, 0.0)))
-        n = len(samples_down) if k == 0 else len(samples_up)
-        ests.append(PayloadEstimate(m, tuple(float(v) for v in c_G), float((R_GB.T @ (c_G - p_GB))[2]),
-                                    float(np.sqrt(s2)), float(np.sqrt(cov[0, 0])), sig_z, n))
+    ests = [_estimate(x, s2, cov, 1, X_GB, len(samples_down)), _estimate(x, s2, cov, 4, X_GB, len(samples_up))]
     shift = float(e @ (h_u - h_d)) / m
     g = np.zeros(7)
     g[0], g[1:4], g[4:7] = -shift / m, -e / m, e / m
