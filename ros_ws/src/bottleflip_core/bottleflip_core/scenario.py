@@ -304,7 +304,7 @@ class GripperSpec(_Section):
     pad_friction: float                # Coulomb coefficient, pad on cap
     pad_spinning_friction: float       # PyBullet torsional coefficient, m
     pad_friction_anchor: bool          # PyBullet friction anchors on the pads
-    pad_contact_reset: bool            # drop the pads' cached contacts when they open (bottleflip_sim/world.py)
+    pad_contact_reset: bool            # drop the pads' cached contacts when they open and before a held motion (sim/world.py)
     mass_kg: float                     # gripper with camera
     release_latency_s: float           # open command -> bottle free of the pads, s
 

@@ -36,8 +36,11 @@ gripper:                    # WSG 50 with rubber finger pads
   pad_friction_anchor: true
   # PyBullet never refreshes the normal of an anchored contact that sticks; in a
   # swing the gripper turns under it, and when the pads open, such stale points
-  # hooked the cap and carried it for 70-500 ms (late separation). true: the
-  # pads' cached contacts are dropped when they start to open (sim/world.py).
+  # hooked the cap and carried it for 70-500 ms (late separation); holds in
+  # other wrist orientations (payload identification) leave the same stale
+  # points, which kicked the bottle at release. true: the pads' cached contacts
+  # are dropped when they start to open, and for one physics step before each
+  # commanded motion of a holding gripper (sim/world.py).
   pad_contact_reset: true
   mass_kg: 1.2
   # Open command -> bottle free of the pads, measured in the simulator (bench/bench_sim.py).

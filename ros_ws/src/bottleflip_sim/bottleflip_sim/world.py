@@ -247,6 +247,30 @@ class World(Scene):
         elif self.gripper.command.mode == 'close' and not self._pad_anchors:
             self._set_pad_anchors(bool(self.sc.gripper.pad_friction_anchor))
 
+    def _refresh_pad_contacts(self) -> None:
+        """The pads' contact cache before a motion of the closed gripper.
+
+        The stale anchored normals of _pad_contacts_on_open also build up while
+        the arm holds the bottle still in several wrist orientations (the
+        payload identification's holds, bottleflip_planner/payload_id.py): after
+        the cap-down holds of identify_fill 'water' the anchored points' normals
+        were 27-48 deg off the pads' normal (one carrying 67 N), after the
+        mass-only tilts 16 deg, and the swing that followed kicked the bottle
+        at release (pitch rate off by 1.0-1.7 rad/s in 15 of 71 water throws
+        of seed 60, bench/pad_contact_refresh.py). A real pad has no contact
+        cache: so before each commanded motion of a holding gripper the
+        bottle-finger pairs are dropped for one physics step (the arm at rest
+        holding its position; the bottle falls 5 um) and the closed fingers
+        make fresh contacts whose normals are the pads' own."""
+        fingers = sorted(self.finger_link_ids)
+        if self.bottle is None or self._pad_filter_step:
+            return
+        for link in fingers:
+            p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 0, physicsClientId=self.client)
+        self.step(1)
+        for link in fingers:
+            p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 1, physicsClientId=self.client)
+
     def _set_pad_anchors(self, on: bool) -> None:
         self._pad_anchors = on
         for link in self.finger_link_ids:
@@ -280,6 +304,8 @@ class World(Scene):
                 raise TrajectoryError('gripper events: a throw needs one is_release open event')
         except TrajectoryError as exc:
             return ExecutionResult(success=False, message=str(exc))
+        if self.holding and self.sc.gripper.pad_contact_reset:
+            self._refresh_pad_contacts()
         t_start = self.t
         monitor = ThrowMonitor(self.sc, self.target_center, self.target_size, flips) if is_throw else None
         res = TrajectoryRun(self, tr, events, monitor).run()

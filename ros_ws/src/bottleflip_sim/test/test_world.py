@@ -4,6 +4,7 @@ next to each assertion."""
 import math
 
 import numpy as np
+import pybullet as p
 from arm_ik import tcp_ik  # bench/tools (root conftest.py)
 import pytest
 
@@ -342,3 +343,37 @@ def test_controller_runs_at_its_rate_under_faster_physics(world):
         taus.append(world.tau_applied.copy())
     assert np.array_equal(taus[0], taus[1]) and np.array_equal(taus[2], taus[3])
     assert not np.allclose(taus[1], taus[2], atol=1e-6) and not np.allclose(taus[3], taus[4], atol=1e-6)
+
+
+def _pad_normal_angles_deg(w):
+    """Angle of each bottle-pad contact normal to the pads' normal x_G, deg."""
+    x_G = w.X_WG()[:3, 0]
+    return [math.degrees(math.acos(min(1.0, abs(float(np.dot(c[7], x_G))))))
+            for c in p.getContactPoints(w.bottle, w.robot, physicsClientId=w.client)
+            if c[4] in w.finger_link_ids]
+
+
+def test_motion_of_a_holding_gripper_starts_with_fresh_pad_contacts(world):
+    """gripper.pad_contact_reset: PyBullet keeps an anchored pad contact's
+    world-frame normal while the wrist turns. The motion back from a tilted
+    hold (joint 6 -0.7 rad) starts with contacts made there, so back at the
+    start pose their normals are > 20 deg off the pads' normal x_G (measured
+    39-88 deg). The next commanded motion drops them for one physics step
+    first: its pads push along their own normal (< 2 deg), and the refresh
+    moves the bottle in the grasp by < 0.2 mm and 0.2 deg."""
+    world.reset()
+    _, q_up = grasp_and_lift(world, hold_s=0.1)
+    q_tilt = q_up.copy()
+    q_tilt[5] = q_up[5] - 0.7
+    for q_goal in (q_tilt, q_up):
+        res = world.execute(rest_to_rest([(0.0, world.arm_state()[0]), (1.5, q_goal), (2.5, q_goal)]), [])
+        assert res.success, res.message
+    assert max(_pad_normal_angles_deg(world)) > 20.0          # stale normals left by the tilt
+    slip0 = np.array(world.slip_since_grasp())
+    res = world.execute(rest_to_rest([(0.0, q_up), (0.2, q_up)]), [])
+    assert res.success, res.message
+    angles = _pad_normal_angles_deg(world)
+    assert len(angles) >= 2 and max(angles) < 2.0, angles
+    moved = np.array(world.slip_since_grasp()) - slip0
+    assert abs(moved[0]) < 2e-4 and abs(moved[1]) < math.radians(0.2), moved
+    assert 'finger' in world.bottle_contacts()
