@@ -69,16 +69,29 @@ def run(args) -> None:
     for t in tasks:
         by_world.setdefault(t.world_seed, []).append(t)
     t0 = time.time()
+    with engines.StopAfterThrow() as stop:       # Ctrl-C: stop after the running throw
+        _run_worlds(args, by_world, done, setups, stop, t0)
+    if stop.requested:
+        print('interrupted: the finished throws are kept', flush=True)
+    with open(os.path.join(args.out, 'command.txt'), 'a') as f:
+        f.write(' '.join(['python', 'bench/learning_campaign.py'] + sys.argv[1:]) + '\n')
+
+
+def _run_worlds(args, by_world, done, setups, stop, t0) -> None:
     for w, wt in by_world.items():
         for m in args.modes:
             todo = [t for t in wt if t.index not in done[m]]
             if not todo:
                 continue
+            if stop.requested:
+                return
             if m == 'learn':
                 backend = engines.worker_backend(setups[m])
                 backend.learner = None           # a fresh learner for this world
             with open(os.path.join(args.out, f'records_{m}.jsonl'), 'a') as f:
                 for t in todo:
+                    if stop.requested:
+                        return
                     rec = engines.run_throw_task(t, setups[m])
                     f.write(json.dumps(rec, default=campaign_default) + '\n')
                     f.flush()
@@ -86,8 +99,6 @@ def run(args) -> None:
                           f"{'SUCCESS' if rec['success'] else rec.get('failure_reason')} "
                           f"seen {rec.get('landed_seen', {}).get('status', '-')} "
                           f"corr {json.dumps(rec.get('correction'))}", flush=True)
-    with open(os.path.join(args.out, 'command.txt'), 'a') as f:
-        f.write(' '.join(['python', 'bench/learning_campaign.py'] + sys.argv[1:]) + '\n')
 
 
 def campaign_default(o):

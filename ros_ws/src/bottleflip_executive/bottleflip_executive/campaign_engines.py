@@ -9,7 +9,7 @@ World, the perception and the planner) per thread and scenario/profile/planner
 settings, created lazily on its first throw and reused for every later throw
 (`worker_backend`): the simulator and planner stay warm.
 
-- `run_serial`: this process, one throw after another.
+- `run_serial`: this process, one throw after another (Ctrl-C: StopAfterThrow).
 - `run_pool`: a multiprocessing 'spawn' pool on this machine (the default of
   bench/evaluate.py).
 - `run_dask`: Dask distributed, on an existing cluster (`--scheduler
@@ -411,12 +411,73 @@ def lost_throw_record(task: ThrowTask, profile: str, phase: str, reason: str, me
 OnRecord = Callable[[dict], None]
 
 
+class StopAfterThrow:
+    """Ctrl-C in a campaign that runs its throws in this process.
+
+    CasADi checks for signals inside a solve and turns a SIGINT that arrives
+    there into a failed solve (IPOPT's "KeyboardInterruptException"), which
+    the planner's fallbacks take as one more infeasible attempt: with Python's
+    default handler a Ctrl-C during a throw became a 'not planned' record
+    and the campaign went on. While this context manager is active (in the
+    main thread; elsewhere it does nothing), the first SIGINT only asks to stop:
+    the running throw finishes undisturbed (a Python handler that returns
+    leaves the solve alone) and `requested` turns true, so the loop stops
+    before the next throw and keeps every finished record. A second SIGINT
+    exits at once with status 130; records are written as they come, so only
+    the running throw is lost."""
+
+    def __init__(self, stream=None):
+        self.requests = 0
+        self._stream = stream
+        self._previous = None
+
+    @property
+    def requested(self) -> bool:
+        return self.requests > 0
+
+    def _handle(self, signum, frame) -> None:
+        import sys
+        self.requests += 1
+        out = self._stream or sys.stderr
+        if self.requests == 1:
+            out.write('\nCtrl-C: stopping after the running throw (Ctrl-C again: stop now and lose it)\n')
+            out.flush()
+        else:
+            out.write('\nCtrl-C again: stopping now\n')
+            out.flush()
+            os._exit(130)
+
+    def __enter__(self) -> 'StopAfterThrow':
+        import signal
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+    def report(self, records: list) -> None:
+        """After the loop: say that it stopped early, and with how many throws."""
+        import sys
+        if self.requested:
+            (self._stream or sys.stderr).write(f'interrupted: keeping the {len(records)} finished throws\n')
+
+
 def run_serial(tasks: Iterable[ThrowTask], setup: WorkerSetup, on_record: OnRecord | None = None) -> list:
+    """The throws one after another in this process; Ctrl-C stops after the
+    running throw and keeps the finished ones (StopAfterThrow)."""
     records = []
-    for t in tasks:
-        records.append(run_throw_task(t, setup))
-        if on_record:
-            on_record(records[-1])
+    with StopAfterThrow() as stop:
+        for t in tasks:
+            if stop.requested:
+                break
+            records.append(run_throw_task(t, setup))
+            if on_record:
+                on_record(records[-1])
+    stop.report(records)
     return sorted(records, key=lambda r: r['index'])
 
 
@@ -439,11 +500,16 @@ def run_pool_by_world(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: i
     jobs = [(sorted(g, key=lambda t: t.index), setup) for g in groups.values()]
     records = []
     if workers <= 1:
-        for job in jobs:
-            for rec in _world_task(job):
-                records.append(rec)
-                if on_record:
-                    on_record(rec)
+        with StopAfterThrow() as stop:
+            for tasks_, setup_ in jobs:
+                for t in tasks_:
+                    if stop.requested:
+                        break
+                    rec = run_throw_task(t, setup_)
+                    records.append(rec)
+                    if on_record:
+                        on_record(rec)
+        stop.report(records)
         return sorted(records, key=lambda r: r['index'])
     return _in_pool(workers, _world_task, jobs, on_record, records)
 

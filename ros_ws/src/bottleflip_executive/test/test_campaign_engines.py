@@ -2,7 +2,9 @@
 scenario file, the per-thread warm backend cache, and the record of a throw
 whose worker died, the local pool with a worker that dies (the Dask engine
 itself: tests/test_campaign_dask.py)."""
+import os
 import threading
+import time
 
 import pytest
 
@@ -108,3 +110,34 @@ def test_the_pool_returns_every_record_sorted(tmp_path, monkeypatch):
     out = engines._in_pool(2, pool_fns.answer_or_die, [(t, -1) for t in reversed(tasks)], None, [], single=True)
     assert [r['index'] for r in out] == list(range(5))
     assert len({r['pid'] for r in out}) <= 2
+
+
+def test_ctrl_c_in_a_serial_campaign_stops_after_the_running_throw(monkeypatch):
+    """StopAfterThrow: a SIGINT that arrives during a throw lets that throw
+    finish (its record is kept, as returned, not a failure) and no later
+    throw starts; the previous SIGINT handler is back afterwards."""
+    import io
+    import signal
+    started = []
+
+    def throw(task, setup):
+        started.append(task.index)
+        if task.index == 1:
+            os.kill(os.getpid(), signal.SIGINT)     # Ctrl-C in the middle of throw 1
+            time.sleep(0.05)
+        return {'index': task.index, 'success': True}
+    monkeypatch.setattr(engines, 'run_throw_task', throw)
+    before = signal.getsignal(signal.SIGINT)
+    tasks = [engines.ThrowTask(i, 100 + i, None) for i in range(4)]
+    seen = []
+    recs = engines.run_serial(tasks, None, on_record=seen.append)
+    assert started == [0, 1] and [r['index'] for r in recs] == [0, 1] and seen == recs
+    assert all(r['success'] for r in recs)
+    assert signal.getsignal(signal.SIGINT) is before
+    out = io.StringIO()
+    with engines.StopAfterThrow(stream=out) as stop:
+        assert not stop.requested
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        assert stop.requested and stop.requests == 1
+    assert 'stopping after the running throw' in out.getvalue()
