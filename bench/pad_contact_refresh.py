@@ -15,6 +15,12 @@ here only), so that the closed fingers make fresh contacts, then waits 0.2 s.
 That is a simulator-side experiment, not a robot action: a real pad has no
 contact cache. A kick is a release pitch rate off the plan by more than
 0.5 rad/s (records' release_error.omega_rad_s).
+
+Since commit 8e3c6b0 the simulator refreshes the pads' contacts itself, for
+one physics step before every commanded motion of a holding gripper
+(World._refresh_pad_contacts, gripper.pad_contact_reset), so on today's code
+`--arm control` runs with that rule (results: records_rule.jsonl, 0 of 28
+kicked); records_control.jsonl was made before it (9 of 28).
 """
 from __future__ import annotations
 
