@@ -417,8 +417,9 @@ class StopAfterThrow:
     CasADi checks for signals inside a solve and turns a SIGINT that arrives
     there into a failed solve (IPOPT's "KeyboardInterruptException"), which
     the planner's fallbacks take as one more infeasible attempt: with Python's
-    default handler a Ctrl-C during a throw became a 'not planned' record
-    and the campaign went on. While this context manager is active (in the
+    default handler a Ctrl-C during a solve became a 'not planned' record
+    and the campaign went on, and anywhere else it ended the campaign with a
+    traceback from inside the throw. While this context manager is active (in the
     main thread; elsewhere it does nothing), the first SIGINT only asks to stop:
     the running throw finishes undisturbed (a Python handler that returns
     leaves the solve alone) and `requested` turns true, so the loop stops
