@@ -8,8 +8,11 @@ in this one process, on one warm backend: first without learning, then with
 a fresh learner (bottleflip_executive/throw_learning.py) that after each
 throw updates the aim and the spin from the scene camera's view of the
 landing (perception only; the simulator's truth only scores). Records are
-appended world by world (an interrupted campaign keeps its finished worlds),
-to OUT/records_nolearn.jsonl and OUT/records_learn.jsonl; --report (also
+appended throw by throw to OUT/records_nolearn.jsonl and
+OUT/records_learn.jsonl. Ctrl-C stops after the running throw and keeps it
+(a second Ctrl-C stops at once); the same command again runs the throws that
+are missing, a learn-mode world going on from the learner state saved after
+its last recorded throw (OUT/learning_state/). --report (also
 after the run) writes OUT/summary.json, OUT/learning_curve.png and
 OUT/report.md.
 
@@ -86,8 +89,7 @@ def _run_worlds(args, by_world, done, setups, stop, t0) -> None:
             if stop.requested:
                 return
             if m == 'learn':
-                backend = engines.worker_backend(setups[m])
-                backend.learner = None           # a fresh learner for this world
+                _world_learner(setups[m], w, resumed=len(todo) < len(wt))
             with open(os.path.join(args.out, f'records_{m}.jsonl'), 'a') as f:
                 for t in todo:
                     if stop.requested:
@@ -99,6 +101,19 @@ def _run_worlds(args, by_world, done, setups, stop, t0) -> None:
                           f"{'SUCCESS' if rec['success'] else rec.get('failure_reason')} "
                           f"seen {rec.get('landed_seen', {}).get('status', '-')} "
                           f"corr {json.dumps(rec.get('correction'))}", flush=True)
+
+
+def _world_learner(setup, world_seed, resumed: bool) -> None:
+    """The learn mode's learner for a world: a fresh one, or, when the world is
+    resumed after an interrupted run (some of its throws recorded), the state
+    the learner saved after its last recorded throw (OUT/learning_state/)."""
+    from bottleflip_executive.throw_learning import ThrowLearner, learning_params
+    backend = engines.worker_backend(setup)
+    backend.learner = None                       # a fresh learner for this world
+    path = engines.learner_state_path(setup, world_seed)
+    if resumed and os.path.exists(path):
+        backend.learner = (world_seed, ThrowLearner.load(path, learning_params(setup.learn_params)))
+        print(f'world {world_seed}: resumed with the learner state in {path}', flush=True)
 
 
 def campaign_default(o):
