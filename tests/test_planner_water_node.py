@@ -54,3 +54,8 @@ def test_plan_throw_spins_for_the_water(water_planner):
     assert math.degrees(w * T - rigid_flip) > 10.0
     sc = load_scenario(overrides={'bottle': {'water': {'model': 'slosh', 'fill_fraction': 0.4}}})
     assert math.degrees(planar_flight(split_mass(sc.bottle), w, T).rotation_rad) > 300.0
+    # the spin at impact travels with the plan (the executive's impact view uses it): the water's
+    # flight ends slower than it started, as the planner's own water model says
+    w_T = planar_flight(split_mass(sc.bottle), w, T).omega_rad_s
+    assert 0.5 * w < resp.release.impact_spin_rate < 0.95 * w
+    assert abs(resp.release.impact_spin_rate - abs(w_T)) < 0.05 * w

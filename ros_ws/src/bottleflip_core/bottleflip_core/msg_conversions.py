@@ -316,6 +316,7 @@ def release_to_msg(rs, frame_id: str = 'world'):
     m.impact_velocity = vec3(rs.impact_velocity)
     m.release_time_tolerance = float(rs.release_time_tolerance)
     m.velocity_tolerance = float(rs.velocity_tolerance)
+    m.impact_spin_rate = float(rs.impact_spin() or 0.0)
     return m
 
 
@@ -337,17 +338,20 @@ def msg_to_release(m, field: str = 'release'):
         lim.check_flips(m.flips, f'{field}.flips')
     except ValueError as e:
         raise PoseError(str(e)) from None
-    for k in ('flight_time', 'impact_angle', 'release_time_tolerance', 'velocity_tolerance'):
+    for k in ('flight_time', 'impact_angle', 'release_time_tolerance', 'velocity_tolerance', 'impact_spin_rate'):
         if not math.isfinite(getattr(m, k)):
             raise PoseError(f'{field}.{k}: {fmt(getattr(m, k))} is not finite')
     if not m.flight_time > 0:
         raise PoseError(f'{field}.flight_time: {fmt(m.flight_time)} s, must be > 0')
+    if m.impact_spin_rate < 0:
+        raise PoseError(f'{field}.impact_spin_rate: {fmt(m.impact_spin_rate)} rad/s, must be >= 0 (0: the release\'s)')
+    meta = {'impact_spin_rad_s': float(m.impact_spin_rate)} if m.impact_spin_rate > 0 else {}
     return ReleaseState(X_WB=X, w_WB=vecs['velocity.angular'], v_WBcm=vecs['velocity.linear'],
                         p_WBcm=vecs['com_position'], flight_time=float(m.flight_time), flips=int(m.flips),
                         impact_angle=float(m.impact_angle), landing_point=vecs['landing_point'],
                         impact_velocity=vecs['impact_velocity'],
                         release_time_tolerance=float(m.release_time_tolerance),
-                        velocity_tolerance=float(m.velocity_tolerance))
+                        velocity_tolerance=float(m.velocity_tolerance), meta=meta)
 
 
 # ---- measured bottle states and throw outcomes (the simulator's) ------------------

@@ -31,6 +31,18 @@ class ReleaseState:
     velocity_tolerance: float = 0.0      # m/s
     meta: dict = field(default_factory=dict)
 
+    def impact_spin(self) -> float | None:
+        """The planned spin about the flip axis at first contact (rad/s, >= 0)
+        when the plan predicts one other than the release's: a bottle whose
+        water slides (the water running to the shoulder in flight slows the
+        spin, bottleflip_planner/release/water_flight.py; meta['water']), or
+        one received in a message (meta['impact_spin_rad_s']). None for a
+        rigid bottle: its spin stays the release's."""
+        v = self.meta.get('impact_spin_rad_s')
+        if v is None:
+            v = (self.meta.get('water') or {}).get('omega_impact_rad_s')
+        return None if v is None else float(v)
+
     def v_WBo(self) -> np.ndarray:
         """Velocity of the bottle-frame origin (m/s, world)."""
         return self.v_WBcm + np.cross(self.w_WB, self.X_WB[:3, 3] - self.p_WBcm)

@@ -237,6 +237,25 @@ def test_planned_release_state_round_trip():
         mc.msg_to_release(m)
 
 
+def test_planned_spin_at_impact_round_trip():
+    """ReleaseState.impact_spin: a water plan's spin at impact (meta['water'])
+    travels in impact_spin_rate; a rigid plan sends 0 and reads back None;
+    a negative or non-finite value is refused by name."""
+    X = _X()
+    rs = ReleaseState(X_WB=X, w_WB=np.array([0.0, -7.0, 0.0]), v_WBcm=np.array([2.0, 0.1, 3.0]),
+                      p_WBcm=X[:3, 3], flight_time=0.78, meta={'water': {'omega_impact_rad_s': 5.9}})
+    m = mc.release_to_msg(rs)
+    assert m.impact_spin_rate == 5.9
+    assert mc.msg_to_release(m).impact_spin() == 5.9
+    rs.meta = {}
+    assert rs.impact_spin() is None and mc.release_to_msg(rs).impact_spin_rate == 0.0
+    assert mc.msg_to_release(mc.release_to_msg(rs)).impact_spin() is None
+    for bad, expect in ((-1.0, 'must be >= 0'), (math.nan, 'is not finite')):
+        m.impact_spin_rate = bad
+        with pytest.raises(mc.PoseError, match=f'release.impact_spin_rate: .*{expect}'):
+            mc.msg_to_release(m)
+
+
 def _bottle_state(t=3.25):
     X = _X()
     return BottleState(X, np.array([0.2, -11.0, 0.1]), np.array([2.1, 0.2, 2.9]), X[:3, 3] + 0.03 * X[:3, 2], t)

@@ -5,8 +5,14 @@ in-process backend renders them from a step hook; the sim node on request,
 ExecuteTrajectory.scene_camera_times) show the bottle in the air. Perception
 (bottleflip_perception.landed_bottle with in-air settings) fits the bottle;
 its tilt about the flip axis against what the plan predicts for that instant
-(the planned impact angle less the planned spin times the time left) is the
-flip error. The learner (throw_learning.py) turns it into a change of the
+(the planned impact angle less the planned spin at impact times the time
+left) is the flip error. The spin at impact is the release's for a rigid
+bottle; a bottle whose water slides turns slower by then (ReleaseState.
+impact_spin: 0.835 of the release's, median, on seed 62's fill 0.3-0.7), and
+taken at the release's spin the view read such bottles over-rotated by
++2.6 deg median (+7 deg at fill 0.6-0.7) against the simulator's truth; with
+the spin at impact, +0.0 deg (mean |error| 0.9 against 3.1 deg, 54 throws,
+docs/ARCHITECTURE.md "Learning from misses"). The learner (throw_learning.py) turns it into a change of the
 release residual's flip rate.
 
 Frames: world W (z up); angles rad, + = over-rotated (ReleaseState.impact_angle's
@@ -50,16 +56,20 @@ def frames_at(stamped, expected_s, tol_s: float = FRAME_STAMP_TOL_S) -> list:
 
 
 def flip_error(frames, model, X_WS, scene, shape, v_WBcm_release, w_WB_release, impact_angle_plan_rad: float,
-               t_impact_s: float) -> dict | None:
+               t_impact_s: float, spin_impact_rad_s: float | None = None) -> dict | None:
     """dict(error_rad: median over the frames that show the bottle, n,
-    spin_rad_s, frames: per frame) or None when none shows it. frames:
-    [(t_s, depth)], t on the same clock as t_impact_s (the planned impact);
-    model, X_WS: the scene camera; scene: LandingScene; v_WBcm_release,
-    w_WB_release: the planned release (world, m/s, rad/s)."""
+    spin_rad_s: the spin the planned tilt is extrapolated back with,
+    release_spin_rad_s, frames: per frame) or None when none shows it.
+    frames: [(t_s, depth)], t on the same clock as t_impact_s (the planned
+    impact); model, X_WS: the scene camera; scene: LandingScene;
+    v_WBcm_release, w_WB_release: the planned release (world, m/s, rad/s);
+    spin_impact_rad_s: the planned spin at impact (ReleaseState.impact_spin;
+    None: the release's)."""
     v = np.asarray(v_WBcm_release, float)
     d = np.array([v[0], v[1], 0.0]) / np.hypot(v[0], v[1])
     axis = -np.cross([0.0, 0.0, 1.0], d)
-    w = abs(float(np.dot(np.asarray(w_WB_release, float), axis)))
+    w_release = abs(float(np.dot(np.asarray(w_WB_release, float), axis)))
+    w = w_release if spin_impact_rad_s is None else abs(float(spin_impact_rad_s))
     errs, seen = [], []
     for t, depth in frames:
         b = observe_landed_bottle(depth, model, X_WS, scene, shape, IN_AIR)
@@ -73,7 +83,8 @@ def flip_error(frames, model, X_WS, scene, shape, v_WBcm_release, w_WB_release, 
         seen.append({'t': float(t), 'theta': theta, 'theta_plan': theta_plan, 'rms_m': b.rms_m, 'n': b.n_points})
     if not errs:
         return None
-    return {'error_rad': float(np.median(errs)), 'n': len(errs), 'spin_rad_s': w, 'frames': seen}
+    return {'error_rad': float(np.median(errs)), 'n': len(errs), 'spin_rad_s': w, 'release_spin_rad_s': w_release,
+            'frames': seen}
 
 
 __all__ = ['IMPACT_FRAME_LEADS_S', 'IN_AIR', 'frame_times', 'flip_error']

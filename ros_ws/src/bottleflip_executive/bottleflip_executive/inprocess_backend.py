@@ -331,7 +331,8 @@ class InProcessBackend:
         p = self.world.target_center.copy() if p_W_target is None else np.asarray(p_W_target, float)
         rs = plan.release
         out = flip_error(frames, self.scene_camera, scene_camera_pose(self.sc, p), LandingScene.from_scenario(self.sc, p),
-                         self.shape, rs.v_WBcm, rs.w_WB, rs.impact_angle, self.last['impact_t_planned'])
+                         self.shape, rs.v_WBcm, rs.w_WB, rs.impact_angle, self.last['impact_t_planned'],
+                         rs.impact_spin())
         if out is not None:
             self.last['impact_seen'] = out
         return out

@@ -647,7 +647,7 @@ class RosBackend:
         except ValueError:
             return None
         return flip_error(depths, model, X_WS, LandingScene.from_scenario(self.sc, p), self.shape,
-                          rel.v_WBcm, rel.w_WB, rel.impact_angle, t_impact)
+                          rel.v_WBcm, rel.w_WB, rel.impact_angle, t_impact, rel.impact_spin())
 
 
 def _held_sample(msgs) -> tuple:

@@ -33,3 +33,33 @@ def test_the_tolerance_is_within_the_frame_spacing():
     assert FRAME_STAMP_TOL_S < 0.5 * min(b - a for a, b in zip(leads, leads[1:]))
     exp = expected()
     assert frames_at([(exp[0] + FRAME_STAMP_TOL_S * 1.01, 'late')], exp) == []
+
+
+def test_the_planned_tilt_is_taken_back_from_impact_at_the_spin_there(monkeypatch):
+    """A water bottle spins slower at the end of its flight than at release
+    (7.0 -> 5.9 rad/s here). Frames 50 and 30 ms before the impact see it
+    exactly where that flight puts it: with the plan's spin at impact the
+    error is 0; with the release's spin the view reads it over-rotated by
+    (7.0 - 5.9) x 0.04 s (the frames' mean lead) = 2.5 deg, the bias measured
+    on seed 62's water throws (docs/ARCHITECTURE.md)."""
+    import numpy as np
+    import pytest
+    from bottleflip_executive import impact_view as iv
+    from bottleflip_perception.landed_bottle import LandedBottle
+    d = np.array([1.0, 0.0, 0.0])                 # thrown along +x: backflip about -(z x d) = -y
+    axis = -np.cross([0.0, 0.0, 1.0], d)
+    a_impact, w_release, w_impact, t_impact = -0.40, 7.0, 5.9, 10.0
+
+    def seen_at(theta):
+        # z_B tilted by theta about `axis` from upright
+        z = np.cos(theta) * np.array([0.0, 0.0, 1.0]) + np.sin(theta) * np.cross(axis, [0.0, 0.0, 1.0])
+        return LandedBottle('upright', 'synthetic', p_W_base=np.zeros(3), axis_W=z, tilt_rad=abs(theta),
+                            on_platform=False, fall_direction_W=None, cov_p_W=np.eye(3), extra={})
+    frames = [(t_impact - lead, seen_at(a_impact - w_impact * lead)) for lead in iv.IMPACT_FRAME_LEADS_S]
+    monkeypatch.setattr(iv, 'observe_landed_bottle', lambda depth, *a: depth)
+    args = (frames, None, None, None, None, 2.0 * d, w_release * axis, a_impact, t_impact)
+    with_spin = iv.flip_error(*args, spin_impact_rad_s=w_impact)
+    assert abs(with_spin['error_rad']) < 1e-9 and with_spin['spin_rad_s'] == w_impact
+    assert with_spin['release_spin_rad_s'] == pytest.approx(w_release)
+    release_spin = iv.flip_error(*args)
+    assert release_spin['error_rad'] == pytest.approx((w_release - w_impact) * 0.04, abs=1e-9)

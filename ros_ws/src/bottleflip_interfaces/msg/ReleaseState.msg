@@ -24,3 +24,7 @@ geometry_msgs/Vector3 impact_velocity
 # release-speed error (m/s) for which the landing model still predicts success.
 float64 release_time_tolerance
 float64 velocity_tolerance
+# Planned spin about the flip axis at first contact, rad/s: a bottle whose water
+# slides turns slower at the end of its flight than at release. 0 = the
+# release's (a rigid bottle).
+float64 impact_spin_rate
