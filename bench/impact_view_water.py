@@ -4,8 +4,9 @@ at the release's spin (as before session 15) and at the plan's spin at impact
 (ReleaseState.impact_spin), against the simulator's truth (scoring only).
 
 Re-evaluates recorded learn-mode throws (records with `impact_seen`, which keep
-per frame the tilt seen and the tilt planned at the release's spin): the
-plan's spin at impact is recomputed as the planner had it, from the planning
+per frame the tilt seen and the tilt planned). Records made before session 15
+planned the tilt at the release's spin; for them the plan's spin at impact is
+recomputed as the planner had it, from the planning
 scenario of the identified bottle (payload_id.planning_scenario with the
 record's payload estimate and fill estimate) and the planned release spin and
 flight time (water_flight.water_terms). Prints a table per fill band and
@@ -44,19 +45,24 @@ def rows_of(paths) -> list:
                 fill = (r.get('fill_estimate') or {}).get('fill')
                 psc = planning_scenario(sc, pe['mass_kg'], pe['com_z_B_m'], True, fill)
                 rp = r['release_planned']
-                w0 = float(im.get('release_spin_rad_s', im['spin_rad_s']))
-                if 'release_spin_rad_s' in im:
-                    continue            # recorded with the spin at impact already: nothing to compare
-                w_imp = water_terms(water_split(psc), w0, float(rp['flight_time'])).omega_scale_T * w0
-                new = []
+                a_imp = float(rp['impact_angle'])
+                if 'release_spin_rad_s' in im:      # recorded at the spin at impact (session 15 on)
+                    w0, w_imp = float(im['release_spin_rad_s']), float(im['spin_rad_s'])
+                    w_frames = w_imp
+                else:                               # recorded at the release's spin
+                    w0 = w_frames = float(im['spin_rad_s'])
+                    w_imp = water_terms(water_split(psc), w0, float(rp['flight_time'])).omega_scale_T * w0
+                old, new = [], []
                 for fr in im['frames']:
                     if 'theta' not in fr:
                         continue
-                    lead = (float(rp['impact_angle']) - fr['theta_plan']) / w0     # s before the impact
-                    new.append(fr['theta'] - (float(rp['impact_angle']) - w_imp * lead))
+                    lead = (a_imp - fr['theta_plan']) / w_frames     # s before the impact
+                    old.append(fr['theta'] - (a_imp - w0 * lead))
+                    new.append(fr['theta'] - (a_imp - w_imp * lead))
                 rows.append({'world': r['world']['seed'], 'index': r['index'],
                              'fill': r['world'].get('fill_fraction'), 'spin_ratio': w_imp / w0,
-                             'error_release_spin_rad': im['error_rad'], 'error_impact_spin_rad': float(np.median(new)),
+                             'error_release_spin_rad': float(np.median(old)),
+                             'error_impact_spin_rad': float(np.median(new)),
                              'true_error_rad': im['true_error_rad']})
     return rows
 
