@@ -6,7 +6,9 @@ the nominal empty shell plus water), while the randomiser draws the shell's
 mass (x U(0.9, 1.1)) apart from the fill, so the fill estimate is off by
 (mass draw - 1) x shell mass / water per unit fill. Reads learning-campaign
 records (records_<mode>.jsonl), prints per world the true and the planner's
-fill and the outcomes, and the flown throws by fill error; writes JSON.
+fill and the outcomes, and the flown throws by fill error; writes JSON. With
+--identify-fill water the planner's fill is the records' fill_estimate (the
+fill from the water's shift, each throw's own; the world's median is shown).
 
     python bench/water_fill_error.py bench/results/learning/slosh_fill03_07_seed58/records_nolearn.jsonl \\
         [more records] --out bench/results/learning/slosh_fill03_07_seed58/fill_error.json
@@ -24,6 +26,7 @@ import _paths  # noqa: F401  (workspace packages on sys.path)
 from bottleflip_core.scenario import load_scenario  # noqa: E402
 from bottleflip_executive.campaign import read_records  # noqa: E402
 from bottleflip_core.sloshing_water import fill_from_mass  # noqa: E402
+import numpy as np  # noqa: E402
 
 BINS = (-1.0, -0.04, -0.015, 0.015, 0.04, 1.0)
 
@@ -38,9 +41,14 @@ def per_world(records: list, nominal_bottle) -> list:
         if w is None or est is None:
             continue
         true = float(rs[0]['world']['fill_fraction'])
-        planned = fill_from_mass(float(est), nominal_bottle)
+        mass_fill = fill_from_mass(float(est), nominal_bottle)
+        # identify_fill 'water': each throw's fill from the water's shift (records' fill_estimate); the world's median
+        water = [float(r['fill_estimate']['fill']) for r in rs if (r.get('fill_estimate') or {}).get('fill') is not None]
+        planned = float(np.median(water)) if water else mass_fill
         rs = sorted(rs, key=lambda r: r['index'])
         rows.append({'world': w, 'true_fill': true, 'planner_fill': planned, 'fill_error': planned - true,
+                     'fill_source': 'water shift (median of the throws)' if water else 'mass',
+                     'mass_fill': mass_fill,
                      'throws': len(rs), 'flown': sum(r['phase'] != 'plan_throw' for r in rs),
                      'successes': sum(bool(r['success']) for r in rs),
                      'fell': sum(r.get('failure_reason') == 'fell_over' for r in rs),
