@@ -8,11 +8,11 @@ its tilt about the flip axis against what the plan predicts for that instant
 (the planned impact angle less the planned spin at impact times the time
 left) is the flip error. The spin at impact is the release's for a rigid
 bottle; a bottle whose water slides turns slower by then (ReleaseState.
-impact_spin: 0.835 of the release's, median, on seed 62's fill 0.3-0.7), and
+impact_spin: 0.79 of the release's, median, on seed 62's fill 0.3-0.7), and
 taken at the release's spin the view read such bottles over-rotated by
-+2.6 deg median (+7 deg at fill 0.6-0.7) against the simulator's truth; with
-the spin at impact, +0.0 deg (mean |error| 0.9 against 3.1 deg, 54 throws,
-docs/ARCHITECTURE.md "Learning from misses"). The learner (throw_learning.py) turns it into a change of the
++3.4 deg median (+8 deg at fill 0.5-0.7) against the simulator's truth; with
+the spin at impact, +0.3 deg (mean |error| 0.8 against 4.2 deg, 148 throws,
+bench/impact_view_water.py, docs/ARCHITECTURE.md "Learning from misses"). The learner (throw_learning.py) turns it into a change of the
 release residual's flip rate.
 
 Frames: world W (z up); angles rad, + = over-rotated (ReleaseState.impact_angle's
