@@ -499,20 +499,9 @@ def run_pool_by_world(tasks: Iterable[ThrowTask], setup: WorkerSetup, workers: i
     for t in tasks:
         groups.setdefault(t.world_seed, []).append(t)
     jobs = [(sorted(g, key=lambda t: t.index), setup) for g in groups.values()]
-    records = []
     if workers <= 1:
-        with StopAfterThrow() as stop:
-            for tasks_, setup_ in jobs:
-                for t in tasks_:
-                    if stop.requested:
-                        break
-                    rec = run_throw_task(t, setup_)
-                    records.append(rec)
-                    if on_record:
-                        on_record(rec)
-        stop.report(records)
-        return sorted(records, key=lambda r: r['index'])
-    return _in_pool(workers, _world_task, jobs, on_record, records)
+        return run_serial([t for world_tasks, _ in jobs for t in world_tasks], setup, on_record)
+    return _in_pool(workers, _world_task, jobs, on_record, [])
 
 
 class PoolWorkerDied(RuntimeError):

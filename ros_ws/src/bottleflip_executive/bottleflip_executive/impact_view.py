@@ -12,8 +12,9 @@ impact_spin: 0.79 of the release's, median, on seed 62's fill 0.3-0.7), and
 taken at the release's spin the view read such bottles over-rotated by
 +3.4 deg median (+8 deg at fill 0.5-0.7) against the simulator's truth; with
 the spin at impact, +0.3 deg (mean |error| 0.8 against 4.2 deg, 148 throws,
-bench/impact_view_water.py, docs/ARCHITECTURE.md "Learning from misses"). The learner (throw_learning.py) turns it into a change of the
-release residual's flip rate.
+bench/impact_view_water.py, docs/ARCHITECTURE.md "Learning from misses").
+The learner (throw_learning.py) turns it into a change of the release
+residual's flip rate.
 
 Frames: world W (z up); angles rad, + = over-rotated (ReleaseState.impact_angle's
 convention). With the top-down cap grasp every throw is a backflip: the

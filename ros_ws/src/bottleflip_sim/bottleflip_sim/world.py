@@ -229,18 +229,15 @@ class World(Scene):
         after the fingers start to move (which empties Bullet's cached points;
         the pads are then 0.2 mm off the cap), and the fingers make new,
         unanchored contacts until the next close command."""
-        fingers = sorted(self.finger_link_ids)
         if self._pad_filter_step:
             self._pad_filter_step -= 1
             if self._pad_filter_step:
                 return
-            for link in fingers:
-                p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 1, physicsClientId=self.client)
+            self._pad_pairs_collide(True)
         if self.gripper.open_started:
             self.gripper.open_started = False
             if self.bottle is not None and self.sc.gripper.pad_contact_reset:
-                for link in fingers:
-                    p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 0, physicsClientId=self.client)
+                self._pad_pairs_collide(False)
                 self._pad_filter_step = max(1, int(round(PAD_RESET_S / self.dt)))
             if self.sc.gripper.pad_contact_reset:
                 self._set_pad_anchors(False)
@@ -262,14 +259,16 @@ class World(Scene):
         bottle-finger pairs are dropped for one physics step (the arm at rest
         holding its position; the bottle falls 5 um) and the closed fingers
         make fresh contacts whose normals are the pads' own."""
-        fingers = sorted(self.finger_link_ids)
         if self.bottle is None or self._pad_filter_step:
             return
-        for link in fingers:
-            p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 0, physicsClientId=self.client)
+        self._pad_pairs_collide(False)
         self.step(1)
-        for link in fingers:
-            p.setCollisionFilterPair(self.bottle, self.robot, -1, link, 1, physicsClientId=self.client)
+        self._pad_pairs_collide(True)
+
+    def _pad_pairs_collide(self, on: bool) -> None:
+        """Let the bottle-finger pairs collide (on) or not (off: Bullet drops their cached points)."""
+        for link in sorted(self.finger_link_ids):
+            p.setCollisionFilterPair(self.bottle, self.robot, -1, link, int(on), physicsClientId=self.client)
 
     def _set_pad_anchors(self, on: bool) -> None:
         self._pad_anchors = on
