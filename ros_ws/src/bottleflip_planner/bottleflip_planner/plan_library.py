@@ -69,8 +69,8 @@ SOURCES = ('release/arm_nlp.py', 'release/flight_nlp.py', 'release/flight.py', '
 # fields), so that a deformed swing still keeps the real limits; a longer CPU budget
 # per solve (offline). Part of the key.
 BUILD_MARGINS = {'acceleration_fraction': 0.93, 'grasp_safety_factor': 1.6, 'torque_fraction': 0.9,
-                 'release_pitch_torque_max_nm': 0.02, 'clearance_margin_m': 0.03, 'max_cpu_time_s': 3.0}
-DEFAULT_DISTANCES_M = tuple(np.round(np.arange(1.875, 3.1251, 0.125), 4))
+                 'release_pitch_torque_max_nm': 0.02, 'clearance_margin_m': 0.03, 'max_cpu_time_s': 6.0}
+DEFAULT_DISTANCES_M = tuple(np.round(np.arange(1.75, 3.2501, 0.125), 4))
 DEFAULT_HEIGHTS_M = (0.0, -0.15, -0.3)
 # A start offset (q_start against the turned library start) up to this is blended into the
 # run-up; a larger one (mostly joint 1 at another azimuth) is a rest-to-rest turn first.

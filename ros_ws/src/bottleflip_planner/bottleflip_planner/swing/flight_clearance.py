@@ -33,6 +33,7 @@ import numpy as np
 from bottleflip_core import robot_model as rm
 from bottleflip_core.release_state import ReleaseState
 
+from bottleflip_planner.casadi_compile import compiled
 from bottleflip_planner.swing.collision_model import CollisionModel, Sphere, bottle_spheres
 
 GRAVITY_W_M_S2 = np.array([0.0, 0.0, -9.81])
@@ -86,8 +87,8 @@ class FlightClearance:
             R, p = poses[s.frame]
             cols.append(p + R @ ca.DM(s.p_F))
         R_b, p_b = kin.frame_pose(rm.GRIPPER_BODY)(q)
-        fn = ca.Function('flight_spheres', [q], [ca.horzcat(*cols), R_b, p_b])
-        self._fn = fn
+        self._fn_sx = ca.Function('bf_flight_spheres', [q], [ca.horzcat(*cols), R_b, p_b])
+        self._fn = None     # compiled on first use (casadi_compile)
         self._maps = {}
         self.r_robot = np.array([s.radius_m for s in self.robot])
         self.names = [s.group for s in self.robot] + ['fingers', 'fingers']
@@ -103,6 +104,8 @@ class FlightClearance:
         self.open_lead_s = float(g.release_latency_s)
 
     def _mapped(self, n: int):
+        if self._fn is None:
+            self._fn = compiled(self._fn_sx)
         if n not in self._maps:
             self._maps[n] = self._fn.map(n)
         return self._maps[n]
@@ -116,7 +119,8 @@ class FlightClearance:
         'min_flight_clearance_t_s' (after release), 'min_flight_clearance_pair'}."""
         tau = np.arange(0.0, horizon_s + 1e-12, dt)
         n = len(tau)
-        Q = np.array([traj.sample(min(t_release + t, traj.duration))[0] for t in tau])
+        from bottleflip_planner.swing.swing_nlp import _sample_knots
+        Q = _sample_knots(traj, np.minimum(t_release + tau, traj.duration))[0]
         C, Rb, pb = (np.asarray(a) for a in self._mapped(n)(Q.T))
         C = C.reshape(3, n, len(self.robot)).transpose(1, 2, 0)   # (n, spheres, 3)
         Rb = Rb.reshape(3, n, 3).transpose(1, 0, 2)               # (n, 3, 3)

@@ -51,6 +51,7 @@ from bottleflip_core import robot_model as rm
 from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import JointTrajectoryData
 
+from bottleflip_planner.casadi_compile import compiled
 from bottleflip_planner.swing.collision_model import ClearanceFunctions, build_collision_model
 from bottleflip_planner.swing.flight_clearance import FlightClearance
 from bottleflip_planner.swing.grasp_wrench import GraspCapacity, grasp_utilisation_squared, grasp_wrench_G
@@ -382,6 +383,21 @@ class _SwingProblem:
         self.bottle = np.array([self.m_b, self.p_Bcm[2]])
         self.check_fn = self.bound_check_fn(self.bottle)
         self.G_fn = ca.Function('G', [x, p], [G])
+        self._dense = None
+
+    def dense_fns(self) -> dict:
+        """The dense check's per-sample functions as compiled code (casadi_compile; built on
+        first use, cached on disk): 'check' (q, qd, qdd, bottle) -> (held torques, free
+        torques, grasp utilisations squared) and 'clear_b' / 'clear_nb' q -> the least
+        clearance over every pair, held / after release."""
+        if self._dense is None:
+            q = ca.SX.sym('q', 7)
+            self._dense = {
+                'check': compiled(ca.Function('bf_swing_check', self.check_bottle_fn.sx_in(),
+                                              self.check_bottle_fn.call(self.check_bottle_fn.sx_in()))),
+                'clear_b': compiled(ca.Function('bf_clear_held', [q], [ca.mmin(self.clear_b.fn(q))])),
+                'clear_nb': compiled(ca.Function('bf_clear_free', [q], [ca.mmin(self.clear_nb.fn(q))]))}
+        return self._dense
 
     # -- packing --------------------------------------------------------------
     def pack(self, Q, QD, QDD, h1, h2):
@@ -506,7 +522,8 @@ def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: fl
     Q, QD, QDD = _sample_knots(traj, ts)
     held = ts <= t_release + 1e-9
     n = len(ts)
-    tau_b, tau_f, u2 = (np.asarray(a) for a in problem.check_fn.map(n)(Q.T, QD.T, QDD.T))
+    fns = problem.dense_fns()
+    tau_b, tau_f, u2 = (np.asarray(a) for a in fns['check'].map(n)(Q.T, QD.T, QDD.T, problem.bottle))
     tau = np.where(held[None, :], tau_b, tau_f)
     u = np.sqrt(np.maximum(u2[:, held], 0.0)) if np.any(held) else np.zeros((3, 1))
     res = {'n_samples': int(n),
@@ -520,15 +537,17 @@ def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: fl
            'max_grasp_pitch_ratio': float(u[2].max()),
            'max_grasp_ratio': float(u.max()),
            'min_clearance_m': np.inf, 'min_clearance_pair': ''}
-    for flag, cf in ((True, problem.clear_b), (False, problem.clear_nb)):
+    for flag, cf, fmin in ((True, problem.clear_b, fns['clear_b']), (False, problem.clear_nb, fns['clear_nb'])):
         sel = held == flag
         if not np.any(sel):
             continue
-        D = np.asarray(cf.fn.map(int(sel.sum()))(Q[sel].T))
-        i, j = np.unravel_index(np.argmin(D), D.shape)
-        if D[i, j] < res['min_clearance_m']:
-            res['min_clearance_m'] = float(D[i, j])
-            res['min_clearance_pair'] = cf.labels[i]
+        # The least clearance over the pairs per sample (compiled); the pair's name from
+        # the full vector at the worst sample only.
+        dmin = np.asarray(fmin.map(int(sel.sum()))(Q[sel].T)).ravel()
+        j = int(np.argmin(dmin))
+        if dmin[j] < res['min_clearance_m']:
+            res['min_clearance_m'] = float(dmin[j])
+            res['min_clearance_pair'] = cf.labels[int(np.argmin(np.asarray(cf.fn(Q[sel][j])).ravel()))]
             res['min_clearance_t_s'] = float(ts[sel][j])
     return res
 
