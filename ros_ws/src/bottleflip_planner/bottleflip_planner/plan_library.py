@@ -543,7 +543,9 @@ def fast_plan_throw(library: PlanLibrary, scenario, p_W_target, flips: int, q_st
     opts = SwingOptions(velocity_fraction=attempt.swing_velocity_fraction,
                         release_configuration_search=config.release_configuration == 'search', **budget)
     rel_cmd = commanded_release(rs, config.release_residual)
-    sw, info = fast_swing(library, scenario, q_start, rel_cmd, X_GB, opts, psi, target_dz=(rho, p[2]))
+    n = int(config.plan_library_max_checks)
+    sw, info = fast_swing(library, scenario, q_start, rel_cmd, X_GB, opts, psi, target_dz=(rho, p[2]),
+                          max_entries=max(3, n), max_checks=n)
     t2 = time.perf_counter()
     info.update({'attempt': attempt.name, 'release_solve_time': t1 - t0, 'swing_solve_time': t2 - t1})
     return rs, sw, info

@@ -77,6 +77,9 @@ class PlannerConfig:
     # The fast path (plan_library.py): a library throw deformed onto the target and
     # verified, the NLP the fallback; off, or no matching library: the NLP alone
     plan_library: bool = False
+    # At most this many deformed library throws (the nearest entries first) are verified
+    # before the fast path gives up and the NLP plans
+    plan_library_max_checks: int = 3
     # A release whose arm is the shoulder-flipped twin (base joint turned away from the
     # target) is skipped without a swing solve: the next attempt is tried
     # (throw_planner.flipped_release)
@@ -134,7 +137,8 @@ _RESIDUAL_KEYS = {k: (float, True) for k in RESIDUAL_FIELDS}
 _THROW_KEYS = {'max_plan_time_s': (float, True), 'attempts': (list, True), 'swing_max_cpu_time_s': (float, False),
                'release_configuration': (str, False), 'release_warm_start_other_heights': (bool, False),
                'release_warm_start_from_first_bottle': (bool, False),
-               'plan_library': (bool, False), 'skip_flipped_releases': (bool, False),
+               'plan_library': (bool, False), 'plan_library_max_checks': (int, False),
+               'skip_flipped_releases': (bool, False),
                'headroom_velocity_fraction': (float, False), 'headroom_retry': (str, False)}
 RELEASE_CONFIGURATIONS = ('search', 'local')
 HEADROOM_RETRY_PLACES = ('last', 'next')
@@ -227,6 +231,9 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
     if retry_place not in HEADROOM_RETRY_PLACES:
         raise PlannerConfigError(f'{source}: throw.headroom_retry: {retry_place!r} not one of '
                                  f'{list(HEADROOM_RETRY_PLACES)}')
+    max_checks = throw.get('plan_library_max_checks', 3)
+    if isinstance(max_checks, bool) or not 1 <= max_checks <= 50:
+        raise PlannerConfigError(f'{source}: throw.plan_library_max_checks: {max_checks!r} not an integer in 1..50')
     conf = throw.get('release_configuration') or 'search'
     if conf not in RELEASE_CONFIGURATIONS:
         raise PlannerConfigError(f'{source}: throw.release_configuration: {conf!r} not one of '
@@ -238,6 +245,7 @@ def parse_planner_config(raw, source: str = '<dict>') -> PlannerConfig:
                          release_warm_start_from_first_bottle=bool(throw.get('release_warm_start_from_first_bottle',
                                                                             True)),
                          plan_library=bool(throw.get('plan_library') or False),
+                         plan_library_max_checks=max_checks,
                          skip_flipped_releases=bool(throw.get('skip_flipped_releases', True)),
                          headroom_velocity_fraction=None if headroom is None else float(headroom),
                          headroom_retry=retry_place,

@@ -65,6 +65,8 @@ throw:
   # target, verified by the swing's dense check; the NLP is the fallback. Measured by
   # bench/bench_plan.py --variants search,fast (docs/ARCHITECTURE.md, "Planning time").
   # plan_library: false
+  # At most this many deformed library throws (nearest first) are verified before the NLP plans.
+  # plan_library_max_checks: 3
   # A release whose arm is the shoulder-flipped twin (base joint turned away from the target,
   # the arm leaning back over its base) goes to the next attempt without a swing solve: no
   # swing to one was found (its wind-up folds the wrist onto the forearm). The release NLP

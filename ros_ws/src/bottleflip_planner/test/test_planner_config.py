@@ -31,6 +31,7 @@ def test_packaged_settings_are_the_ones_plan_throw_used():
     assert cfg.release_residual == ReleaseResidual(0.061, -0.110, 0.023)   # calibrated at 2 kHz physics
     assert cfg.max_plan_time_s == 20.0
     assert cfg.swing_max_cpu_time_s is None         # the swing's own default
+    assert cfg.plan_library is False and cfg.plan_library_max_checks == 3
     # the three release attempts, with exactly the options they had as code
     assert [(a.name, a.release_options(), a.swing_velocity_fraction) for a in cfg.attempts] == [
         ('arm vf 0.97 flip 306', {'velocity_fraction': 0.97, 'flip_margin_rad': math.radians(54.0)}, 0.975),
@@ -54,6 +55,9 @@ def test_packaged_settings_are_the_ones_plan_throw_used():
     (lambda r: r['throw'].update(release_warm_start_from_first_bottle='yes'),
      'throw.release_warm_start_from_first_bottle'),
     (lambda r: r['grasp'].update(descent_speed_m_s=2.0), r'grasp.descent_speed_m_s: 2.0 not in \(0, 1.0\]'),
+    (lambda r: r['throw'].update(plan_library_max_checks=0), 'throw.plan_library_max_checks: 0 not an integer'),
+    (lambda r: r['throw'].update(plan_library_max_checks=True), 'throw.plan_library_max_checks: True'),
+    (lambda r: r['throw'].update(plan_library_max_checks=2.5), 'throw.plan_library_max_checks'),
     (lambda r: r['grasp'].update(lift_speed=0.3), 'unknown key grasp.lift_speed'),
 ])
 def test_bad_settings_are_refused_naming_the_key(edit, match):
