@@ -10,7 +10,8 @@ is ready), it times:
     `search` = throw.release_configuration: search (the global release
     configuration search before the swing NLP, the planner before issue 15),
     `local` = the release configuration refined locally from a few seeds,
-    `fast` = the plan-library fast path in front of the NLP (throw.plan_library,
+    `fast` = the plan-library fast path in front of the NLP (throw.plan_library; `fastN`: with
+    throw.plan_library_max_checks N,
     bottleflip_planner/plan_library.py; the rows say which path planned and why
     the library did not: `path`, `fast_path_failed`),
     `local_heights` = local, and a platform height new to the release NLP
@@ -79,7 +80,9 @@ def variant_config(name: str):
         return replace(cfg, release_configuration='local', release_warm_start_other_heights=True)
     if name == 'fast':
         return replace(cfg, plan_library=True)
-    raise SystemExit(f'unknown variant {name!r} (known: search, local, local_heights, fast)')
+    if name.startswith('fast') and name[4:].isdigit():       # fastN: up to N deformed throws verified
+        return replace(cfg, plan_library=True, plan_library_max_checks=int(name[4:]))
+    raise SystemExit(f'unknown variant {name!r} (known: search, local, local_heights, fast, fastN)')
 
 
 def plan_row(ps: PlannerServices, target) -> dict:
