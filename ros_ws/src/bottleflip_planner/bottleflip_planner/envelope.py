@@ -281,13 +281,23 @@ def cache_dir() -> str:
     return cache_subdir('envelope')
 
 
-def load_envelope(scenario, config, directories=None):
+def load_envelope(scenario, config, directories=None, stage: str = 'release'):
     """(EnvelopeTable or None, message): the table whose key matches this
     scenario/profile/planner settings, searched in `directories` (default:
-    the packaged config/envelope, then cache_dir()). None with the reason
+    the packaged config/envelope, then cache_dir(); for stage 'throw' the
+    throw tables' config/throw_envelope and cache dir). None with the reason
     when there is none or every candidate is stale."""
-    key = envelope_key(scenario, config)
-    dirs = [packaged_dir(), cache_dir()] if directories is None else list(directories)
+    if stage == 'throw':
+        key = throw_envelope_key(scenario, config)
+        default_dirs = [package_data_dir(THROW_DIR), cache_subdir(THROW_DIR)]
+        build = f'python bench/build_throw_envelope.py --profile {scenario.profile_name}'
+        what = 'whole-throw envelope table'
+    else:
+        key = envelope_key(scenario, config)
+        default_dirs = [packaged_dir(), cache_dir()]
+        build = f'python bench/build_envelope.py --profile {scenario.profile_name}'
+        what = 'envelope table'
+    dirs = default_dirs if directories is None else list(directories)
     stale = []
     for d in dirs:
         for path in sorted(glob.glob(os.path.join(d, '*.json'))):
@@ -299,14 +309,45 @@ def load_envelope(scenario, config, directories=None):
                 if raw.get('key') != key:
                     stale.append(os.path.basename(path))
                     continue
-                return EnvelopeTable.from_dict(raw), f'envelope table {path} (key {key})'
+                return EnvelopeTable.from_dict(raw), f'{what} {path} (key {key})'
             except (OSError, ValueError, KeyError, TypeError) as e:
                 stale.append(f'{os.path.basename(path)} ({e})')
-    why = f'no envelope table for key {key} (profile {scenario.profile_name})'
+    why = f'no {what} for key {key} (profile {scenario.profile_name})'
     if stale:
         why += f'; stale or unreadable: {", ".join(stale)}'
-    return None, why + ': targets are checked by the release NLP alone (build one: ' \
-                       f'python bench/build_envelope.py --profile {scenario.profile_name})'
+    nlp = 'the release NLP' if stage != 'throw' else 'the NLPs'
+    return None, why + f': targets are checked by {nlp} alone (build one: {build})'
+
+
+# -- the whole throw's envelope ------------------------------------------------------
+# The distances /plan_throw reaches (release and swing, every attempt of planner.yaml,
+# from the default start), measured by envelope_build.build_throw_envelope: narrower
+# than the release stage's (the swing fails near 1.5-1.9 m), so that /plan_throw and
+# the executive's target check refuse in milliseconds what the planner would spend
+# 20-30 s failing to plan.
+THROW_DIR = 'throw_envelope'
+THROW_SOURCES = ('release/arm_nlp.py', 'release/flight_nlp.py', 'release/flight.py', 'release/landing.py',
+                 'release/reach.py', 'release/residual.py', 'release/water_flight.py', 'swing/swing_nlp.py',
+                 'swing/collision_model.py', 'swing/grasp_wrench.py', 'swing/flight_clearance.py',
+                 'kinematics/casadi_fk.py', 'kinematics/ik.py', 'throw_planner.py')
+
+
+def throw_envelope_key(scenario, config) -> str:
+    """Content key of what /plan_throw's reach depends on: the release table's key, the
+    gripper, both platforms, the floor, every planner.yaml throw setting the NLP path uses
+    and a digest of the release, swing, kinematics and throw planner sources."""
+    sc = scenario
+    data = {'format': FORMAT, 'release_key': envelope_key(scenario, config), 'gripper': sc.gripper.key(),
+            'start_platform': sc.start_platform.key(), 'target_platform': sc.target_platform.key(),
+            'floor': sc.floor.key(), 'attempts': [repr(a) for a in config.attempts],
+            'swing_cpu': config.swing_max_cpu_time_s, 'budget_s': config.max_plan_time_s,
+            'release_configuration': config.release_configuration,
+            'warm_start_other_heights': config.release_warm_start_other_heights,
+            'skip_flipped': config.skip_flipped_releases, 'headroom': [config.headroom_velocity_fraction,
+                                                                       config.headroom_retry],
+            'source': files_digest(_HERE, THROW_SOURCES)}
+    text = json.dumps(data, sort_keys=True, separators=(',', ':'), default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
 def table_path(directory: str, scenario, key: str) -> str:
@@ -314,4 +355,4 @@ def table_path(directory: str, scenario, key: str) -> str:
 
 
 __all__ = ['EnvelopeTable', 'Cell', 'OutsideEnvelope', 'envelope_key', 'load_envelope', 'packaged_dir',
-           'cache_dir', 'source_digest', 'table_path']
+           'cache_dir', 'source_digest', 'table_path', 'throw_envelope_key', 'THROW_DIR']

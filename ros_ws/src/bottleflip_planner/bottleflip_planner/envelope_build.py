@@ -2,6 +2,9 @@
 release stage (`planner_services.release_stage`, what /plan_release,
 /plan_throw's first attempt and the executive's target check solve) over a
 grid of distances per platform height and azimuth, then bisect each edge.
+The whole throw's envelope (`build_throw_envelope`): /plan_throw's NLP path
+(throw_planner.plan_throw: every attempt, release and swing, from the default
+start) walked inwards from each edge of the release table's cell.
 
 No ROS import. Slow (an infeasible target costs a full release solve,
 4-7 s): run it from bench/build_envelope.py, not at start-up.
@@ -96,4 +99,63 @@ def build_envelope(scenario, config, heights_m, azimuths_deg, distances, refine_
                                'built': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())})
 
 
-__all__ = ['build_envelope', 'measure_cell', 'reaches', 'FAR_M']
+def throw_reaches(scenario, config, distance_m, height_m, azimuth_deg, start) -> bool:
+    """Does /plan_throw's NLP path (every attempt, release and swing; no fast path,
+    no table) plan a one-flip throw to this target from `start` (DefaultStart)?"""
+    from dataclasses import replace
+    from bottleflip_planner.throw_planner import plan_throw
+    az = np.radians(azimuth_deg)
+    p = np.array([distance_m * np.cos(az), distance_m * np.sin(az), height_m])
+    try:
+        plan_throw(scenario, p, 1, start.q, start.X_GB, replace(config, plan_library=False))
+        return True
+    except REFUSALS:
+        return False
+
+
+def measure_throw_cell(release_cell: Cell, probe, grid, refine_m=0.125) -> Cell:
+    """One cell of the whole throw's table from the release table's cell: the grid
+    distances the release stage reached (release_cell.lo..hi) probed from each end
+    inwards until one is reached, each edge then bisected to refine_m. A distance
+    the release stage fails cannot be thrown, so the release cell's lo_out / hi_out
+    bound the cell when the first probe from that end is reached. probe(d) -> bool."""
+    if release_cell.lo is None:
+        return Cell(None, None, 0.0, FAR_M, [])
+    inside = [d for d in grid if release_cell.lo - 1e-9 <= d <= release_cell.hi + 1e-9]
+    for end in (release_cell.lo, release_cell.hi):
+        if all(abs(end - d) > 1e-9 for d in inside):
+            inside.append(end)
+    inside = sorted(inside)
+    res = {}
+    lo = lo_out = None
+    for d in inside:
+        res[d] = probe(d)
+        if res[d]:
+            lo = d
+            break
+        lo_out = d
+    if lo is None:
+        return Cell(None, None, 0.0, FAR_M, [])
+    hi = hi_out = None
+    for d in reversed(inside):
+        if d in res:
+            ok = res[d]
+        else:
+            ok = res[d] = probe(d)
+        if ok:
+            hi = d
+            break
+        hi_out = d
+    reached = [d for d, v in res.items() if v]
+    if lo_out is None:
+        lo_out = release_cell.lo_out
+    else:
+        lo, lo_out = _bisect_edge(lo, lo_out, probe, refine_m, reached)
+    if hi_out is None:
+        hi_out = release_cell.hi_out
+    else:
+        hi, hi_out = _bisect_edge(hi, hi_out, probe, refine_m, reached)
+    return Cell(lo, hi, lo_out, hi_out, sorted(set(reached)))
+
+
+__all__ = ['build_envelope', 'measure_cell', 'reaches', 'FAR_M', 'throw_reaches', 'measure_throw_cell']
