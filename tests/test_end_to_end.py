@@ -54,8 +54,10 @@ def test_unreachable_target_fails_cleanly(stack):
     assert resp.success is False
     assert resp.phase == 'check_target', resp.message
     assert 'target refused before anything moved' in resp.message and '3.90 m' in resp.message, resp.message
-    # by the planner's envelope table, before any release solve, naming the nearest reachable distance
-    assert 'beyond the reachable' in resp.message and 'nearest reachable' in resp.message, resp.message
+    # by the planner's envelope tables (the whole throw's, else the release stage's), before any
+    # solve, naming the nearest reachable distance
+    assert ("beyond the whole throw's reachable" in resp.message or 'beyond the reachable' in resp.message) \
+        and 'nearest reachable' in resp.message, resp.message
     assert list(resp.phase_names) == [], list(resp.phase_names)   # no phase finished: nothing moved
     q_after = _arm_q(stack)
     assert max(abs(a - b) for a, b in zip(q_before, q_after)) < 1e-3, (q_before, q_after)

@@ -63,6 +63,36 @@ def test_outside_target_refused_with_the_nearest_distance(planner):
         assert p.alive(), f'{p.name} died'
 
 
+def test_whole_throw_refusals_name_the_whole_throws_reach(planner):
+    """A target the release stage reaches but no whole throw (release and swing, every
+    attempt) does: /plan_throw refuses it, naming the nearest distance the whole throw
+    reaches, without running the NLPs; /plan_release refuses it only with whole_throw
+    (the executive's target check) and plans its release without."""
+    from bottleflip_interfaces.srv import PlanRelease, PlanThrow
+    from bottleflip_planner.envelope import THROW_DIR, package_data_dir
+    sc, cfg = load_scenario(), default_planner_config()
+    table, msg = load_envelope(sc, cfg, [package_data_dir(THROW_DIR)], stage='throw')
+    assert table is not None, msg
+    release, _ = load_envelope(sc, cfg, [packaged_dir()])
+    cell, rcell = table.cells[(0.0, 0.0)], release.cells[(0.0, 0.0)]
+    assert cell.lo is not None and rcell.lo < cell.lo_out, (cell, rcell)
+    d = round(max(rcell.lo, min(cell.lo_out, 0.5 * (rcell.lo + cell.lo))), 3)
+    d = min(d, cell.lo_out)
+    resp = planner.call(PlanThrow, '/plan_throw', _target(PlanThrow.Request(), d), timeout=120)
+    assert resp.success is False
+    assert f"{d:.2f} m at azimuth 0 deg, platform height 0.00 m is closer than the whole throw's reachable" \
+        in resp.message, resp.message
+    assert f'nearest reachable: {math.ceil(cell.lo * 100 - 1e-6) / 100:.2f} m' in resp.message, resp.message
+    req = _target(PlanRelease.Request(), d)
+    req.whole_throw = True
+    resp = planner.call(PlanRelease, '/plan_release', req, timeout=120)
+    assert resp.success is False and "whole throw's reachable" in resp.message, resp.message
+    resp = planner.call(PlanRelease, '/plan_release', _target(PlanRelease.Request(), d), timeout=180)
+    assert resp.success is True, resp.message
+    for p in planner.procs:
+        assert p.alive(), f'{p.name} died'
+
+
 def test_iiwa14_refuses_where_it_reaches_nothing(ros):
     """A planner on the iiwa 14 profile (its own domain): a height where the
     table reached nothing is refused, naming the profile."""

@@ -366,9 +366,11 @@ class RosBackend:
 
     # -- steps -------------------------------------------------------------
     def check_target(self, p_W_target, flips) -> None:
-        """/plan_release on the target before anything moves (its refusal ends the throw)."""
+        """/plan_release on the target before anything moves, with whole_throw (the planner also
+        refuses a target outside the whole throw's measured envelope); its refusal ends the throw."""
         p = self.sc.p_W_target if p_W_target is None else p_W_target
-        req = self._request('plan_release', target=mc.position_to_pose_stamped(p), flips=int(flips))
+        req = self._request('plan_release', target=mc.position_to_pose_stamped(p), flips=int(flips),
+                            whole_throw=True)
         resp = self._call('plan_release', req, self.timeout['plan'], 'check_target', 'target check')
         if not resp.success:
             raise PhaseFailed('check_target', f'target refused before anything moved: {resp.message}')

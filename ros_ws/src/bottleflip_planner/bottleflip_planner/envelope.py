@@ -95,7 +95,8 @@ class EnvelopeTable:
         where = f'{dist:.2f} m at azimuth {az:.0f} deg, platform height {z:.2f} m'
         if not reached:
             raise OutsideEnvelope(
-                f'{where}: no one-flip throw the planner reaches at that azimuth and height '
+                f'{where}: no one-flip {"throw (release and swing)" if self.meta.get("stage") == "throw" else "throw"}'
+                ' the planner reaches at that azimuth and height '
                 f'({self.profile}; {self._nearest_elsewhere(z)})', None)
         # a corner that reached nothing failed at every distance: it widens nothing
         lo_out = min(c.lo_out for c in reached)
@@ -103,11 +104,12 @@ class EnvelopeTable:
         # shown rounded inwards to 1 cm, so the distances named are reached ones
         lo = math.ceil(min(c.lo for c in reached) * 100 - 1e-6) / 100
         hi = math.floor(max(c.hi for c in reached) * 100 + 1e-6) / 100
+        reach = "the whole throw's reachable" if self.meta.get('stage') == 'throw' else 'the reachable'
         if dist <= lo_out:
-            raise OutsideEnvelope(f'{where} is closer than the reachable {lo:.2f}-{hi:.2f} m there '
+            raise OutsideEnvelope(f'{where} is closer than {reach} {lo:.2f}-{hi:.2f} m there '
                                   f'({self.profile}; nearest reachable: {lo:.2f} m)', lo)
         if dist >= hi_out:
-            raise OutsideEnvelope(f'{where} is beyond the reachable {lo:.2f}-{hi:.2f} m there '
+            raise OutsideEnvelope(f'{where} is beyond {reach} {lo:.2f}-{hi:.2f} m there '
                                   f'({self.profile}; nearest reachable: {hi:.2f} m)', hi)
 
     def check_physical(self, p_W_target, flips: int = 1) -> None:

@@ -59,6 +59,12 @@ class PlannerNode(Node):
                                    f'{self.core.envelope_message}')
         else:
             self.get_logger().warn(self.core.envelope_message)
+        if self.core.throw_envelope is not None:
+            self.get_logger().info('targets outside the whole throw\'s measured envelope are refused by /plan_throw '
+                                   f'(and /plan_release with whole_throw) before the NLPs: '
+                                   f'{self.core.throw_envelope_message}')
+        else:
+            self.get_logger().warn(self.core.throw_envelope_message)
         if self.core.library_message:
             (self.get_logger().info if self.core.library is not None else self.get_logger().warn)(
                 self.core.library_message)
@@ -104,7 +110,7 @@ class PlannerNode(Node):
     def on_plan_release(self, req, resp):
         def run():
             # The arm-aware planner: the same first stage /plan_throw uses.
-            rs = self.core.plan_release(mc.target_from_msg(req.target), req.flips)
+            rs = self.core.plan_release(mc.target_from_msg(req.target), req.flips, whole_throw=bool(req.whole_throw))
             resp.release = mc.release_to_msg(rs)
             return describe_release(rs)
         return self._serve('plan_release', run, resp)

@@ -70,6 +70,29 @@ def check_envelope(scenario, config: PlannerConfig, p_W_target, flips: int, phys
             table.check(p, flips)
 
 
+_THROW_ENVELOPES: dict = {}
+
+
+def throw_envelope_for(scenario, config):
+    """(EnvelopeTable or None, message): the whole throw's envelope table for this
+    scenario/profile/planner settings (envelope.load_envelope stage 'throw', loaded once
+    per key)."""
+    key = envelope_mod.throw_envelope_key(scenario, config)
+    if key not in _THROW_ENVELOPES:
+        _THROW_ENVELOPES[key] = envelope_mod.load_envelope(scenario, config, stage='throw')
+    return _THROW_ENVELOPES[key]
+
+
+def check_throw_envelope(scenario, config: PlannerConfig, p_W_target, flips: int) -> None:
+    """Refuse at once (OutsideEnvelope, naming the nearest distance the whole throw
+    reaches there) a target outside the measured envelope of /plan_throw's NLP path
+    (every attempt, release and swing); no-op when no table matches or it does not
+    cover the target (envelope.EnvelopeTable.check)."""
+    table, _ = throw_envelope_for(scenario, config)
+    if table is not None:
+        table.check(np.asarray(p_W_target, float).reshape(3), flips)
+
+
 def check_flips(n) -> int:
     """Number of flips of a request, 1..MAX_FLIPS (request_limits); raises RequestError."""
     try:
@@ -186,6 +209,7 @@ class PlannerServices:
         self.config = config
         self.start = default_start(scenario)
         self.envelope, self.envelope_message = envelope_for(scenario, config)
+        self.throw_envelope, self.throw_envelope_message = throw_envelope_for(scenario, config)
         # the /plan_throw fast path (throw.plan_library): None and why when off or no library matches
         self.library, self.library_message = None, ''
         if config.plan_library:
@@ -214,14 +238,23 @@ class PlannerServices:
             except ValueError as e:
                 raise RequestError(f'identified bottle: {e}') from None
         p_aim, cfg = corrected_inputs(p_W_target, self.config, correction)
+        check_target(np.asarray(p_aim, float).reshape(3), self.config.targets)
+        check_throw_envelope(self.scenario, self.config, p_aim, flips)
         check_envelope(self.scenario, self.config, p_aim, flips, physical_only=True)
         return plan_throw(scenario, p_aim, flips, self._q(q_start), self._X_GB(X_GB), cfg)
 
-    def plan_release(self, p_W_target, flips: int):
+    def plan_release(self, p_W_target, flips: int, whole_throw: bool = False):
         """Stage 1 of plan_throw alone: the arm-aware release state (ReleaseState,
         W) with the release options of plan_throw's first attempt (planner.yaml
         `throw.attempts[0]`), so that it plans the release plan_throw plans
-        first (the NLP checks the target against planner.yaml's `targets`)."""
+        first (the NLP checks the target against planner.yaml's `targets`).
+        whole_throw: first refuse a target outside the whole throw's envelope
+        (check_throw_envelope; the executive's target check)."""
+        if whole_throw:
+            p = np.asarray(p_W_target, float).reshape(3)
+            check_flips(flips)
+            check_target(p, self.config.targets)
+            check_throw_envelope(self.scenario, self.config, p, flips)
         return release_stage(self.scenario, self.config, p_W_target, flips)
 
     def plan_swing(self, release, q_start=None, X_GB=None):
@@ -255,4 +288,5 @@ class PlannerServices:
 
 __all__ = ['PlannerServices', 'DefaultStart', 'default_start', 'check_flips', 'describe_throw', 'describe_release',
            'describe_swing', 'describe_grasp', 'bottle_estimate', 'node_parameters',
-           'RequestError', 'REFUSALS', 'release_stage', 'check_envelope', 'envelope_for', 'OutsideEnvelope']
+           'RequestError', 'REFUSALS', 'release_stage', 'check_envelope', 'envelope_for', 'OutsideEnvelope',
+           'check_throw_envelope', 'throw_envelope_for']

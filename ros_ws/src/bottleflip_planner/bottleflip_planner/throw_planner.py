@@ -82,6 +82,35 @@ def flipped_release(release, p_W_target) -> str | None:
             'not reach from the grasp')
 
 
+def forget_release(release) -> int:
+    """Remove a skipped release (its meta['q_release']) from the release NLP's
+    warm-start libraries, so that later targets do not start from it. A release
+    NLP solution is kept as a start for the next targets (arm_nlp._solve_one: the
+    two nearest in distance, turned to the new azimuth); a shoulder-flipped one so
+    kept was found again from itself: after one at 3.25 m, azimuth -90 deg, z 0,
+    every target at 2.25-3.0 m there was skipped as flipped within milliseconds,
+    where a fresh planner plans them (found building the whole-throw envelope,
+    session 16). Returns the number of library entries removed.
+    (It reads arm_nlp's solver table; it belongs in arm_nlp, where a change makes
+    the release envelope and the plan library stale: move it with the next one.)"""
+    from bottleflip_planner.release import arm_nlp
+    meta = release.meta if isinstance(release.meta, dict) else {}
+    q = meta.get('q_release')
+    if q is None or np.shape(q) != (7,):
+        return 0
+    q = np.asarray(q, float)
+    removed = 0
+    for entry in list(arm_nlp._SOLVERS.values()):
+        for lib in entry.get('warm', {}).values():
+            keep = [e for e in lib if np.max(np.abs(np.asarray(e[2][8:15], float) - q)) > 1e-9]
+            removed += len(lib) - len(keep)
+            lib[:] = keep          # in place: a bottle's `roots` share these lists
+    if removed:
+        _LOG.info('forgot %d warm start(s) of a skipped release (base joint %.0f deg)', removed,
+                  np.degrees(q[0]))
+    return removed
+
+
 def corrected_inputs(p_W_target, config: PlannerConfig | None, correction: ThrowCorrection | None):
     """(aim point (world, m), PlannerConfig) of a throw to p_W_target planned
     with a learned `correction` (bottleflip_core/throw_correction.py; None or
@@ -176,6 +205,7 @@ def _try_attempt(scenario, p, flips, q_start, X_GB, cfg, attempt, swing_budget, 
     flipped = flipped_release(rs, p) if cfg.skip_flipped_releases else None
     if flipped:
         reasons.append(f'{name}: {flipped}')
+        forget_release(rs)
         return None, 'release'
     if t2 - t0 > budget:      # the release used up the budget: no swing solve (seconds of CPU each)
         reasons.append(f'{name}: swing skipped, planning time budget {budget:.0f} s used up by the release')
