@@ -4,7 +4,9 @@
 NLP path (every attempt of planner.yaml, release and swing, from the default
 start) probed from each end of the release table's reached interval inwards
 until a throw plans, each edge then bisected to `--refine` m
-(envelope_build.measure_throw_cell). /plan_throw and the executive's target
+(envelope_build.measure_throw_cell), each probe from an empty release warm-start
+library (envelope_build.fresh_release_state: the answer must not depend on the
+targets probed before it). /plan_throw and the executive's target
 check then refuse in milliseconds a target outside it (a failing target costs
 the planner 20-30 s of attempts).
 
@@ -56,8 +58,9 @@ def _cell(args):
 
     def probe(d):
         t = time.perf_counter()
-        ok = throw_reaches(sc, cfg, d, h, a, start)
-        probes.append({'distance_m': d, 'ok': ok, 'time_s': time.perf_counter() - t})
+        why = []
+        ok = throw_reaches(sc, cfg, d, h, a, start, fresh=True, why=why)
+        probes.append({'distance_m': d, 'ok': ok, 'time_s': time.perf_counter() - t, 'why': why[0] if why else ''})
         print(f'  z {h:+.2f} az {a:+5.0f} d {d:.3f}: {"ok" if ok else "--"} ({probes[-1]["time_s"]:.1f} s)', flush=True)
         return ok
     t0 = time.perf_counter()

@@ -99,17 +99,37 @@ def build_envelope(scenario, config, heights_m, azimuths_deg, distances, refine_
                                'built': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())})
 
 
-def throw_reaches(scenario, config, distance_m, height_m, azimuth_deg, start) -> bool:
+def fresh_release_state() -> None:
+    """Empty the release NLP's warm-start libraries (the built NLPs stay): the next
+    release solve starts as in a fresh process. The release NLP keeps each solution
+    as a start for the next targets, so a long walk over targets is history-dependent:
+    a build worker that had planned ~60 targets at z -0.3 and 0 failed every target
+    at z +0.3, azimuth -90..0 deg, that a fresh process plans (2.25 m at -30 and 0 deg).
+    (It reads arm_nlp's solver table, as throw_planner.forget_release does.)"""
+    from bottleflip_planner.release import arm_nlp
+    for entry in arm_nlp._SOLVERS.values():
+        entry.get('warm', {}).clear()
+        entry.get('roots', {}).clear()
+
+
+def throw_reaches(scenario, config, distance_m, height_m, azimuth_deg, start, fresh: bool = True,
+                  why: list | None = None) -> bool:
     """Does /plan_throw's NLP path (every attempt, release and swing; no fast path,
-    no table) plan a one-flip throw to this target from `start` (DefaultStart)?"""
+    no table) plan a one-flip throw to this target from `start` (DefaultStart)?
+    fresh: from an empty release warm-start library (fresh_release_state), so that
+    the answer does not depend on the targets probed before; why: gets the refusal."""
     from dataclasses import replace
     from bottleflip_planner.throw_planner import plan_throw
     az = np.radians(azimuth_deg)
     p = np.array([distance_m * np.cos(az), distance_m * np.sin(az), height_m])
+    if fresh:
+        fresh_release_state()
     try:
         plan_throw(scenario, p, 1, start.q, start.X_GB, replace(config, plan_library=False))
         return True
-    except REFUSALS:
+    except REFUSALS as e:
+        if why is not None:
+            why.append(str(e)[:400])
         return False
 
 
@@ -158,4 +178,5 @@ def measure_throw_cell(release_cell: Cell, probe, grid, refine_m=0.125) -> Cell:
     return Cell(lo, hi, lo_out, hi_out, sorted(set(reached)))
 
 
-__all__ = ['build_envelope', 'measure_cell', 'reaches', 'FAR_M', 'throw_reaches', 'measure_throw_cell']
+__all__ = ['build_envelope', 'measure_cell', 'reaches', 'FAR_M', 'throw_reaches', 'measure_throw_cell',
+           'fresh_release_state']
