@@ -13,6 +13,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/envelope', glob('config/envelope/*.json')),
+        ('share/' + package_name + '/config/throw_envelope', glob('config/throw_envelope/*.json')),
         ('share/' + package_name + '/config/plan_library', glob('config/plan_library/*.json')),
     ],
     install_requires=['setuptools'],

@@ -23,12 +23,13 @@ from bottleflip_core.robot_model import pinocchio_model
 from bottleflip_core.scenario import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, Scenario
 from bottleflip_sim.world import World
 
-from bottleflip_core.targets import TargetError, check_target as check_target_limits
+from bottleflip_core.targets import TargetError
 from bottleflip_planner.grasp import GraspInfeasible, plan_grasp
 from bottleflip_planner.payload_id import (IDENTIFY_FILL, IdentificationError, PayloadEstimate, TorqueModel,
                                            planning_scenario)
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
-from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, check_throw_envelope, release_stage
+from bottleflip_planner.planner_services import (OutsideEnvelope, RequestError, check_envelope, check_throw_envelope,
+                                                 release_stage)
 from bottleflip_planner.release import ReleaseInfeasible
 from bottleflip_planner.throw_planner import ThrowInfeasible, corrected_inputs, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
@@ -116,7 +117,8 @@ class InProcessBackend:
         p = self.sc.p_W_target if p_W_target is None else np.asarray(p_W_target, float)
         try:
             cfg = self.planner_config or default_planner_config()
-            check_target_limits(np.asarray(p, float).reshape(3), cfg.targets)
+            # as /plan_release with whole_throw: the release stage's table, the whole throw's, the NLP
+            check_envelope(self.sc, cfg, p, flips)
             check_throw_envelope(self.sc, cfg, p, flips)
             release_stage(self.sc, cfg, p, flips)
         except (TargetError, OutsideEnvelope, ReleaseInfeasible, RequestError) as e:

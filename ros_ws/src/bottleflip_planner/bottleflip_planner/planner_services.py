@@ -238,9 +238,8 @@ class PlannerServices:
             except ValueError as e:
                 raise RequestError(f'identified bottle: {e}') from None
         p_aim, cfg = corrected_inputs(p_W_target, self.config, correction)
-        check_target(np.asarray(p_aim, float).reshape(3), self.config.targets)
-        check_throw_envelope(self.scenario, self.config, p_aim, flips)
         check_envelope(self.scenario, self.config, p_aim, flips, physical_only=True)
+        check_throw_envelope(self.scenario, self.config, p_aim, flips)
         return plan_throw(scenario, p_aim, flips, self._q(q_start), self._X_GB(X_GB), cfg)
 
     def plan_release(self, p_W_target, flips: int, whole_throw: bool = False):
@@ -248,13 +247,14 @@ class PlannerServices:
         W) with the release options of plan_throw's first attempt (planner.yaml
         `throw.attempts[0]`), so that it plans the release plan_throw plans
         first (the NLP checks the target against planner.yaml's `targets`).
-        whole_throw: first refuse a target outside the whole throw's envelope
-        (check_throw_envelope; the executive's target check)."""
+        whole_throw: also refuse a target outside the whole throw's envelope
+        (check_throw_envelope, after the release stage's own table; the
+        executive's target check)."""
         if whole_throw:
-            p = np.asarray(p_W_target, float).reshape(3)
-            check_flips(flips)
-            check_target(p, self.config.targets)
-            check_throw_envelope(self.scenario, self.config, p, flips)
+            # the release stage's own refusals first (the target box, its table), then the whole throw's
+            flips = check_flips(flips)
+            check_envelope(self.scenario, self.config, p_W_target, flips)
+            check_throw_envelope(self.scenario, self.config, p_W_target, flips)
         return release_stage(self.scenario, self.config, p_W_target, flips)
 
     def plan_swing(self, release, q_start=None, X_GB=None):
