@@ -41,7 +41,7 @@ KEYS = ('max_velocity_ratio', 'max_acceleration_ratio', 'max_torque_ratio', 'max
 def dense_check_before(problem, traj, t_release, dt):
     """swing_nlp.dense_check as of commit c974f55 (SX functions, full clearance matrix)."""
     ts = np.unique(np.concatenate([np.arange(0.0, traj.duration + 1e-12, dt), traj.t]))
-    Q, QD, QDD = S._sample_knots(traj, ts)
+    Q, QD, QDD = S.sample_knots(traj, ts)
     held = ts <= t_release + 1e-9
     n = len(ts)
     tau_b, tau_f, u2 = (np.asarray(a) for a in problem.check_fn.map(n)(Q.T, QD.T, QDD.T))

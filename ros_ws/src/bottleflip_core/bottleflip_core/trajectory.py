@@ -185,3 +185,20 @@ def quintic_hermite(q0, v0, a0, q1, v1, a1, h, s):
     dq = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))
     ddq = 2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))
     return q, dq / h, ddq / (h * h)
+
+
+def sample_knots(traj: JointTrajectoryData, ts: np.ndarray):
+    """traj.sample at every time of ts (s, sorted, within [t0, tN]) at once:
+    (Q, QD, QDD), len(ts) x 7; the same quintic Hermite, vectorised (the swing's
+    dense check and flight check sample every 2 ms with it)."""
+    t = traj.t
+    ts = np.asarray(ts, float)
+    k = np.clip(np.searchsorted(t, ts, side='right') - 1, 0, len(t) - 2)
+    h = (t[k + 1] - t[k])[:, None]
+    s = np.clip((ts - t[k])[:, None] / h, 0.0, 1.0)
+    Q, QD, QDD = quintic_hermite(traj.q[k], traj.qd[k], traj.qdd[k], traj.q[k + 1], traj.qd[k + 1],
+                                 traj.qdd[k + 1], h, s)
+    # traj.sample holds the end point at rest, with zero acceleration, at t >= tN
+    end = ts >= t[-1]
+    Q[end], QD[end], QDD[end] = traj.q[-1], 0.0, 0.0
+    return Q, QD, QDD

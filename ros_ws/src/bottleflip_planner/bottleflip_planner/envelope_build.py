@@ -100,16 +100,14 @@ def build_envelope(scenario, config, heights_m, azimuths_deg, distances, refine_
 
 
 def fresh_release_state() -> None:
-    """Empty the release NLP's warm-start libraries (the built NLPs stay): the next
-    release solve starts as in a fresh process. The release NLP keeps each solution
-    as a start for the next targets, so a long walk over targets is history-dependent:
-    a build worker that had planned ~60 targets at z -0.3 and 0 failed every target
-    at z +0.3, azimuth -90..0 deg, that a fresh process plans (2.25 m at -30 and 0 deg).
-    (It reads arm_nlp's solver table, as throw_planner.forget_release does.)"""
-    from bottleflip_planner.release import arm_nlp
-    for entry in arm_nlp._SOLVERS.values():
-        entry.get('warm', {}).clear()
-        entry.get('roots', {}).clear()
+    """Empty the release NLP's warm-start libraries (arm_nlp.clear_warm_starts; the
+    built NLPs stay): the next release solve starts as in a fresh process. The
+    release NLP keeps each solution as a start for the next targets, so a long walk
+    over targets is history-dependent: a build worker that had planned ~60 targets
+    at z -0.3 and 0 failed every target at z +0.3, azimuth -90..0 deg, that a fresh
+    process plans (2.25 m at -30 and 0 deg)."""
+    from bottleflip_planner.release.arm_nlp import clear_warm_starts
+    clear_warm_starts()
 
 
 def throw_reaches(scenario, config, distance_m, height_m, azimuth_deg, start, fresh: bool = True,

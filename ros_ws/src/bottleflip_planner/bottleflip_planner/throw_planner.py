@@ -84,30 +84,22 @@ def flipped_release(release, p_W_target) -> str | None:
 
 def forget_release(release) -> int:
     """Remove a skipped release (its meta['q_release']) from the release NLP's
-    warm-start libraries, so that later targets do not start from it. A release
-    NLP solution is kept as a start for the next targets (arm_nlp._solve_one: the
-    two nearest in distance, turned to the new azimuth); a shoulder-flipped one so
-    kept was found again from itself: after one at 3.25 m, azimuth -90 deg, z 0,
-    every target at 2.25-3.0 m there was skipped as flipped within milliseconds,
-    where a fresh planner plans them (found building the whole-throw envelope,
-    session 16). Returns the number of library entries removed.
-    (It reads arm_nlp's solver table; it belongs in arm_nlp, where a change makes
-    the release envelope and the plan library stale: move it with the next one.)"""
-    from bottleflip_planner.release import arm_nlp
+    warm-start libraries (arm_nlp.forget_warm_start), so that later targets do
+    not start from it. A release NLP solution is kept as a start for the next
+    targets (the two nearest in distance, turned to the new azimuth); a
+    shoulder-flipped one so kept was found again from itself: after one at
+    3.25 m, azimuth -90 deg, z 0, every target at 2.25-3.0 m there was skipped as
+    flipped within milliseconds, where a fresh planner plans them (found building
+    the whole-throw envelope, session 16). Returns the number removed."""
+    from bottleflip_planner.release.arm_nlp import forget_warm_start
     meta = release.meta if isinstance(release.meta, dict) else {}
     q = meta.get('q_release')
     if q is None or np.shape(q) != (7,):
         return 0
-    q = np.asarray(q, float)
-    removed = 0
-    for entry in list(arm_nlp._SOLVERS.values()):
-        for lib in entry.get('warm', {}).values():
-            keep = [e for e in lib if np.max(np.abs(np.asarray(e[2][8:15], float) - q)) > 1e-9]
-            removed += len(lib) - len(keep)
-            lib[:] = keep          # in place: a bottle's `roots` share these lists
+    removed = forget_warm_start(q)
     if removed:
         _LOG.info('forgot %d warm start(s) of a skipped release (base joint %.0f deg)', removed,
-                  np.degrees(q[0]))
+                  np.degrees(float(q[0])))
     return removed
 
 

@@ -69,7 +69,7 @@ def test_vectorised_sampling_equals_trajectory_sample():
     qd[0] = qdd[0] = 0.0
     traj = JointTrajectoryData([f'j{i}' for i in range(7)], t, q, qd, qdd)
     ts = np.unique(np.concatenate([np.arange(0.0, traj.duration + 1e-12, 0.002), t]))
-    Q, QD, QDD = S._sample_knots(traj, ts)
+    Q, QD, QDD = S.sample_knots(traj, ts)
     for i, tt in enumerate(ts):
         a, b, c = traj.sample(float(tt))
         assert np.abs(Q[i] - a).max() < 1e-12 and np.abs(QD[i] - b).max() < 1e-9 and np.abs(QDD[i] - c).max() < 1e-7

@@ -228,6 +228,29 @@ _FLIP_ROW = 5
 _TCP_ROW = 8
 
 
+def forget_warm_start(q_release, tol: float = 1e-9) -> int:
+    """Remove the solutions whose release configuration is q_release (7, rad) from
+    every warm-start library; returns how many were removed. For a release the
+    caller skipped (throw_planner: a shoulder-flipped arm): kept, it is found again
+    for the next targets, which start from the two nearest solutions."""
+    q = np.asarray(q_release, float)
+    removed = 0
+    for entry in _SOLVERS.values():
+        for lib in entry.get('warm', {}).values():
+            keep = [e for e in lib if np.max(np.abs(np.asarray(e[2][8:15], float) - q)) > tol]
+            removed += len(lib) - len(keep)
+            lib[:] = keep          # in place: a bottle's `roots` share these lists
+    return removed
+
+
+def clear_warm_starts() -> None:
+    """Empty every warm-start library (the built NLPs stay): the next solve starts
+    as in a fresh process (envelope_build: a probe must not depend on the ones before)."""
+    for entry in _SOLVERS.values():
+        entry.get('warm', {}).clear()
+        entry.get('roots', {}).clear()
+
+
 def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
                      options: dict | None = None, q_seed=None) -> ReleaseState:
     """Release state whose pose and twist the arm produces within its joint

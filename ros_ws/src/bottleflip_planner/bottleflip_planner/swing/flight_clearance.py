@@ -32,6 +32,7 @@ import numpy as np
 
 from bottleflip_core import robot_model as rm
 from bottleflip_core.release_state import ReleaseState
+from bottleflip_core.trajectory import sample_knots
 
 from bottleflip_planner.casadi_compile import compiled
 from bottleflip_planner.swing.collision_model import CollisionModel, Sphere, bottle_spheres
@@ -119,8 +120,7 @@ class FlightClearance:
         'min_flight_clearance_t_s' (after release), 'min_flight_clearance_pair'}."""
         tau = np.arange(0.0, horizon_s + 1e-12, dt)
         n = len(tau)
-        from bottleflip_planner.swing.swing_nlp import _sample_knots
-        Q = _sample_knots(traj, np.minimum(t_release + tau, traj.duration))[0]
+        Q = sample_knots(traj, np.minimum(t_release + tau, traj.duration))[0]
         C, Rb, pb = (np.asarray(a) for a in self._mapped(n)(Q.T))
         C = C.reshape(3, n, len(self.robot)).transpose(1, 2, 0)   # (n, spheres, 3)
         Rb = Rb.reshape(3, n, 3).transpose(1, 0, 2)               # (n, 3, 3)

@@ -49,7 +49,7 @@ import pinocchio as pin
 
 from bottleflip_core import robot_model as rm
 from bottleflip_core.scenario import ARM_JOINT_NAMES
-from bottleflip_core.trajectory import JointTrajectoryData
+from bottleflip_core.trajectory import JointTrajectoryData, sample_knots
 
 from bottleflip_planner.casadi_compile import compiled
 from bottleflip_planner.swing.collision_model import ClearanceFunctions, build_collision_model
@@ -519,7 +519,7 @@ def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: fl
     utilisation (until release) and clearances. Returns the worst values;
     ratios are demand / limit."""
     ts = np.unique(np.concatenate([np.arange(0.0, traj.duration + 1e-12, dt), traj.t]))
-    Q, QD, QDD = _sample_knots(traj, ts)
+    Q, QD, QDD = sample_knots(traj, ts)
     held = ts <= t_release + 1e-9
     n = len(ts)
     fns = problem.dense_fns()
@@ -550,22 +550,6 @@ def dense_check(problem: _SwingProblem, traj: JointTrajectoryData, t_release: fl
             res['min_clearance_pair'] = cf.labels[int(np.argmin(np.asarray(cf.fn(Q[sel][j])).ravel()))]
             res['min_clearance_t_s'] = float(ts[sel][j])
     return res
-
-
-def _sample_knots(traj: JointTrajectoryData, ts: np.ndarray):
-    """traj.sample at every time of ts (s, sorted, within [t0, tN]) at once:
-    (Q, QD, QDD), len(ts) x 7; the same quintic Hermite, vectorised."""
-    from bottleflip_core.trajectory import quintic_hermite
-    t = traj.t
-    k = np.clip(np.searchsorted(t, ts, side='right') - 1, 0, len(t) - 2)
-    h = (t[k + 1] - t[k])[:, None]
-    s = np.clip((ts - t[k])[:, None] / h, 0.0, 1.0)
-    Q, QD, QDD = quintic_hermite(traj.q[k], traj.qd[k], traj.qdd[k], traj.q[k + 1], traj.qd[k + 1],
-                                 traj.qdd[k + 1], h, s)
-    # traj.sample holds the end point at rest, with zero acceleration, at t >= tN
-    end = ts >= t[-1]
-    Q[end], QD[end], QDD[end] = traj.q[-1], 0.0, 0.0
-    return Q, QD, QDD
 
 
 def _violations(res: dict, p: _SwingProblem, o: SwingOptions) -> list:
