@@ -54,16 +54,36 @@ def world_seed(seed0, world_index):
     return seed0 * 1000 + world_index
 
 
-def make_tasks(n, seed0, region, videos, throws_per_world=0):
+def make_tasks(n, seed0, region, videos, throws_per_world=0, envelope=None):
     """The campaign's throws: seeded per throw (same seed, same throw), the
-    targets drawn from one generator seeded by seed0. throws_per_world > 0:
+    targets drawn from one generator seeded by seed0 (with `envelope`, an
+    EnvelopeTable, only where it shows the target reached). throws_per_world > 0:
     throw i runs in randomised world i // throws_per_world (seeded by
     world_seed)."""
     rng = np.random.default_rng(seed0)
-    return [engines.ThrowTask(i, seed0 * 100003 + i, tuple(campaign.sample_target(rng, region).tolist()),
+
+    def draw():
+        if envelope is None:
+            return campaign.sample_target(rng, region)
+        return campaign.sample_target_in_envelope(rng, envelope, region)
+    return [engines.ThrowTask(i, seed0 * 100003 + i, tuple(draw().tolist()),
                               i in videos,
                               world_seed(seed0, i // throws_per_world) if throws_per_world > 0 else None)
             for i in range(n)]
+
+
+def throw_envelope_table(args):
+    """The whole-throw envelope table of the campaign's scenario, profile and planner
+    settings (the planner's own lookup); ValueError naming why when none matches."""
+    from bottleflip_planner.envelope import load_envelope
+    from bottleflip_planner.planner_config import default_planner_config
+    setup = engines.make_setup(args.profile, args.scenario, planner_config_path=args.planner_config)
+    scenario = engines.load_setup_scenario(setup)
+    config = engines.load_setup_planner_config(setup) or default_planner_config()
+    table, why = load_envelope(scenario, config, stage='throw')
+    if table is None:
+        raise ValueError(why)
+    return table
 
 
 def run_inprocess(args, tasks):
@@ -185,9 +205,19 @@ def main(argv=None):
     ap.add_argument('--planner-config', default='',
                     help='planner settings YAML merged over bottleflip_planner/config/planner.yaml '
                          '(in-process throws; the planner node takes it as its planner_config parameter)')
-    ap.add_argument('--distance', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['distance_m'])
-    ap.add_argument('--azimuth', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['azimuth_deg'])
-    ap.add_argument('--height', type=float, nargs=2, default=campaign.DEFAULT_TARGET_REGION['height_m'])
+    ap.add_argument('--distance', type=float, nargs=2, default=None,
+                    help=f"target distance range, m (default {campaign.DEFAULT_TARGET_REGION['distance_m']}; "
+                         'with --in-envelope the envelope table\'s)')
+    ap.add_argument('--azimuth', type=float, nargs=2, default=None,
+                    help=f"target azimuth range, deg (default {campaign.DEFAULT_TARGET_REGION['azimuth_deg']}; "
+                         'with --in-envelope the table\'s)')
+    ap.add_argument('--height', type=float, nargs=2, default=None,
+                    help=f"target platform height range, m (default {campaign.DEFAULT_TARGET_REGION['height_m']}; "
+                         'with --in-envelope the table\'s)')
+    ap.add_argument('--in-envelope', action='store_true',
+                    help="draw targets only where the profile's whole-throw envelope table "
+                         '(config/throw_envelope, bench/build_throw_envelope.py) shows them reached, '
+                         'uniformly in distance, azimuth and height over the region')
     ap.add_argument('--video', type=int, nargs='*', default=[], help='throw indices to record as GIF')
     ap.add_argument('--viewer', type=int, default=0, metavar='PORT',
                     help='watch the throws in a browser on 127.0.0.1:PORT (in-process, --workers 1)')
@@ -275,9 +305,24 @@ def main(argv=None):
     args.video_dir = os.path.join(args.out, 'videos')
     if args.video:
         os.makedirs(args.video_dir, exist_ok=True)
-    region = {'distance_m': tuple(args.distance), 'azimuth_deg': tuple(args.azimuth), 'height_m': tuple(args.height)}
-    tasks = make_tasks(args.n, args.seed, region, set(args.video),
-                       args.throws_per_world if args.randomize_world else 0)
+    envelope = None
+    base = campaign.DEFAULT_TARGET_REGION
+    if args.in_envelope:
+        try:
+            envelope = throw_envelope_table(args)
+        except ValueError as e:
+            ap.error(f'--in-envelope: {e}')
+        base = campaign.envelope_region(envelope)
+    region = {'distance_m': tuple(args.distance or base['distance_m']),
+              'azimuth_deg': tuple(args.azimuth or base['azimuth_deg']),
+              'height_m': tuple(args.height or base['height_m'])}
+    try:
+        tasks = make_tasks(args.n, args.seed, region, set(args.video),
+                           args.throws_per_world if args.randomize_world else 0, envelope)
+    except ValueError as e:
+        ap.error(f'--in-envelope: {e}')
+    if envelope is not None:
+        region['in_envelope'] = envelope.key
     t0 = time.time()
     try:
         records = run_inprocess(args, tasks) if args.mode == 'inprocess' else run_ros(args, tasks)

@@ -30,6 +30,31 @@ def sample_target(rng: np.random.Generator, region: dict = DEFAULT_TARGET_REGION
     return np.array([d * math.cos(az), d * math.sin(az), h])
 
 
+def envelope_region(table) -> dict:
+    """The box spanned by an envelope table's grid: its heights and azimuths, and the
+    distances from the nearest to the farthest reached in any cell."""
+    reached = [c for c in table.cells.values() if c.lo is not None]
+    if not reached:
+        raise ValueError(f'the {table.profile} envelope table reaches no target')
+    return {'distance_m': (min(c.lo for c in reached), max(c.hi for c in reached)),
+            'azimuth_deg': (min(table.azimuths_deg), max(table.azimuths_deg)),
+            'height_m': (min(table.heights_m), max(table.heights_m))}
+
+
+def sample_target_in_envelope(rng: np.random.Generator, table, region: dict | None = None,
+                              max_draws: int = 100000) -> np.ndarray:
+    """A target drawn uniformly (in distance, azimuth, height) over the part of `region`
+    (default: envelope_region(table)) that the envelope table shows reached
+    (EnvelopeTable.certified), by rejection; ValueError when max_draws draws find none."""
+    region = region or envelope_region(table)
+    for _ in range(max_draws):
+        p = sample_target(rng, region)
+        if table.certified(p):
+            return p
+    raise ValueError(f'no target of {region} lies inside the {table.profile} envelope table '
+                     f'after {max_draws} draws')
+
+
 def _vec(v):
     return None if v is None else [float(x) for x in np.asarray(v, float).ravel()]
 

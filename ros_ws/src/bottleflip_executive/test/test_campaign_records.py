@@ -3,6 +3,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from bottleflip_executive import campaign
 
@@ -44,3 +45,23 @@ def test_target_sampling_stays_in_region():
     assert d.min() >= 1.2 and d.max() <= 1.8
     assert az.min() >= -30 and az.max() <= 30
     assert np.all(pts[:, 2] == 0.0)
+
+
+def test_targets_drawn_in_an_envelope_lie_where_it_reached_them():
+    from bottleflip_planner import envelope as E
+    c = {(h, a): E.Cell(2.0, 3.0, 1.75, 3.25, [2.0, 3.0]) for h in (-0.3, 0.0) for a in (-30.0, 0.0, 30.0)}
+    c[(0.0, 30.0)] = E.Cell(None, None, 0.0, 1e3, [])
+    t = E.EnvelopeTable('k', 'iiwa7', [-0.3, 0.0], [-30.0, 0.0, 30.0], c)
+    region = campaign.envelope_region(t)
+    assert region == {'distance_m': (2.0, 3.0), 'azimuth_deg': (-30.0, 30.0), 'height_m': (-0.3, 0.0)}
+    rng = np.random.default_rng(1)
+    pts = np.array([campaign.sample_target_in_envelope(rng, t) for _ in range(300)])
+    d = np.hypot(pts[:, 0], pts[:, 1])
+    az = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+    assert d.min() >= 2.0 and d.max() <= 3.0 and az.min() >= -30 and az.max() <= 30
+    # nothing where the (0, +30) corner reached nothing: no target above -0.3 m at azimuth > 0
+    assert not np.any((az > 0) & (pts[:, 2] > -0.3 + 1e-9))
+    assert np.all(az <= 1e-9) and az.min() < -15 and pts[:, 2].min() < -0.15 < pts[:, 2].max()
+    with pytest.raises(ValueError, match='no target'):
+        campaign.sample_target_in_envelope(rng, t, {'distance_m': (3.5, 4.0), 'azimuth_deg': (0, 10),
+                                                    'height_m': (0.0, 0.0)}, max_draws=50)

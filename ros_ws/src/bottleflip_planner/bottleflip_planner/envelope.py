@@ -151,6 +151,27 @@ class EnvelopeTable:
                               f'{self.profile} joint velocity limits reaches (physical bound: {ok[0]:.2f}-{ok[-1]:.2f} m '
                               f'possible there; nearest possible: {near:.2f} m)', near)
 
+    def certified(self, p_W_target, flips: int = 1) -> bool:
+        """True when the table shows the target reached: it lies inside the grid and every
+        bracketing (height, azimuth) corner reached its distance (max lo <= distance <= min
+        hi over the corners). The inner counterpart of `check`, which refuses only beyond
+        measured failures; campaigns draw "targets over the envelope" from this region."""
+        if flips != 1:
+            return False
+        p = np.asarray(p_W_target, float).reshape(3)
+        if not np.all(np.isfinite(p)):
+            return False
+        dist = float(math.hypot(p[0], p[1]))
+        az = math.degrees(math.atan2(p[1], p[0]))
+        hs = _bracket(self.heights_m, float(p[2]))
+        azs = _bracket(self.azimuths_deg, az)
+        if hs is None or azs is None:
+            return False
+        corners = [self.cells[(h, a)] for h in hs for a in azs]
+        if any(c.lo is None for c in corners):
+            return False
+        return max(c.lo for c in corners) - 1e-9 <= dist <= min(c.hi for c in corners) + 1e-9
+
     def interval(self, height_m: float, azimuth_deg: float):
         """(lo, hi) m reached in the cell (None, None if none), exact grid point only."""
         c = self.cells[(height_m, azimuth_deg)]

@@ -162,3 +162,26 @@ def test_plan_throw_is_refused_only_by_the_physical_bound():
         check_envelope(SC, CFG, _p(1.0, 0, 0.0), 1)
     with pytest.raises(E.OutsideEnvelope, match='physical bound'):
         check_envelope(SC, CFG, _p(3.9, 0, 0.2), 1, physical_only=True)
+
+
+def test_certified_is_the_region_every_bracketing_corner_reached():
+    t = _table()
+    # on grid: inside the cell's reached interval only
+    assert t.certified(_p(2.0, 0, 0.0)) and t.certified(_p(2.75, 45, 0.0))
+    assert not t.certified(_p(1.9, 0, 0.0)) and not t.certified(_p(2.8, 0, 0.0))
+    # z -0.15 between z -0.3 (1.5-3.0) and z 0 (2.0-2.75): the intersection 2.0-2.75
+    assert t.certified(_p(2.1, 20, -0.15)) and not t.certified(_p(1.7, 20, -0.15))
+    assert not t.certified(_p(2.9, 20, -0.15))
+    # a corner that reached nothing (z 0, -45 deg) certifies nothing next to it
+    assert not t.certified(_p(2.3, -20, 0.0)) and not t.certified(_p(2.3, -20, -0.1))
+    assert t.certified(_p(2.3, -20, -0.3))
+    # outside the grid, another flip count, a NaN: not certified
+    assert not t.certified(_p(2.3, 60, -0.3)) and not t.certified(_p(2.3, 0, 0.1))
+    assert not t.certified(_p(2.3, 0, 0.0), flips=2)
+    assert not t.certified([np.nan, 0.0, 0.0])
+    # whatever `certified` accepts, `check` lets through
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        p = _p(rng.uniform(1.0, 3.5), rng.uniform(-45, 45), rng.uniform(-0.3, 0.0))
+        if t.certified(p):
+            t.check(p)
