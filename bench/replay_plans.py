@@ -28,6 +28,11 @@ import _paths  # noqa: F401  (workspace packages on sys.path)
 from bottleflip_executive import campaign_engines as ce  # noqa: E402
 
 
+def _num(x) -> float:
+    """x as a float; NaN for a quantity the throw did not reach (None)."""
+    return float('nan') if x is None else float(x)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('run')
@@ -54,10 +59,10 @@ def main() -> None:
             cmd, pl = out.get('release_command_state'), out.get('release_planned')
             dw = (float(np.linalg.norm(cmd['w_WB']) - np.linalg.norm(pl['w_WB']))
                   if cmd and pl else float('nan'))
-            sep = out.get('release_error', {}).get('dt_s', float('nan'))
+            sep = _num((out.get('release_error') or {}).get('dt_s'))
             row['runs'][s] = {'outcome': out['failure_reason'] or 'ok', 'command_pitch_rate_error_rad_s': dw,
-                              'slip_mm': 1e3 * float(out.get('slip_translation_m', float('nan'))),
-                              'separation_ms': 1e3 * float(sep)}
+                              'slip_mm': 1e3 * _num(out.get('slip_translation_m')),
+                              'separation_ms': 1e3 * sep, 'message': out.get('message', '')}
             print(f'throw {i:3d} {os.path.basename(s):24s} {row["runs"][s]["outcome"]:16s} dw {dw:+.2f} rad/s  '
                   f'slip {row["runs"][s]["slip_mm"]:.1f} mm  separation {1e3 * sep:.0f} ms  '
                   f'(campaign: {row["campaign"]})', flush=True)

@@ -47,3 +47,25 @@ def test_saved_wide_azimuth_throw_separates_when_the_pads_open(tmp_path, reset, 
         assert out['outcome']['first_impact_with'] != 'robot', out['message']
     else:
         assert dt_ms > 50.0, out['message']      # the stale anchored contact hooks the cap
+
+
+FIRST_STEP = os.path.join(HERE, 'data', 'first_open_step_plan')
+
+
+def test_the_first_opening_step_does_not_drag_the_cap(tmp_path):
+    """Throw 120 of `bench/evaluate.py --n 200 --seed 65 --in-envelope` (azimuth 86 deg,
+    2.39 m, z +0.14): with the pad contacts dropped only after the first physics step
+    of the opening, that step ran with the stale anchored points while the fingers
+    moved, and their friction carried the cap along with the right finger at its
+    0.21 m/s and turned it 1.0 rad/s off the plan in 0.5 ms; the bottle struck the
+    finger (hit_robot; 29 of 200 throws of that campaign). Dropped before that step
+    (World._drop_pad_contacts_if_opening), the same saved swing releases on the plan."""
+    with open(FIRST_STEP + '.json') as f:
+        rec = json.load(f)
+    plan = ce.load_plan(FIRST_STEP + '.pkl')
+    assert ce.plan_digest(plan) == rec['plan_digest']
+    out = ce.run_saved_plan(ce.ThrowTask(rec['index'], rec['seed'], tuple(rec['target'])), ce.make_setup(), plan)
+    # the campaign's release was 1.17 rad/s off; the release scatter of clean throws is ~0.05-0.15
+    assert out['release_error']['omega_rad_s'] < 0.35, out['message']
+    assert out['outcome']['first_impact_with'] != 'robot', out['message']
+    assert out['success'], out['message']

@@ -141,6 +141,7 @@ class World(Scene):
         if self.water_damping is not None:
             bodies.apply_water_damping(self.client, self.bottle, self.water_damping)
         self.gripper.tick()
+        self._drop_pad_contacts_if_opening()
         p.stepSimulation(physicsClientId=self.client)
         self.t += self.dt
         for hook in list(self.step_hooks):
@@ -234,15 +235,28 @@ class World(Scene):
             if self._pad_filter_step:
                 return
             self._pad_pairs_collide(True)
-        if self.gripper.open_started:
-            self.gripper.open_started = False
-            if self.bottle is not None and self.sc.gripper.pad_contact_reset:
+        self._drop_pad_contacts_if_opening()
+        if self.gripper.command.mode == 'close' and not self._pad_anchors:
+            self._set_pad_anchors(bool(self.sc.gripper.pad_friction_anchor))
+
+    def _drop_pad_contacts_if_opening(self) -> None:
+        """Before the physics step in which an open command first reaches the fingers
+        (and after any step, for an open commanded between steps): drop the
+        bottle-finger pairs for PAD_RESET_S and turn the pad anchors off
+        (_pad_contacts_on_open). Dropped only after that first step, as until
+        session 17, the step ran with the stale anchored points while the fingers
+        moved: in 29 of 200 throws over the whole envelope (seed 65; azimuths
+        38-89 deg) their friction carried the cap along with the right finger at its
+        0.21 m/s and turned it 1.0-1.2 rad/s in that 0.5 ms, and it struck the
+        opening finger (hit_robot)."""
+        if not self.gripper.open_started:
+            return
+        self.gripper.open_started = False
+        if self.sc.gripper.pad_contact_reset:
+            if self.bottle is not None:
                 self._pad_pairs_collide(False)
                 self._pad_filter_step = max(1, int(round(PAD_RESET_S / self.dt)))
-            if self.sc.gripper.pad_contact_reset:
-                self._set_pad_anchors(False)
-        elif self.gripper.command.mode == 'close' and not self._pad_anchors:
-            self._set_pad_anchors(bool(self.sc.gripper.pad_friction_anchor))
+            self._set_pad_anchors(False)
 
     def _refresh_pad_contacts(self) -> None:
         """The pads' contact cache before a motion of the closed gripper.
