@@ -184,6 +184,41 @@ def _fmt(st, scale=1.0, unit='', digits=3):
     return f'{st["median"] * scale:.{digits}g} / {st["p95"] * scale:.{digits}g} {unit}'
 
 
+def _band(x, edges):
+    for a, b in zip(edges, edges[1:]):
+        if a <= x < b or (x == b == edges[-1]):
+            return (a, b)
+    return None
+
+
+def success_table(records, d_edges=(1.0, 1.75, 2.25, 2.75, 3.25, 4.0),
+                  az_edges=(-90, -60, -30, 0, 30, 60, 90), z_edges=(-0.3, -0.1, 0.1, 0.3)) -> list:
+    """Markdown lines: successes / throws per platform height band and azimuth band, and
+    per height band and distance band (the success map over distance, azimuth and height);
+    empty when every target sits in one height band."""
+    def z_of(r):
+        return float(r['target'][2])
+    zs = [_band(z_of(r), z_edges) for r in records]
+    if len({z for z in zs if z is not None}) < 2:
+        return []
+    out = ['## Success by platform height, azimuth and distance', '']
+    for name, key, edges, unit in (('azimuth', 'target_azimuth_deg', az_edges, 'deg'),
+                                   ('distance', 'target_distance_m', d_edges, 'm')):
+        cols = list(zip(edges, edges[1:]))
+        out += [f'| height \\ {name} ({unit}) | ' + ' | '.join(f'{a:g}..{b:g}' for a, b in cols) + ' | all |',
+                '|---' * (len(cols) + 2) + '|']
+        for zb in zip(z_edges, z_edges[1:]):
+            rs = [r for r, z in zip(records, zs) if z == zb]
+            cells = []
+            for c in cols:
+                rc = [r for r in rs if _band(float(r[key]), edges) == c]
+                cells.append(f'{sum(bool(r["success"]) for r in rc)}/{len(rc)}' if rc else '-')
+            out.append(f'| {zb[0]:+.1f}..{zb[1]:+.1f} m | ' + ' | '.join(cells)
+                       + f' | {sum(bool(r["success"]) for r in rs)}/{len(rs)} |')
+        out.append('')
+    return out
+
+
 def build_report(run_dir: str, records_name: str = 'records.jsonl') -> str:
     """Write the plots and report.md into run_dir; returns the report's path."""
     records = campaign.read_records(os.path.join(run_dir, records_name))
@@ -222,6 +257,7 @@ def build_report(run_dir: str, records_name: str = 'records.jsonl') -> str:
              f'| wall time per throw | {_fmt(summary["wall_time_s"], 1, "s")} |',
              f'| sim time per throw | {_fmt(summary["sim_time_s"], 1, "s")} |', '',
              f'Failure reasons: `{json.dumps(summary["failure_reasons"])}`', '']
+    lines += success_table(records)
     rel = os.path.join(ROOT, 'bench', 'results', 'release.json')
     if os.path.isfile(rel):
         with open(rel) as f:

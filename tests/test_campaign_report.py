@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import numpy as np
+
 from harness import ROOT
 
 
@@ -38,3 +40,31 @@ def test_small_campaign_records_and_report(tmp_path):
         assert (out / png).stat().st_size > 5000, png
     gif = out / 'videos' / 'throw_0001.gif'
     assert gif.stat().st_size > 50_000
+
+
+def test_in_envelope_targets_and_the_height_table():
+    """evaluate.py --in-envelope draws its targets where the packaged iiwa 7 whole-throw
+    table shows them reached; the report tabulates success per height, azimuth and distance."""
+    sys.path.insert(0, os.path.join(ROOT, 'bench'))
+    import evaluate
+    import report
+
+    class Args:
+        profile, scenario, planner_config = '', '', ''
+    table = evaluate.throw_envelope_table(Args())
+    tasks = evaluate.make_tasks(60, 3, None, set(), envelope=table)
+    assert len(tasks) == 60
+    assert all(table.certified(t.target) for t in tasks)
+    zs = [t.target[2] for t in tasks]
+    assert min(zs) < -0.1 and max(zs) > 0.1                  # every height band is drawn from
+    recs = [{'target': list(t.target), 'success': i % 3 != 0,
+             'target_azimuth_deg': float(np.degrees(np.arctan2(t.target[1], t.target[0]))),
+             'target_distance_m': float(np.hypot(t.target[0], t.target[1]))} for i, t in enumerate(tasks)]
+    lines = report.success_table(recs)
+    text = '\n'.join(lines)
+    assert 'height \\ azimuth' in text and 'height \\ distance' in text
+    # the 'all' column of the three height rows adds up to every throw
+    alls = [ln.rsplit('|', 2)[1].strip() for ln in lines if ln.startswith('| -0.3') or ln.startswith('| -0.1')
+            or ln.startswith('| +0.1')]
+    assert sum(int(a.split('/')[1]) for a in alls) == 2 * 60
+    assert sum(int(a.split('/')[0]) for a in alls) == 2 * sum(r['success'] for r in recs)
