@@ -226,10 +226,11 @@ class World(Scene):
         fingers along z_G moves *into* such a normal: the solver pushes back
         (44 N), the cap sticks to a pad and is carried for 70-500 ms (late
         separation, docs/ARCHITECTURE.md). Real pads that open have no contact
-        left: so the bottle-finger pairs are dropped for the one physics step
-        after the fingers start to move (which empties Bullet's cached points;
-        the pads are then 0.2 mm off the cap), and the fingers make new,
-        unanchored contacts until the next close command."""
+        left: so the bottle-finger pairs are dropped for PAD_RESET_S from the
+        first physics step in which the fingers move
+        (_drop_pad_contacts_if_opening, before that step; this empties Bullet's
+        cached points; the pads are then 0.2 mm off the cap), and the fingers
+        make new, unanchored contacts until the next close command."""
         if self._pad_filter_step:
             self._pad_filter_step -= 1
             if self._pad_filter_step:
