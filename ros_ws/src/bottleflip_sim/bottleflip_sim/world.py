@@ -244,8 +244,8 @@ class World(Scene):
         """Before the physics step in which an open command first reaches the fingers
         (and after any step, for an open commanded between steps): drop the
         bottle-finger pairs for PAD_RESET_S and turn the pad anchors off
-        (_pad_contacts_on_open). Dropped only after that first step, as until
-        session 17, the step ran with the stale anchored points while the fingers
+        (_pad_contacts_on_open). Until session 17 they were dropped only after
+        that step, which then ran with the stale anchored points while the fingers
         moved: in 29 of 200 throws over the whole envelope (seed 65; azimuths
         38-89 deg) their friction carried the cap along with the right finger at its
         0.21 m/s and turned it 1.0-1.2 rad/s in that 0.5 ms, and it struck the
