@@ -28,8 +28,7 @@ from bottleflip_planner.grasp import GraspInfeasible, plan_grasp
 from bottleflip_planner.payload_id import (IDENTIFY_FILL, IdentificationError, PayloadEstimate, TorqueModel,
                                            planning_scenario)
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
-from bottleflip_planner.planner_services import (OutsideEnvelope, RequestError, check_envelope, check_throw_envelope,
-                                                 release_stage)
+from bottleflip_planner.planner_services import OutsideEnvelope, RequestError, release_stage
 from bottleflip_planner.release import ReleaseInfeasible
 from bottleflip_planner.throw_planner import ThrowInfeasible, corrected_inputs, plan_throw
 from bottleflip_executive.throw_sequence import CapEstimate, PhaseFailed, ThrowRequest
@@ -118,9 +117,7 @@ class InProcessBackend:
         try:
             cfg = self.planner_config or default_planner_config()
             # as /plan_release with whole_throw: the release stage's table, the whole throw's, the NLP
-            check_envelope(self.sc, cfg, p, flips)
-            check_throw_envelope(self.sc, cfg, p, flips)
-            release_stage(self.sc, cfg, p, flips)
+            release_stage(self.sc, cfg, p, flips, whole_throw=True)
         except (TargetError, OutsideEnvelope, ReleaseInfeasible, RequestError) as e:
             raise PhaseFailed('check_target', f'target refused before anything moved: {e}') from None
 

@@ -185,11 +185,14 @@ def describe_throw(plan: ThrowPlan) -> str:
             f'tolerates +-{rs.release_time_tolerance * 1e3:.1f} ms / +-{rs.velocity_tolerance:.3f} m/s')
 
 
-def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_envelope: bool = True):
+def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_envelope: bool = True,
+                  whole_throw: bool = False):
     """The release plan_throw's first attempt plans (ReleaseState, W), alone:
     the stage service /plan_release, and the executive's target check before
     anything moves. A target outside the measured envelope is refused before
-    the NLP (check_envelope; use_envelope=False: the NLP alone, to measure it).
+    the NLP (check_envelope; use_envelope=False: the NLP alone, to measure it);
+    whole_throw: then also one outside the whole throw's envelope
+    (check_throw_envelope; the executive's target check).
     Raises RequestError, TargetError, OutsideEnvelope or ReleaseInfeasible."""
     flips = check_flips(flips)
     if use_envelope:
@@ -197,7 +200,9 @@ def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_e
             check_envelope(scenario, config, p_W_target, flips)
         except TargetError as e:      # the release NLP's own answer to a target outside the box
             raise ReleaseInfeasible(str(e)) from None
-    return plan_release_arm(scenario, p_W_target, check_flips(flips),
+    if whole_throw:
+        check_throw_envelope(scenario, config, p_W_target, flips)
+    return plan_release_arm(scenario, p_W_target, flips,
                             options=config.release_call_options(config.attempts[0]))
 
 
@@ -250,12 +255,7 @@ class PlannerServices:
         whole_throw: also refuse a target outside the whole throw's envelope
         (check_throw_envelope, after the release stage's own table; the
         executive's target check)."""
-        if whole_throw:
-            # the release stage's own refusals first (the target box, its table), then the whole throw's
-            flips = check_flips(flips)
-            check_envelope(self.scenario, self.config, p_W_target, flips)
-            check_throw_envelope(self.scenario, self.config, p_W_target, flips)
-        return release_stage(self.scenario, self.config, p_W_target, flips)
+        return release_stage(self.scenario, self.config, p_W_target, flips, whole_throw=whole_throw)
 
     def plan_swing(self, release, q_start=None, X_GB=None):
         """Stage 2 of plan_throw alone: the swing (SwingPlan) that makes the
