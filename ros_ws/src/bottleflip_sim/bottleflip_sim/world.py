@@ -236,14 +236,12 @@ class World(Scene):
             if self._pad_filter_step:
                 return
             self._pad_pairs_collide(True)
-        self._drop_pad_contacts_if_opening()
         if self.gripper.command.mode == 'close' and not self._pad_anchors:
             self._set_pad_anchors(bool(self.sc.gripper.pad_friction_anchor))
 
     def _drop_pad_contacts_if_opening(self) -> None:
         """Before the physics step in which an open command first reaches the fingers
-        (and after any step, for an open commanded between steps): drop the
-        bottle-finger pairs for PAD_RESET_S and turn the pad anchors off
+        (control_step, the only place the world steps): drop the bottle-finger pairs for PAD_RESET_S and turn the pad anchors off
         (_pad_contacts_on_open). Until session 17 they were dropped only after
         that step, which then ran with the stale anchored points while the fingers
         moved: in 29 of 200 throws over the whole envelope (seed 65; azimuths
