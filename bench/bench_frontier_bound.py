@@ -37,14 +37,33 @@ from bottleflip_planner.release import frontier as F  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+def _best_site(sc, D, z, warm_by_site):
+    """The least ratio over the grasp family's sites (frontier.site_grasps):
+    (BoundResult, site, {site name: ratio})."""
+    best, best_site, by_site = None, None, {}
+    for site in F.site_grasps(sc):
+        warm = warm_by_site.setdefault(site.name, [])
+        r = F.min_velocity_ratio(sc, D, z, site, n_random=12, warm=warm[-2:])
+        if r.q is not None:
+            warm.append(r.info['x'])
+        by_site[site.name] = r.ratio
+        if best is None or r.ratio < best.ratio:
+            best, best_site = r, site
+    return best, best_site, by_site
+
+
 def bound_rows(sc, heights, distances, azimuths, grasps, log=print):
     rows = []
     for grasp in grasps:
         for z in heights:
-            warm = []
+            warm, warm_by_site = [], {}
             for D in distances:
                 t = time.perf_counter()
-                r = F.min_velocity_ratio(sc, D, z, grasp, n_random=12, warm=warm[-2:])
+                site, by_site = None, None
+                if grasp == 'sites':
+                    r, site, by_site = _best_site(sc, D, z, warm_by_site)
+                else:
+                    r = F.min_velocity_ratio(sc, D, z, grasp, n_random=12, warm=warm[-2:])
                 dt = time.perf_counter() - t
                 if r.q is not None:
                     warm.append(r.info['x'])
@@ -55,9 +74,12 @@ def bound_rows(sc, heights, distances, azimuths, grasps, log=print):
                     win = F.NO_WINDOW if win is None else tuple(math.radians(v) for v in win)
                     for az in azimuths:
                         q, qd, phi = F.rotate_solution(r.q, r.qd, math.radians(az), r.info['phi'])
-                        ev = F.evaluate(sc, q, qd, r.T, r.a, D, math.radians(az), z, grasp, r.info['residual'],
-                                        th0_free=r.info['x'][18], phi=phi, window=win)
-                        viol[str(az)] = ev['max_violation']
+                        # a mirrored solution holds the site's tilt negated (the fingers swapped)
+                        tilts = [r.info['x'][18]] if site is None else [r.info['x'][18], -r.info['x'][18]]
+                        viol[str(az)] = min(
+                            F.evaluate(sc, q, qd, r.T, r.a, D, math.radians(az), z, site or grasp,
+                                       r.info['residual'], th0_free=t, phi=phi, window=win)['max_violation']
+                            for t in tilts)
                 row = {'profile': sc.profile_name, 'grasp': grasp, 'z_m': z, 'distance_m': D,
                        'ratio': r.ratio, 'possible': r.possible, 'T_s': r.T,
                        'landing_angle_deg': math.degrees(r.a), 'release_tilt_deg': math.degrees(r.th0),
@@ -67,11 +89,14 @@ def bound_rows(sc, heights, distances, azimuths, grasps, log=print):
                        'converged': r.info.get('converged'), 'starts': r.info.get('starts'),
                        'q': None if r.q is None else r.q.tolist(), 'qd': None if r.qd is None else r.qd.tolist(),
                        'max_violation_by_azimuth': viol, 'time_s': dt}
+                if site is not None:
+                    row.update(site=site.name, tilt_deg=math.degrees(r.info['x'][18]), ratio_by_site=by_site)
                 rows.append(row)
                 log(f"{sc.profile_name:7s} {grasp:4s} z {z:+.1f} D {D:4.2f}: ratio {r.ratio:6.3f} "
                     f"{'possible' if r.possible else 'impossible'}  T {r.T:.3f} s  a {math.degrees(r.a):5.1f} deg  "
                     f"th0 {math.degrees(r.th0):6.1f} deg  max viol {max(viol.values()) if viol else float('nan'):.1e} "
-                    f"({dt:.1f} s)", flush=True)
+                    f"({dt:.1f} s)" + (f"  {site.name} tilt {math.degrees(r.info['x'][18]):.1f} deg"
+                                       if site is not None else ''), flush=True)
     return rows
 
 
@@ -88,7 +113,10 @@ def planner_reached(table, z, az, D):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--profiles', nargs='+', default=['iiwa7', 'iiwa14'])
-    ap.add_argument('--grasps', nargs='+', default=list(F.GRASPS))
+    ap.add_argument('--grasps', nargs='+', default=list(F.GRASPS),
+                    help="cap, free, and sites: the least ratio over the grasp family's realisable "
+                         "sites (frontier.site_grasps: the cap and the body, each with the tilts its "
+                         "fingers allow)")
     ap.add_argument('--heights', nargs='+', type=float, default=[-0.3, 0.0, 0.3])
     ap.add_argument('--quick', action='store_true', help='0.5 m steps')
     ap.add_argument('--planner', default='tables', choices=['tables', 'measure', 'none'],
@@ -97,6 +125,8 @@ def main():
                          "it: ratio <= 0.97 x 1.03, else counted as not reached)")
     ap.add_argument('--reuse', action='store_true',
                     help='take the bound rows from the existing --out JSON (only the planner columns are redone)')
+    ap.add_argument('--reuse-from', default=None,
+                    help='with --reuse: the JSON to take the bound rows from (default --out)')
     ap.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'frontier_bound.json'))
     ap.add_argument('--plot-only', action='store_true', help='re-plot the existing --out JSON')
     a = ap.parse_args()
@@ -108,7 +138,7 @@ def main():
     base = load_scenario()
     t0 = time.perf_counter()
     rows, summary = [], []
-    old = json.load(open(a.out))['rows'] if a.reuse else None
+    old = json.load(open(a.reuse_from or a.out))['rows'] if a.reuse else None
     for prof in a.profiles:
         sc = base.with_profile(prof)
         if old is not None:

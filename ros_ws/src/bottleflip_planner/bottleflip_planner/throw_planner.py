@@ -120,6 +120,22 @@ def corrected_inputs(p_W_target, config: PlannerConfig | None, correction: Throw
     return aim_point(p, correction), cfg
 
 
+def grasp_release_options(X_GB) -> dict:
+    """The release NLP's grasp options (arm_nlp: grasp_tilt_rad, p_GB_z_m) for
+    the held grasp X_GB (4x4; None: the nominal cap grasp): {} for a top-down
+    grasp (tilted less than grasp_wrench.TOP_DOWN_TILT_RAD; the release is
+    planned for the nominal grasp and the swing holds the measured one, as
+    before), else the grasp's TCP height and tilt (grasp_family.site_of)."""
+    if X_GB is None:
+        return {}
+    from bottleflip_planner.grasp import grasp_family as GF
+    from bottleflip_planner.swing.grasp_wrench import TOP_DOWN_TILT_RAD
+    h, tilt = GF.site_of(X_GB)
+    if abs(tilt) < TOP_DOWN_TILT_RAD:
+        return {}
+    return {'grasp_tilt_rad': tilt, 'p_GB_z_m': h, 'bound_seeds_first': True}
+
+
 def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: PlannerConfig | None = None,
                max_time_s: float | None = None) -> ThrowPlan:
     """Plan a throw to the target platform's top centre p_W_target (world, m)
@@ -187,7 +203,8 @@ def _try_attempt(scenario, p, flips, q_start, X_GB, cfg, attempt, swing_budget, 
     name = attempt.name
     t1 = time.perf_counter()
     try:
-        rs = plan_release_arm(scenario, p, flips, options=cfg.release_call_options(attempt))
+        rs = plan_release_arm(scenario, p, flips, options={**cfg.release_call_options(attempt),
+                                                           **grasp_release_options(X_GB)})
     except ReleaseInfeasible as e:
         times['release'] += time.perf_counter() - t1
         reasons.append(f'{name}: release {e}')

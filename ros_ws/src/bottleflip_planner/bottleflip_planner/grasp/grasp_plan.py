@@ -84,6 +84,9 @@ class GraspOptions:
                                          # the pre-grasp height first (straight up)
     x_G_sign: int | None = None          # +1 / -1 = x_G along +/- the chosen yaw; None = best
     seed: int = 0                        # IK restarts
+    # The gripper turned by this about its pad normal x_G from the top-down grasp (rad;
+    # grasp_family): the approach and descent run along the tilted z_G, the bottle stands.
+    tilt_rad: float = 0.0
 
 
 @dataclass
@@ -174,6 +177,11 @@ def _grasp_frame(axis_W: np.ndarray, x_dir_W: np.ndarray) -> np.ndarray:
     x_G /= n
     y_G = np.cross(z_G, x_G)
     return np.column_stack([x_G, y_G, z_G])
+
+
+def _R_x(beta: float) -> np.ndarray:
+    c, s = math.cos(beta), math.sin(beta)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _pose(R, p) -> np.ndarray:
@@ -330,6 +338,9 @@ def _check_inputs(scenario, p_W_cap, q_start, axis_W, yaw_W, opt, model):
                               f'allowed [0, {opt.max_axis_tilt_deg:.1f}] deg')
     if yaw_W is not None and not (isinstance(yaw_W, (int, float)) and math.isfinite(yaw_W)):
         raise GraspInfeasible(f'yaw_W: must be a finite angle (rad) or None, got {yaw_W!r}')
+    if not (isinstance(opt.tilt_rad, (int, float)) and math.isfinite(opt.tilt_rad)
+            and abs(opt.tilt_rad) <= math.pi / 2):
+        raise GraspInfeasible(f'options.tilt_rad: must be a finite angle within +-pi/2 rad, got {opt.tilt_rad!r}')
     for name in ('open_width_m', 'pregrasp_height_m', 'lift_height_m', 'descent_speed_m_s',
                  'lift_speed_m_s', 'cartesian_accel_m_s2', 'path_step_m', 'knot_dt_s'):
         v = getattr(opt, name)
@@ -472,7 +483,9 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
     candidates, reasons = [], []
     for sign in signs:
         R_WG = _grasp_frame(axis, sign * x_dir)
-        X_WPre = _pose(R_WG, p_WG + axis * opt.pregrasp_height_m)
+        if opt.tilt_rad:
+            R_WG = R_WG @ _R_x(-opt.tilt_rad)
+        X_WPre = _pose(R_WG, p_WG - R_WG[:, 2] * opt.pregrasp_height_m)
         r = solve_ik(model, rm.TCP_FRAME, X_WPre, q0, lo, hi, restarts=12, seed=opt.seed)
         if not r.success:
             reasons.append(f'x_G sign {sign:+d}: pre-grasp pose unreachable '
@@ -500,8 +513,9 @@ def _plan_with_grasp_frame(scenario, model, opt, geo, q0, p_WBo, p_WG, axis, R_W
     data = model.createData()
     z_top = float(scenario.p_W_start[2])
     X_WG = _pose(R_WG, p_WG)
-    X_WPre = _pose(R_WG, p_WG + axis * opt.pregrasp_height_m)
-    R_WB = R_WG @ np.diag([1.0, -1.0, -1.0])     # x_B = x_G, z_B = -z_G = axis
+    X_WPre = _pose(R_WG, p_WG - R_WG[:, 2] * opt.pregrasp_height_m)     # back along the approach z_G
+    # x_B = x_G, z_B = axis (top-down: -z_G)
+    R_WB = R_WG @ _R_x(opt.tilt_rad) @ np.diag([1.0, -1.0, -1.0])
     X_WB = _pose(R_WB, p_WBo)
     X_BW = np.linalg.inv(X_WB)
     X_GB = np.linalg.inv(X_WG) @ X_WB
@@ -605,7 +619,8 @@ def _plan_with_grasp_frame(scenario, model, opt, geo, q0, p_WBo, p_WG, axis, R_W
     for n, i in enumerate(in_desc):
         pin.framesForwardKinematics(model, data, q_d[i])
         p_tcp[n] = data.oMf[tcp_id].translation
-    dev = np.linalg.norm(np.cross(p_tcp - p_WBo, axis), axis=1)
+    approach = -R_WG[:, 2]                    # the descent line through the grasp point (top-down: the axis)
+    dev = np.linalg.norm(np.cross(p_tcp - p_WG, approach), axis=1)
     if dev.size and np.max(dev) > opt.max_path_deviation_m:
         i = int(np.argmax(dev))
         raise GraspInfeasible(f'descent: TCP {dev[i] * 1000:.2f} mm off the bottle axis '

@@ -121,6 +121,11 @@ def _build(scenario, params: BottleParams, opts: dict, fit: dict, yaw_sign: floa
     p_cm = a_u * u + e * nv + z0 * ez
     p_WG = p_cm + Lg * zb
     R_WG = ca.horzcat(yaw_sign * xb, -yaw_sign * yb, -zb)
+    tilt = float(opts['grasp_tilt_rad'])
+    if tilt != 0.0:
+        # the gripper tilted about its pad normal x_G (grasp_family): R_WG = R_WG(top-down) R_x(-tilt)
+        c, s = math.cos(tilt), math.sin(tilt)
+        R_WG = ca.mtimes(R_WG, ca.DM([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]]))
     # The arm holds the bottle at the commanded state; it flies with the
     # planned one (vs, vz, w) = commanded + residual.
     v_cmd = (vs - r_al) * d + (vz - r_up) * ez
@@ -220,6 +225,13 @@ ARM_DEFAULTS = {
     # attempt's own: short throws (1.1-1.4 m) reach the window's centre only with
     # more than the velocity fraction, 3 deg towards its over-rotated side within it.
     'fallback_impact_bias_rad': (0.0, math.radians(-3.0)),
+    # The grasp: the gripper turned by this about its pad normal x_G from the top-down cap
+    # grasp (rad; bottleflip_planner.grasp.grasp_family), the TCP at p_GB_z_m on the bottle axis.
+    # The bottle flips about y_B, the axis the pads hold by their pressure, at every tilt.
+    'grasp_tilt_rad': 0.0,
+    # The bound's starts before the NLP's own (which come from the planar NLP put through the
+    # top-down grasp's IK search: for a tilted grasp they find the shoulder-flipped arm).
+    'bound_seeds_first': False,
 }
 _SOLVERS: dict = {}
 # Row of the flip constraint sg k w T - 2 pi flips in [-margin, margin] in _build's g.
@@ -350,10 +362,10 @@ def plan_release_arm(scenario, p_W_target: np.ndarray, flips: int = 1,
                                 omega_impact_rad_s=w_sc * abs(q['w']), com_z_impact_m=hc_T,
                                 water_s_impact_m=terms.s_T_m, iterations=len(flips_deg),
                                 flips_deg=flips_deg)
-    X_WG = REL.X_WG_from_X_WB(rs.X_WB, opts['p_GB_z_m'])
+    X_WG = REL.X_WG_from_X_WB(rs.X_WB, opts['p_GB_z_m'], opts['grasp_tilt_rad'])
     if yaw_sign < 0:
         rs.X_WB = rs.X_WB @ np.diag([-1.0, -1.0, 1.0, 1.0])    # B Rz(pi): same bottle
-        X_WG = REL.X_WG_from_X_WB(rs.X_WB, opts['p_GB_z_m'])
+        X_WG = REL.X_WG_from_X_WB(rs.X_WB, opts['p_GB_z_m'], opts['grasp_tilt_rad'])
     # the TCP twist the arm is commanded to (the bottle flies with rs = that + residual)
     cmd = commanded_release(rs, residual)
     v_WG = cmd.v_WBcm + np.cross(cmd.w_WB, X_WG[:3, 3] - cmd.p_WBcm)
@@ -391,6 +403,8 @@ def _passes(opts) -> list:
     out = [('own', b0)]
     if opts['bound_seeds']:
         out.append(('bound', b0))
+        if opts['bound_seeds_first']:
+            out.reverse()
     out.extend((later, float(b)) for b in opts['fallback_impact_bias_rad'])
     return out
 
@@ -586,7 +600,8 @@ def _solve_one(entry, scenario, opts, rho_t, z_t, flips, psi, yaw_sign, q_seed, 
         else:
             yield from BS.seed_guesses(scenario, rho_t, z_t, flips, psi, yaw_sign, p_extra[:3],
                                        BS.planner_margins(opts['flip_margin_rad'] + flip_extra_rad,
-                                                          opts['angle_margin_rad']))
+                                                          opts['angle_margin_rad']),
+                                       grasp=BS.bound_grasp(opts['p_GB_z_m'], opts['grasp_tilt_rad']))
     bottle_p = _bottle_vector(scenario, opts, window)
     for x0 in guesses():
         lbg, ubg = list(entry['lbg']), list(entry['ubg'])
@@ -636,7 +651,7 @@ def _seed_guesses(scenario, rho_t, z_t, flips, psi, opts, yaw_sign, q_seed):
         if xr is None:
             continue
         X_WB = rs.X_WB if yaw_sign > 0 else rs.X_WB @ np.diag([-1.0, -1.0, 1.0, 1.0])
-        X_WG = REL.X_WG_from_X_WB(X_WB)
+        X_WG = REL.X_WG_from_X_WB(X_WB, opts['p_GB_z_m'], opts['grasp_tilt_rad'])
         v_WG = rs.v_WBcm + np.cross(rs.w_WB, X_WG[:3, 3] - rs.p_WBcm)
         seeds = [scenario.home_q] if q_seed is None else [np.asarray(q_seed, float)]
         cands = release_configuration_search(scenario, X_WG, v_WG, rs.w_WB, seeds, n_random=12,

@@ -47,19 +47,29 @@ def planner_margins(flip_margin_rad: float, angle_margin_rad: float) -> F.Margin
                      position_half_m=POSITION_HALF_M)
 
 
-def bound_release(scenario, rho_t: float, z_t: float, residual, margins: F.Margins):
+def bound_grasp(p_GB_z_m: float, tilt_rad: float):
+    """The bound's grasp for the release NLP's: 'cap' (the top-down grasp at
+    frontier.P_GB_Z_M) or a frontier.SiteGrasp of the cap at that height with
+    the tilt fixed."""
+    if float(tilt_rad) == 0.0 and abs(float(p_GB_z_m) - F.P_GB_Z_M) < 1e-12:
+        return 'cap'
+    return F.SiteGrasp('cap', float(p_GB_z_m), float(tilt_rad), float(tilt_rad))
+
+
+def bound_release(scenario, rho_t: float, z_t: float, residual, margins: F.Margins, grasp='cap'):
     """frontier.min_velocity_ratio for a target at distance rho_t (m) and
-    platform height z_t (m), azimuth 0, with the margins; cached. Warm-started
-    from the cached solutions at the same height (nearest distance first)."""
+    platform height z_t (m), azimuth 0, with the margins and grasp; cached.
+    Warm-started from the cached solutions at the same height (nearest
+    distance first)."""
     key = (scenario.robot.key(), scenario.bottle.key(), round(float(rho_t), 4), round(float(z_t), 4),
-           tuple(round(float(v), 6) for v in residual), margins)
+           tuple(round(float(v), 6) for v in residual), margins, grasp)
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
     same = [(abs(k[2] - key[2]), v) for k, v in _CACHE.items()
             if k[:2] == key[:2] and k[3:] == key[3:] and v.q is not None]
     warm = [v.info['x'] for _, v in sorted(same, key=lambda s: s[0])[:2]]
-    r = F.min_velocity_ratio(scenario, float(rho_t), float(z_t), 'cap', residual=residual, n_random=N_RANDOM,
+    r = F.min_velocity_ratio(scenario, float(rho_t), float(z_t), grasp, residual=residual, n_random=N_RANDOM,
                              warm=warm, margins=margins)
     _CACHE[key] = r
     while len(_CACHE) > _CACHE_SIZE:
@@ -68,7 +78,7 @@ def bound_release(scenario, rho_t: float, z_t: float, residual, margins: F.Margi
 
 
 def release_x(scenario, q, qd, T: float, a: float, rho_t: float, z_t: float, psi: float, phi: float,
-              residual, yaw_sign: float):
+              residual, yaw_sign: float, grasp='cap'):
     """The arm NLP's decision vector (list of 22) of the release (q, qd) at
     flight time T (s) with landing angle a (rad) to the target at (rho_t, psi,
     z_t), held with bottle yaw yaw_sign (+1: R_WG = (x_B, -y_B, -z_B), -1: the
@@ -80,7 +90,8 @@ def release_x(scenario, q, qd, T: float, a: float, rho_t: float, z_t: float, psi
     model = rm.pinocchio_model(scenario)
     q = np.asarray(q, float).copy()
     qd = np.asarray(qd, float)
-    ev = F.evaluate(scenario, q, qd, T, a, rho_t, psi, z_t, 'cap', residual, phi=phi)
+    tilt = grasp.tilt_lo_rad if isinstance(grasp, F.SiteGrasp) else 0.0
+    ev = F.evaluate(scenario, q, qd, T, a, rho_t, psi, z_t, grasp, residual, phi=phi, th0_free=tilt)
     d = ev['d']
     th0 = ev['th0']
     xb = math.cos(th0) * d - math.sin(th0) * np.array([0.0, 0.0, 1.0])
@@ -105,18 +116,27 @@ def release_x(scenario, q, qd, T: float, a: float, rho_t: float, z_t: float, psi
 
 
 def seed_guesses(scenario, rho_t: float, z_t: float, flips: int, psi: float, yaw_sign: float, residual,
-                 margins: F.Margins) -> list:
+                 margins: F.Margins, grasp='cap') -> list:
     """Start points (decision vectors) for the release NLP from the bound with
     margins (one flip only: the bound knows no other; [] otherwise or when the
     bound finds no release)."""
     if int(flips) != 1:
         return []
-    r = bound_release(scenario, rho_t, z_t, residual, margins)
+    r = bound_release(scenario, rho_t, z_t, residual, margins, grasp)
     if r.q is None:
         return []
-    q, qd, phi = F.rotate_solution(r.q, r.qd, psi, r.info['phi'])
-    x = release_x(scenario, q, qd, r.T, r.a, rho_t, z_t, psi, phi, residual, yaw_sign)
+    if isinstance(grasp, F.SiteGrasp):
+        # turned by joint 1 only: the mirrored solution holds the tilt negated (another grasp)
+        q, qd, phi = r.q.copy(), r.qd.copy(), r.info['phi'] + psi
+        q[0] += psi
+        from bottleflip_core import robot_model as rm
+        model = rm.pinocchio_model(scenario)
+        if not model.lowerPositionLimit[0] <= q[0] <= model.upperPositionLimit[0]:
+            return []
+    else:
+        q, qd, phi = F.rotate_solution(r.q, r.qd, psi, r.info['phi'])
+    x = release_x(scenario, q, qd, r.T, r.a, rho_t, z_t, psi, phi, residual, yaw_sign, grasp)
     return [] if x is None else [x]
 
 
-__all__ = ['seed_guesses', 'bound_release', 'release_x', 'planner_margins', 'POSITION_HALF_M']
+__all__ = ['seed_guesses', 'bound_release', 'bound_grasp', 'release_x', 'planner_margins', 'POSITION_HALF_M']

@@ -555,13 +555,16 @@ def plan_release(scenario, p_W_target: np.ndarray, flips: int = 1,
     return rs
 
 
-def X_WG_from_X_WB(X_WB: np.ndarray, p_GB_z: float = 0.18) -> np.ndarray:
-    """X_WG (4x4) from X_WB for the top-down cap grasp X_GB = (R_GB =
-    diag(1, -1, -1), p_GB = (0, 0, p_GB_z m)): X_WG = X_WB X_GB^-1."""
-    R_GB = np.diag([1.0, -1.0, -1.0])
+def X_WG_from_X_WB(X_WB: np.ndarray, p_GB_z: float = 0.18, tilt_rad: float = 0.0) -> np.ndarray:
+    """X_WG (4x4) from X_WB for the cap grasp with the TCP at z_B = p_GB_z m on
+    the bottle axis, the gripper tilted by tilt_rad about the pad normal x_G
+    (bottleflip_planner.grasp.grasp_family; 0: the top-down grasp X_GB = (R_GB =
+    diag(1, -1, -1), p_GB = (0, 0, p_GB_z))): X_WG = X_WB X_GB^-1."""
+    c, s = math.cos(tilt_rad), math.sin(tilt_rad)
+    R_GB = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]) @ np.diag([1.0, -1.0, -1.0])
     X_BG = np.eye(4)
     X_BG[:3, :3] = R_GB.T
-    X_BG[:3, 3] = -R_GB.T @ np.array([0.0, 0.0, p_GB_z])
+    X_BG[:3, 3] = np.array([0.0, 0.0, p_GB_z])
     return X_WB @ X_BG
 
 

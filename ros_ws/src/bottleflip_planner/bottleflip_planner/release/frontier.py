@@ -60,6 +60,42 @@ from bottleflip_planner.release.flight import BottleParams
 from bottleflip_planner.release.reach import THROW_SEED_LIBRARY
 
 GRASPS = ('cap', 'free')
+
+
+@dataclass(frozen=True)
+class SiteGrasp:
+    """A grasp of the bottle's `kind` cylinder ('cap' or 'body') with the TCP at
+    tcp_height_m on the bottle axis and the gripper's tilt about the pad normal
+    anywhere in [tilt_lo_rad, tilt_hi_rad] (bottleflip_planner.grasp.grasp_family:
+    the flip about y_B, the axis the pads hold by pressure)."""
+
+    kind: str
+    tcp_height_m: float
+    tilt_lo_rad: float
+    tilt_hi_rad: float
+
+    @property
+    def name(self) -> str:
+        return (f"{self.kind}@{self.tcp_height_m * 1000:.0f}mm"
+                f"[{math.degrees(self.tilt_lo_rad):.0f},{math.degrees(self.tilt_hi_rad):.0f}]deg")
+
+
+def site_grasps(scenario) -> list:
+    """The grasp sites the bound tries for 'any supported grasp': the planner's
+    top-down cap grasp with the tilts its fingers allow at z_B 0.18 m, the cap
+    held 5 mm higher (the fingers clear the neck at any tilt up to the range
+    grasp_family finds), and the body at three heights. Each with the tilt
+    range `grasp_family.tilt_range` finds for it."""
+    from bottleflip_planner.grasp import grasp_family as GF
+    b = scenario.bottle
+    out = []
+    for kind, h, nominal in (('cap', P_GB_Z_M, 0.0), ('cap', P_GB_Z_M + 0.005, 0.0),
+                             ('body', 0.05, math.pi / 2), ('body', 0.09, math.pi / 2),
+                             ('body', 0.13, math.pi / 2)):
+        rng = GF.tilt_range(b, kind, h, nominal)
+        if rng is not None:
+            out.append(SiteGrasp(kind, h, rng[0], rng[1]))
+    return out
 TWO_PI = 2.0 * math.pi
 FLIP_TOLERANCE_RAD = math.radians(60.0)      # DESIGN.md: 360 +- 60 deg per flip
 P_GB_Z_M = 0.18                               # TCP on the bottle axis at the cap grasp
@@ -146,6 +182,10 @@ def _flight_expressions(p_G, R_G, lin, ang, phi, th0_free, grasp, residual, para
     Lg = P_GB_Z_M - params.com_z_m
     if grasp == 'cap':
         zb = -R_G[:, 2]
+    elif isinstance(grasp, SiteGrasp):
+        # th0_free is the tilt beta about x_G: z_B = R_G R_x(beta) (-e_z)
+        Lg = grasp.tcp_height_m - params.com_z_m
+        zb = ca.sin(th0_free) * R_G[:, 1] - ca.cos(th0_free) * R_G[:, 2]
     else:
         zb = ca.sin(th0_free) * d + ca.cos(th0_free) * ez
     p_cm = p_G - Lg * zb
@@ -256,6 +296,10 @@ def _solver(scenario, key):
     if grasp == 'cap':
         add(ca.dot(R_G[:, 1], e['d']), 0.0, 0.0)              # flip axis along +-y_G
         add(R_G[2, 1], 0.0, 0.0)
+    elif isinstance(grasp, SiteGrasp):
+        f_W = ca.cos(th0f) * R_G[:, 1] + ca.sin(th0f) * R_G[:, 2]   # y_B: the pads' flip axis
+        add(ca.dot(f_W, e['d']), 0.0, 0.0)
+        add(f_W[2], 0.0, 0.0)
     add(a - (e['th0'] - flip + TWO_PI), 0.0, 0.0)             # one backflip
     add(flip, TWO_PI - flip_tol, TWO_PI + flip_tol)
     add(z_e - z_t, 0.0, 0.0)                                   # rim on the platform plane
@@ -274,10 +318,12 @@ def _solver(scenario, key):
     x = ca.vertcat(q, qd, T, a, r, phi, th0f)
     f = r + 1e-4 * ca.sumsqr(qd / vmax) / 7.0
     nlp = {'x': x, 'p': ca.vertcat(D, z_t), 'f': f, 'g': ca.vertcat(*g)}
-    solver = ca.nlpsol('frontier_' + grasp, 'ipopt', nlp,
+    solver = ca.nlpsol('frontier_' + (grasp if isinstance(grasp, str) else grasp.kind), 'ipopt', nlp,
                        {'ipopt.print_level': 0, 'print_time': False, 'ipopt.sb': 'yes',
                         'ipopt.tol': 1e-8, 'ipopt.max_iter': 300})
     th_lo, th_hi = (0.0, 0.0) if grasp == 'cap' else (-math.pi / 2 - 0.5, math.pi / 2 + 0.5)
+    if isinstance(grasp, SiteGrasp):
+        th_lo, th_hi = grasp.tilt_lo_rad, grasp.tilt_hi_rad
     lbx = np.concatenate([model.lowerPositionLimit, -3 * vmax, [0.15, -0.4, 0.0, -1.2, th_lo]])
     ubx = np.concatenate([model.upperPositionLimit, 3 * vmax, [2.5, 1.2, 3.0, 1.2, th_hi]])
     _SOLVERS[key] = (solver, lbx, ubx, np.array(lbg, float), np.array(ubg, float), model)
@@ -345,8 +391,8 @@ def min_velocity_ratio(scenario, distance_m: float, height_m: float, grasp: str 
     tabulated water flight (`water_table`); the optimum is then re-checked
     with the exact flight at its own (w, T) and counts as possible only if
     that flip is within the bound to WATER_CHECK_TOL_RAD (info['water'])."""
-    if grasp not in GRASPS:
-        raise ValueError(f"grasp must be one of {GRASPS}, got {grasp!r}")
+    if not isinstance(grasp, SiteGrasp) and grasp not in GRASPS:
+        raise ValueError(f"grasp must be one of {GRASPS} or a SiteGrasp, got {grasp!r}")
     res = default_residual() if residual is None else tuple(float(v) for v in residual)
     key = _key(scenario, grasp, res, margins, fill)
     solver, lbx, ubx, lbg, ubg, model = _solver(scenario, key)
@@ -354,9 +400,12 @@ def min_velocity_ratio(scenario, distance_m: float, height_m: float, grasp: str 
     rng = np.random.default_rng(seed)
     a_mid = math.radians(20.0)
     starts = list(warm or [])
-    for qs in seeds(scenario, n_random, rng):
+    th_starts = [0.3]
+    if isinstance(grasp, SiteGrasp):
+        th_starts = list(np.linspace(grasp.tilt_lo_rad, grasp.tilt_hi_rad, 3))
+    for i, qs in enumerate(seeds(scenario, n_random, rng)):
         qd0 = rng.uniform(-0.7, 0.7, 7) * vmax
-        starts.append(np.concatenate([qs, qd0, [0.7, a_mid, 1.0, 0.0, 0.3]]))
+        starts.append(np.concatenate([qs, qd0, [0.7, a_mid, 1.0, 0.0, th_starts[i % len(th_starts)]]]))
     best, n_ok = None, 0
     for x0 in starts:
         x0 = np.clip(np.asarray(x0, float), lbx, ubx)
@@ -420,6 +469,9 @@ def evaluate(scenario, q, qd, T, a, distance_m, azimuth_rad, height_m, grasp='ca
     ez = np.array([0.0, 0.0, 1.0])
     # direction from the COM to the target: for 'free' the COM depends on d (fixed point)
     zb = -R_G[:, 2]
+    if isinstance(grasp, SiteGrasp):
+        Lg = grasp.tcp_height_m - params.com_z_m
+        zb = math.sin(th0_free) * R_G[:, 1] - math.cos(th0_free) * R_G[:, 2]
     d = np.array([math.cos(azimuth_rad), math.sin(azimuth_rad), 0.0]) if phi is None else \
         np.array([math.cos(phi), math.sin(phi), 0.0])
     for _ in range(50):
@@ -459,7 +511,7 @@ def evaluate(scenario, q, qd, T, a, distance_m, azimuth_rad, height_m, grasp='ca
         'throw_line': abs(float(h[0] * d[1] - h[1] * d[0])) + max(0.0, 0.05 - dist),
         'planar_w': max(abs(float(ang @ d)), abs(float(ang[2]))),
         'planar_v': abs(float(v_arm @ yb)),
-        'flip_axis': (max(abs(float(R_G[:, 1] @ d)), abs(float(R_G[2, 1]))) if grasp == 'cap' else 0.0),
+        'flip_axis': _flip_axis_violation(R_G, d, grasp, th0_free),
         'landing_angle': abs(a - (th0 - math.copysign(flip, -w) + TWO_PI)),
         'flip_count': max(0.0, abs(math.copysign(flip, -w) - TWO_PI) - FLIP_TOLERANCE_RAD),
         'height': abs(z_e - height_m),
@@ -472,6 +524,20 @@ def evaluate(scenario, q, qd, T, a, distance_m, azimuth_rad, height_m, grasp='ca
     return dict(vs=vs, vz=vz, w=w, th0=th0, dist=dist, p_cm=p_cm, d=d, violations=viol,
                 flip_rad=math.copysign(flip, -w), omega_scale_T=k_w, com_z_T_m=hc,
                 max_violation=max(viol.values()), ratio=float(np.max(np.abs(qd) / vmax)))
+
+
+def _flip_axis_violation(R_G, d, grasp, tilt):
+    if grasp == 'cap':
+        f = R_G[:, 1]
+    elif isinstance(grasp, SiteGrasp):
+        f = math.cos(tilt) * R_G[:, 1] + math.sin(tilt) * R_G[:, 2]
+        # the gripper turned half a turn about z_G (fingers swapped) holds tilt -beta as beta:
+        # a mirrored solution (rotate_solution) carries the tilt negated
+        if not any(grasp.tilt_lo_rad - 1e-6 <= t <= grasp.tilt_hi_rad + 1e-6 for t in (tilt, -tilt)):
+            return math.inf
+    else:
+        return 0.0
+    return max(abs(float(f @ d)), abs(float(f[2])))
 
 
 def rotate_solution(q, qd, azimuth_rad: float, phi: float = 0.0):

@@ -23,6 +23,13 @@ pads at x_G = -/+ r_cap):
                             capacity (N1 + N2) L / 2 = N L
 The grasp holds while every utilisation <= 1; the planner keeps them below
 1 / safety_factor.
+
+A grasp tilted about the pad normal (bottleflip_planner.grasp.grasp_family:
+the gripper turned by beta about x_G) has its contact line along the bottle
+axis, not z_G: the capacities above then hold in the contact frame C = G
+turned by beta about x_G (x_C = x_G, y_C the flip axis y_B, z_C = -z_B), and
+the wrench is taken into C before the utilisations (GraspCapacity.R_GC); L is
+the contact line's length inside the finger (grasp_family.contact_length).
 """
 from __future__ import annotations
 
@@ -34,6 +41,8 @@ import numpy as np
 from bottleflip_core import robot_model as rm
 
 GRAVITY_W_M_S2 = np.array([0.0, 0.0, -9.81])
+# a grasp tilted less than this about x_G is the top-down grasp (the measured grasp's scatter)
+TOP_DOWN_TILT_RAD = np.radians(3.0)
 
 
 @dataclass
@@ -45,6 +54,7 @@ class GraspCapacity:
     twist_x_nm: float
     pitch_y_nm: float
     spin_z_nm: float
+    R_GC: np.ndarray | None = None     # contact frame in G (None: C = G, the top-down grasp)
 
     @classmethod
     def from_scenario(cls, scenario, X_GB: np.ndarray) -> 'GraspCapacity':
@@ -55,14 +65,21 @@ class GraspCapacity:
         mu = g.pad_friction
         r_cap = b.cap_radius_m
         cap_top_B = b.cap_z_m + b.cap_length_m / 2
-        # Grasp depth: the TCP sits at z_B = X_GB's origin offset; fingers end TCP_FROM_TIP beyond.
-        z_tcp_B = float(np.asarray(X_GB)[2, 3])
-        finger_tip_B = z_tcp_B - rm.TCP_FROM_TIP
-        cap_bottom_B = b.cap_z_m - b.cap_length_m / 2
-        L = min(cap_top_B, z_tcp_B + rm.FINGER_LEN) - max(cap_bottom_B, finger_tip_B)
+        from bottleflip_planner.grasp import grasp_family as GF
+        z_tcp_site, tilt = GF.site_of(X_GB)
+        R_GC = None
+        if abs(tilt) < TOP_DOWN_TILT_RAD:
+            # Grasp depth: the TCP sits at z_B = X_GB's origin offset; fingers end TCP_FROM_TIP beyond.
+            z_tcp_B = float(np.asarray(X_GB)[2, 3])
+            finger_tip_B = z_tcp_B - rm.TCP_FROM_TIP
+            cap_bottom_B = b.cap_z_m - b.cap_length_m / 2
+            L = min(cap_top_B, z_tcp_B + rm.FINGER_LEN) - max(cap_bottom_B, finger_tip_B)
+        else:
+            L = GF.contact_length(b, GF.GraspSite('cap', z_tcp_site, tilt))
+            R_GC = GF.R_x(tilt)
         L = max(L, 1e-3)
         return cls(tangential_n=2 * mu * N, normal_x_n=2 * N, twist_x_nm=mu * N * L / 2,
-                   pitch_y_nm=N * L, spin_z_nm=2 * mu * N * r_cap)
+                   pitch_y_nm=N * L, spin_z_nm=2 * mu * N * r_cap, R_GC=R_GC)
 
 
 def grasp_wrench_G(R_WG, a_WG, w_WG, alpha_WG, X_GB, mass_kg, p_Bcm, I_Bcm,
@@ -104,6 +121,12 @@ def grasp_utilisation_squared(F_G, n_G, cap: GraspCapacity):
     """Squared utilisations (friction, normal_x, pitch_y) of the grasp by the
     wrench (F_G N, n_G N m, G frame): smooth, for optimisation constraints.
     Works on numpy arrays (-> (3,)) and CasADi expressions (-> 3x1)."""
+    if cap.R_GC is not None:          # the tilted grasp: the wrench in the contact frame
+        if isinstance(F_G, np.ndarray) and isinstance(n_G, np.ndarray):
+            F_G, n_G = cap.R_GC.T @ np.ravel(F_G), cap.R_GC.T @ np.ravel(n_G)
+        else:
+            RT = ca.DM(cap.R_GC.T)
+            F_G, n_G = ca.mtimes(RT, ca.reshape(F_G, 3, 1)), ca.mtimes(RT, ca.reshape(n_G, 3, 1))
     fr = ((F_G[1]**2 + F_G[2]**2) / cap.tangential_n**2 + (n_G[0] / cap.twist_x_nm)**2
           + (n_G[2] / cap.spin_z_nm)**2)
     nx = (F_G[0] / cap.normal_x_n)**2
