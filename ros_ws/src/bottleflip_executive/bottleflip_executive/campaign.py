@@ -14,6 +14,7 @@ import traceback
 
 import numpy as np
 
+from bottleflip_planner.grasp.grasp_family import site_of
 from bottleflip_planner.release import RESIDUAL_FIELDS
 
 RECORD_VERSION = 1
@@ -146,6 +147,11 @@ def run_one(backend, index: int, seed: int, target: np.ndarray | None, randomize
     if det is not None and det.ok and X_WB0 is not None:
         p_cap_true = X_WB0[:3, 3] + X_WB0[:3, 2] * sc.bottle.cap_top_z_m
         rec['cap_error_m'] = float(np.linalg.norm(det.p_W_cap - p_cap_true))
+    g = last.get('grasp_plan')
+    if g is not None and getattr(g, 'X_GB', None) is not None:
+        # the grasp as planned (grasp_family: the TCP height on the bottle axis, the tilt about x_G)
+        h, tilt = site_of(g.X_GB)
+        rec['grasp'] = {'tcp_height_m': h, 'tilt_deg': math.degrees(tilt)}
     rec['release_planned'] = _release(rep.release_planned)
     ex = last.get('throw_execution')
     if ex is not None:

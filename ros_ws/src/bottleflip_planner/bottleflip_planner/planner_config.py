@@ -100,6 +100,24 @@ class PlannerConfig:
         """Options of grasp.plan_grasp (None: its defaults)."""
         return dict(self.grasp_options) or None
 
+    def grasp_site(self, scenario) -> tuple:
+        """(TCP height on the bottle axis m, tilt about the pad normal rad) of the
+        grasp the `grasp` section plans (grasp_plan.GraspOptions: tcp_below_cap_top_m,
+        tilt_rad; unset: the defaults, the top-down grasp at 0.18 m)."""
+        from bottleflip_planner.grasp.grasp_plan import GraspOptions
+        g = dict(self.grasp_options)
+        below = float(g.get('tcp_below_cap_top_m', GraspOptions.tcp_below_cap_top_m))
+        return scenario.bottle.cap_top_z_m - below, float(g.get('tilt_rad', 0.0))
+
+    def grasp_release_options(self, scenario) -> dict:
+        """The release NLP's grasp options for the configured grasp before it is
+        made (the target check): throw_planner.grasp_release_options of its X_GB
+        ({} for the top-down grasp)."""
+        from bottleflip_planner.grasp import grasp_family as GF
+        from bottleflip_planner.throw_planner import grasp_release_options
+        h, tilt = self.grasp_site(scenario)
+        return grasp_release_options(GF.X_GB(GF.GraspSite('cap', h, tilt)))
+
     def release_call_options(self, attempt) -> dict:
         """Options of release.arm_nlp.plan_release_arm for `attempt` (a ThrowAttempt):
         its release options, the residual, the target limits, the warm-start setting."""
@@ -146,7 +164,9 @@ _ATTEMPT_KEYS = {'name': (str, True), 'release_velocity_fraction': (float, True)
                  'swing_velocity_fraction': (float, True), 'flip_margin_deg': (float, False),
                  'impact_bias_deg': (float, False), 'robust_aim': (bool, False)}
 # grasp: the motion near the bottle (grasp_plan.GraspOptions), peak TCP speeds in m/s
-_GRASP_KEYS = {'descent_speed_m_s': (float, False), 'lift_speed_m_s': (float, False)}
+_GRASP_KEYS = {'descent_speed_m_s': (float, False), 'lift_speed_m_s': (float, False),
+               # the grasp's tilt about the pad normal (rad) and depth (grasp_family, issue 12)
+               'tilt_rad': (float, False), 'tcp_below_cap_top_m': (float, False)}
 _GRASP_SPEED_MAX_M_S = 1.0
 _SECTIONS = {'targets': _TARGET_KEYS, 'release_residual': _RESIDUAL_KEYS, 'throw': _THROW_KEYS,
              'grasp': _GRASP_KEYS}

@@ -195,6 +195,11 @@ def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_e
     (check_throw_envelope; the executive's target check).
     Raises RequestError, TargetError, OutsideEnvelope or ReleaseInfeasible."""
     flips = check_flips(flips)
+    grasp = config.grasp_release_options(scenario)
+    if grasp:
+        # a tilted grasp (planner.yaml `grasp.tilt_rad`): the envelope tables hold the top-down
+        # grasp's reach, so only the NLP answers (and the physical bound inside it)
+        use_envelope = whole_throw = False
     if use_envelope:
         try:
             check_envelope(scenario, config, p_W_target, flips)
@@ -203,7 +208,7 @@ def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_e
     if whole_throw:
         check_throw_envelope(scenario, config, p_W_target, flips)
     return plan_release_arm(scenario, p_W_target, flips,
-                            options=config.release_call_options(config.attempts[0]))
+                            options={**config.release_call_options(config.attempts[0]), **grasp})
 
 
 class PlannerServices:

@@ -20,7 +20,7 @@ parameters):
   the coast interval the cap stays between the pads (x_G, y_G) while the
   bottle flies ballistically.
 * Grasp wrench also at mid-interval; bottle spin about its own axis bounded
-  (|w . z_G| <= max_spin_rad_s): the simulated pads creep under spin.
+  (|w . z_G| <= max_spin_rad_s, z_B for a tilted grasp): the simulated pads creep under spin.
 * Cost: integral of squared normalised joint acceleration + jerk + time +
   spin + the pad wrench at release ("unloaded release": the bottle is nearly
   ballistic when the pads open, so the separation instant matters little).
@@ -184,6 +184,8 @@ class _SwingProblem:
         self.model = rm.pinocchio_model(scenario)
         self.kin = CasadiKinematics(self.model)
         self.X_GB = np.asarray(X_GB, float)
+        # the held bottle's axis in G where the grasp is tilted about the pad normal (None: -z_G)
+        self.axis_G = ca.DM(self.X_GB[:3, 2]) if _tilted(self.X_GB) else None
         cap = GraspCapacity.from_scenario(scenario, X_GB)
         # The twist about the pad normal (x_G) is the weak axis: PyBullet's pad-cap contact
         # resists it far less than the line-contact model (measured slip), so it is derated.
@@ -307,7 +309,8 @@ class _SwingProblem:
             if held:
                 # Spinning the held bottle about its own axis is useless motion (it is
                 # axisymmetric) and makes the simulated pads creep: penalise and bound it.
-                spin = ca.dot(ang, R[:, 2])
+                # (the bottle axis is -z_G for the top-down grasp, R_GB z_B for a tilted one)
+                spin = ca.dot(ang, R[:, 2] if self.axis_G is None else ca.mtimes(R, self.axis_G))
                 add(spin, -o.max_spin_rad_s, o.max_spin_rad_s, 'bottle spin about its axis')
                 cost += o.weight_spin * spin**2 * (h1 if k < self.n1 else 0.0)
                 add(grasp_utilisation_squared(F, nG, self.cap) - P_marg[2], -np.inf, 0,
@@ -653,6 +656,14 @@ def _matches_release(p: _SwingProblem, q, qd, X_WG, v, w, tol: float = 1e-5) -> 
             and np.abs(V.angular - w).max() < tol)
 
 
+def _tilted(X_GB) -> bool:
+    """Whether the grasp is tilted about the pad normal (grasp_family) by at
+    least grasp_wrench.TOP_DOWN_TILT_RAD."""
+    from bottleflip_planner.grasp import grasp_family as GF
+    from bottleflip_planner.swing.grasp_wrench import TOP_DOWN_TILT_RAD
+    return abs(GF.site_of(X_GB)[1]) >= TOP_DOWN_TILT_RAD
+
+
 def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     """Release configurations (q, qd) for the release TCP pose and twist (both
     bottle yaws if allowed) with the least joint-velocity ratio, ranked by
@@ -700,9 +711,11 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
                 continue
             score = ratio + 0.1 * np.linalg.norm(q - q_start)
             cands.append((score, ratio, yaw, rel, X_WG, v, w, q, qd))
-    if len(yaws) == 2:
+    if len(yaws) == 2 and not _tilted(X_GB):
         # Twins: the same arm configuration with the wrist turned by pi holds the
         # other bottle yaw with identical joint velocities (B*Rz(pi) is the same bottle).
+        # Not for a grasp tilted about the pad normal: there the bottle axis is not z_G, and
+        # turning the wrist about z_G holds the tilt negated, not the other yaw.
         rels = {yaw: replace(release, X_WB=release.X_WB @ _rot_z(yaw)) for yaw in yaws}
         for c in list(cands):
             yaw2 = np.pi - c[2]
