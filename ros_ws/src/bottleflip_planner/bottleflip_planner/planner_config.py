@@ -114,9 +114,8 @@ class PlannerConfig:
         made (the target check): throw_planner.grasp_release_options of its X_GB
         ({} for the top-down grasp)."""
         from bottleflip_planner.grasp import grasp_family as GF
-        from bottleflip_planner.throw_planner import grasp_release_options
         h, tilt = self.grasp_site(scenario)
-        return grasp_release_options(GF.X_GB(GF.GraspSite('cap', h, tilt)))
+        return GF.grasp_release_options(GF.X_GB(GF.GraspSite('cap', h, tilt)))
 
     def release_call_options(self, attempt) -> dict:
         """Options of release.arm_nlp.plan_release_arm for `attempt` (a ThrowAttempt):

@@ -21,6 +21,7 @@ import numpy as np
 
 from bottleflip_core.targets import TargetError, check_target
 from bottleflip_core.throw_correction import ThrowCorrection, aim_point
+from bottleflip_planner.grasp.grasp_family import grasp_release_options
 from bottleflip_planner.planner_config import PlannerConfig, default_planner_config
 from bottleflip_planner.release import ReleaseInfeasible, ReleaseResidual, commanded_release, plan_release_arm
 from bottleflip_planner.swing import SwingInfeasible, SwingOptions, plan_swing
@@ -118,22 +119,6 @@ def corrected_inputs(p_W_target, config: PlannerConfig | None, correction: Throw
         cfg = dataclasses.replace(cfg, release_residual=dataclasses.replace(
             res, dw_flip_rad_s=res.dw_flip_rad_s + correction.dw_flip_rad_s))
     return aim_point(p, correction), cfg
-
-
-def grasp_release_options(X_GB) -> dict:
-    """The release NLP's grasp options (arm_nlp: grasp_tilt_rad, p_GB_z_m) for
-    the held grasp X_GB (4x4; None: the nominal cap grasp): {} for a top-down
-    grasp (tilted less than grasp_wrench.TOP_DOWN_TILT_RAD; the release is
-    planned for the nominal grasp and the swing holds the measured one, as
-    before), else the grasp's TCP height and tilt (grasp_family.site_of)."""
-    if X_GB is None:
-        return {}
-    from bottleflip_planner.grasp import grasp_family as GF
-    from bottleflip_planner.swing.grasp_wrench import TOP_DOWN_TILT_RAD
-    h, tilt = GF.site_of(X_GB)
-    if abs(tilt) < TOP_DOWN_TILT_RAD:
-        return {}
-    return {'grasp_tilt_rad': tilt, 'p_GB_z_m': h, 'bound_seeds_first': True}
 
 
 def plan_throw(scenario, p_W_target, flips: int, q_start, X_GB=None, config: PlannerConfig | None = None,

@@ -54,6 +54,8 @@ PALM_CLEARANCE_M = 0.005
 PLATFORM_CLEARANCE_M = 0.005
 # the pads must touch the gripped cylinder over at least this length
 MIN_CONTACT_M = 0.010
+# a grasp tilted less than this about x_G is the top-down grasp (the measured grasp's scatter)
+TOP_DOWN_TILT_RAD = math.radians(3.0)
 
 
 @dataclass(frozen=True)
@@ -101,6 +103,24 @@ def site_of(X_GB_in: np.ndarray) -> tuple:
     tilt = math.atan2(float(z_B[1]), float(-z_B[2]))
     p_BG = -X[:3, :3].T @ X[:3, 3]
     return float(p_BG[2]), float(tilt)
+
+
+def is_tilted(X_GB_in) -> bool:
+    """Whether the grasp X_GB is tilted about the pad normal by at least TOP_DOWN_TILT_RAD."""
+    return abs(site_of(X_GB_in)[1]) >= TOP_DOWN_TILT_RAD
+
+
+def grasp_release_options(X_GB_in) -> dict:
+    """The release NLP's grasp options (release/arm_nlp.py: grasp_tilt_rad,
+    p_GB_z_m, bound_seeds_first) for the held grasp X_GB (4x4; None: the
+    nominal cap grasp): {} for a top-down grasp (the release is planned for
+    the nominal grasp and the swing holds the measured one), else the grasp's
+    TCP height and tilt, with the physical bound's starts first (the NLP's own
+    come from the top-down grasp's IK search and find the shoulder-flipped arm)."""
+    if X_GB_in is None or not is_tilted(X_GB_in):
+        return {}
+    h, tilt = site_of(X_GB_in)
+    return {'grasp_tilt_rad': tilt, 'p_GB_z_m': h, 'bound_seeds_first': True}
 
 
 def flip_axis_G(tilt_rad: float) -> np.ndarray:

@@ -39,10 +39,10 @@ import casadi as ca
 import numpy as np
 
 from bottleflip_core import robot_model as rm
+from bottleflip_planner.grasp import grasp_family as GF
+from bottleflip_planner.grasp.grasp_family import TOP_DOWN_TILT_RAD
 
 GRAVITY_W_M_S2 = np.array([0.0, 0.0, -9.81])
-# a grasp tilted less than this about x_G is the top-down grasp (the measured grasp's scatter)
-TOP_DOWN_TILT_RAD = np.radians(3.0)
 
 
 @dataclass
@@ -65,7 +65,6 @@ class GraspCapacity:
         mu = g.pad_friction
         r_cap = b.cap_radius_m
         cap_top_B = b.cap_z_m + b.cap_length_m / 2
-        from bottleflip_planner.grasp import grasp_family as GF
         z_tcp_site, tilt = GF.site_of(X_GB)
         R_GC = None
         if abs(tilt) < TOP_DOWN_TILT_RAD:

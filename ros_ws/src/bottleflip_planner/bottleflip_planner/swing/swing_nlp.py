@@ -52,6 +52,7 @@ from bottleflip_core.scenario import ARM_JOINT_NAMES
 from bottleflip_core.trajectory import JointTrajectoryData, sample_knots
 
 from bottleflip_planner.casadi_compile import compiled
+from bottleflip_planner.grasp.grasp_family import is_tilted
 from bottleflip_planner.swing.collision_model import ClearanceFunctions, build_collision_model
 from bottleflip_planner.swing.flight_clearance import FlightClearance
 from bottleflip_planner.swing.grasp_wrench import GraspCapacity, grasp_utilisation_squared, grasp_wrench_G
@@ -185,7 +186,7 @@ class _SwingProblem:
         self.kin = CasadiKinematics(self.model)
         self.X_GB = np.asarray(X_GB, float)
         # the held bottle's axis in G where the grasp is tilted about the pad normal (None: -z_G)
-        self.axis_G = ca.DM(self.X_GB[:3, 2]) if _tilted(self.X_GB) else None
+        self.axis_G = ca.DM(self.X_GB[:3, 2]) if is_tilted(self.X_GB) else None
         cap = GraspCapacity.from_scenario(scenario, X_GB)
         # The twist about the pad normal (x_G) is the weak axis: PyBullet's pad-cap contact
         # resists it far less than the line-contact model (measured slip), so it is derated.
@@ -656,14 +657,6 @@ def _matches_release(p: _SwingProblem, q, qd, X_WG, v, w, tol: float = 1e-5) -> 
             and np.abs(V.angular - w).max() < tol)
 
 
-def _tilted(X_GB) -> bool:
-    """Whether the grasp is tilted about the pad normal (grasp_family) by at
-    least grasp_wrench.TOP_DOWN_TILT_RAD."""
-    from bottleflip_planner.grasp import grasp_family as GF
-    from bottleflip_planner.swing.grasp_wrench import TOP_DOWN_TILT_RAD
-    return abs(GF.site_of(X_GB)[1]) >= TOP_DOWN_TILT_RAD
-
-
 def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
     """Release configurations (q, qd) for the release TCP pose and twist (both
     bottle yaws if allowed) with the least joint-velocity ratio, ranked by
@@ -711,7 +704,7 @@ def _release_candidates(p: _SwingProblem, q_start, release, X_GB, opts, home_q):
                 continue
             score = ratio + 0.1 * np.linalg.norm(q - q_start)
             cands.append((score, ratio, yaw, rel, X_WG, v, w, q, qd))
-    if len(yaws) == 2 and not _tilted(X_GB):
+    if len(yaws) == 2 and not is_tilted(X_GB):
         # Twins: the same arm configuration with the wrist turned by pi holds the
         # other bottle yaw with identical joint velocities (B*Rz(pi) is the same bottle).
         # Not for a grasp tilted about the pad normal: there the bottle axis is not z_G, and
