@@ -23,6 +23,7 @@ from bottleflip_core.targets import TargetError, check_target
 from bottleflip_planner import envelope as envelope_mod
 from bottleflip_planner.envelope import OutsideEnvelope
 from bottleflip_planner.grasp import GraspInfeasible, GraspPlan, plan_grasp
+from bottleflip_planner.grasp.grasp_family import is_tilted
 from bottleflip_planner.payload_id import planning_scenario
 from bottleflip_planner.planner_config import PlannerConfig
 from bottleflip_planner.release import ReleaseInfeasible, plan_release_arm
@@ -248,9 +249,13 @@ class PlannerServices:
             except ValueError as e:
                 raise RequestError(f'identified bottle: {e}') from None
         p_aim, cfg = corrected_inputs(p_W_target, self.config, correction)
-        check_envelope(self.scenario, self.config, p_aim, flips, physical_only=True)
-        check_throw_envelope(self.scenario, self.config, p_aim, flips)
-        return plan_throw(scenario, p_aim, flips, self._q(q_start), self._X_GB(X_GB), cfg)
+        X = self._X_GB(X_GB)
+        if not is_tilted(X):
+            # the cap grasp's physical bound and the whole throw's table hold the top-down grasp;
+            # a tilted one (grasp_family) is answered by its own release NLP (and its bound seeds)
+            check_envelope(self.scenario, self.config, p_aim, flips, physical_only=True)
+            check_throw_envelope(self.scenario, self.config, p_aim, flips)
+        return plan_throw(scenario, p_aim, flips, self._q(q_start), X, cfg)
 
     def plan_release(self, p_W_target, flips: int, whole_throw: bool = False):
         """Stage 1 of plan_throw alone: the arm-aware release state (ReleaseState,

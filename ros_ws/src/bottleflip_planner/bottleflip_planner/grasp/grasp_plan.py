@@ -32,6 +32,7 @@ from bottleflip_core import robot_model as rm
 from bottleflip_core.scenario import ARM_JOINT_NAMES, Scenario
 from bottleflip_core.trajectory import GripperEvent, JointTrajectoryData, quintic_hermite
 
+from bottleflip_planner.grasp.grasp_family import R_x
 from bottleflip_planner.kinematics import fk, solve_ik
 
 # Rest-to-rest quintic s(t) = 10 tau^3 - 15 tau^4 + 6 tau^5: peak ds/dtau and
@@ -177,11 +178,6 @@ def _grasp_frame(axis_W: np.ndarray, x_dir_W: np.ndarray) -> np.ndarray:
     x_G /= n
     y_G = np.cross(z_G, x_G)
     return np.column_stack([x_G, y_G, z_G])
-
-
-def _R_x(beta: float) -> np.ndarray:
-    c, s = math.cos(beta), math.sin(beta)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _pose(R, p) -> np.ndarray:
@@ -484,7 +480,7 @@ def plan_grasp(scenario: Scenario, p_W_cap: np.ndarray, q_start: np.ndarray, axi
     for sign in signs:
         R_WG = _grasp_frame(axis, sign * x_dir)
         if opt.tilt_rad:
-            R_WG = R_WG @ _R_x(-opt.tilt_rad)
+            R_WG = R_WG @ R_x(-opt.tilt_rad)
         X_WPre = _pose(R_WG, p_WG - R_WG[:, 2] * opt.pregrasp_height_m)
         r = solve_ik(model, rm.TCP_FRAME, X_WPre, q0, lo, hi, restarts=12, seed=opt.seed)
         if not r.success:
@@ -515,7 +511,7 @@ def _plan_with_grasp_frame(scenario, model, opt, geo, q0, p_WBo, p_WG, axis, R_W
     X_WG = _pose(R_WG, p_WG)
     X_WPre = _pose(R_WG, p_WG - R_WG[:, 2] * opt.pregrasp_height_m)     # back along the approach z_G
     # x_B = x_G, z_B = axis (top-down: -z_G)
-    R_WB = R_WG @ _R_x(opt.tilt_rad) @ np.diag([1.0, -1.0, -1.0])
+    R_WB = R_WG @ R_x(opt.tilt_rad) @ np.diag([1.0, -1.0, -1.0])
     X_WB = _pose(R_WB, p_WBo)
     X_BW = np.linalg.inv(X_WB)
     X_GB = np.linalg.inv(X_WG) @ X_WB
