@@ -74,3 +74,26 @@ def test_plan_throw_plans_for_the_tilted_grasp_it_is_given(tilted_planner):
     R_WG = data.oMf[model.getFrameId(rm.TCP_FRAME)].rotation
     z_B_in_G = R_WG.T @ mc.pose_to_X(resp.release.pose.pose)[:3, 2]
     assert math.degrees(math.acos(float(np.clip(-z_B_in_G[2], -1, 1)))) == pytest.approx(48.0, abs=1.0)
+
+
+def test_plan_grasp_leans_to_the_targets_side(tilted_planner):
+    """With a target given the tilt follows its side (grasp_family.tilt_for_target): the
+    gripper leans the other way for a target at positive azimuth than at negative."""
+    from bottleflip_interfaces.srv import PlanGrasp
+    leans = {}
+    for y in (-0.5, 0.5):
+        req = PlanGrasp.Request()
+        req.cap_pose.header.frame_id = 'world'
+        req.cap_pose.pose.position.x, req.cap_pose.pose.position.z = 0.55, 0.19
+        req.cap_pose.pose.orientation.w = 1.0
+        req.use_target = True
+        req.target.x, req.target.y = 2.1, y
+        resp = tilted_planner.call(PlanGrasp, '/plan_grasp', req, timeout=60)
+        assert resp.success is True, resp.message
+        from bottleflip_planner.grasp.grasp_family import site_of
+        leans[y] = site_of(mc.pose_to_X(resp.bottle_in_gripper))[1]
+    assert leans[-0.5] == pytest.approx(TILT, abs=math.radians(0.5))
+    assert leans[0.5] == pytest.approx(-TILT, abs=math.radians(0.5))
+    req.target.y = float('nan')
+    resp = tilted_planner.call(PlanGrasp, '/plan_grasp', req, timeout=60)
+    assert resp.success is False and 'target' in resp.message

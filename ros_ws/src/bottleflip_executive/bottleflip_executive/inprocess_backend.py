@@ -151,10 +151,10 @@ class InProcessBackend:
             return CapEstimate(False, det.message)
         return CapEstimate(True, det.message, det.p_W_cap, det.axis_W, det.cov_cap)
 
-    def plan_grasp(self, cap: CapEstimate, q_start):
+    def plan_grasp(self, cap: CapEstimate, q_start, p_W_target=None):
         try:
             g = plan_grasp(self.sc, cap.p_W_cap, q_start, axis_W=cap.axis_W,
-                           options=(self.planner_config or default_planner_config()).grasp_call_options())
+                           options=(self.planner_config or default_planner_config()).grasp_call_options(p_W_target))
         except GraspInfeasible as e:
             raise PhaseFailed('plan_grasp', str(e)) from None
         self.last['grasp_plan'] = g

@@ -454,10 +454,14 @@ class RosBackend:
         cov = np.array(det.cap.covariance, float).reshape(6, 6)[:3, :3]
         return CapEstimate(True, det.message, mc.np3(det.cap.pose.position), mc.np3(det.axis), cov)
 
-    def plan_grasp(self, cap: CapEstimate, q_start) -> RosGrasp:
+    def plan_grasp(self, cap: CapEstimate, q_start, p_W_target=None) -> RosGrasp:
         req = self._request('plan_grasp', start=mc.q_to_joint_state(q_start))
         req.cap_pose.header.frame_id = 'world'
         req.cap_pose.pose = mc.X_to_pose(cap_frame_W(cap.p_W_cap, cap.axis_W))
+        if p_W_target is not None:
+            # the grasp for this throw (a tilted grasp leans towards the target)
+            req.use_target = True
+            req.target.x, req.target.y, req.target.z = (float(v) for v in p_W_target)
         resp = self._call('plan_grasp', req, self.timeout['plan'], 'plan_grasp', 'grasp planning')
         if not resp.success:
             raise PhaseFailed('plan_grasp', resp.message)

@@ -87,7 +87,7 @@ class ThrowBackend(Protocol):
     def perceive(self) -> CapEstimate: ...
     def current_q(self) -> np.ndarray: ...
     # -> a grasp plan with .X_GB: bottle in the TCP frame once grasped (4x4, m)
-    def plan_grasp(self, cap: CapEstimate, q_start: np.ndarray): ...
+    def plan_grasp(self, cap: CapEstimate, q_start: np.ndarray, p_W_target=None): ...
     # (a backend that measured the gripper's open response during the grasp sets
     # measured_release_lead_s, s; the release then uses it instead of the options')
     def execute_grasp(self, grasp_plan) -> None: ...
@@ -176,7 +176,7 @@ def run_throw(backend: ThrowBackend, request: ThrowRequest, options: SequenceOpt
                                           f'{cap.message if cap else "no answer"}')
 
         t0 = phase('plan_grasp')
-        grasp = backend.plan_grasp(cap, backend.current_q())
+        grasp = backend.plan_grasp(cap, backend.current_q(), request.p_W_target)
         done('plan_grasp', t0)
 
         t0 = phase('grasp')

@@ -76,7 +76,7 @@ class FakeBackend:
     def current_q(self):
         return self.q.copy()
 
-    def plan_grasp(self, cap, q_start):
+    def plan_grasp(self, cap, q_start, p_W_target=None):
         self._step('plan_grasp', cap, q_start)
         return Grasp(X_GB_GRASPED)
 

@@ -68,7 +68,7 @@ class FakeBackend:
     def current_q(self):
         return np.zeros(7)
 
-    def plan_grasp(self, cap, q_start):
+    def plan_grasp(self, cap, q_start, p_W_target=None):
         self._step('plan_grasp')
         return SimpleNamespace(X_GB=np.eye(4))
 

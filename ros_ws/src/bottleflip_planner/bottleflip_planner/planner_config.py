@@ -96,9 +96,15 @@ class PlannerConfig:
     grasp_options: tuple = ()
     source: str = ''           # the file(s) it came from
 
-    def grasp_call_options(self) -> dict | None:
-        """Options of grasp.plan_grasp (None: its defaults)."""
-        return dict(self.grasp_options) or None
+    def grasp_call_options(self, p_W_target=None) -> dict | None:
+        """Options of grasp.plan_grasp (None: its defaults); p_W_target: the throw's
+        target (world, m), which a tilted grasp leans towards (grasp_family.tilt_for_target;
+        None: the configured tilt as it is)."""
+        out = dict(self.grasp_options)
+        if out.get('tilt_rad') and p_W_target is not None:
+            from bottleflip_planner.grasp.grasp_family import tilt_for_target
+            out['tilt_rad'] = tilt_for_target(out['tilt_rad'], p_W_target)
+        return out or None
 
     def grasp_site(self, scenario) -> tuple:
         """(TCP height on the bottle axis m, tilt about the pad normal rad) of the
@@ -109,12 +115,14 @@ class PlannerConfig:
         below = float(g.get('tcp_below_cap_top_m', GraspOptions.tcp_below_cap_top_m))
         return scenario.bottle.cap_top_z_m - below, float(g.get('tilt_rad', 0.0))
 
-    def grasp_release_options(self, scenario) -> dict:
+    def grasp_release_options(self, scenario, p_W_target=None) -> dict:
         """The release NLP's grasp options for the configured grasp before it is
-        made (the target check): throw_planner.grasp_release_options of its X_GB
-        ({} for the top-down grasp)."""
+        made (the target check): grasp_family.grasp_release_options of its X_GB
+        ({} for the top-down grasp), the tilt leaning towards p_W_target when given."""
         from bottleflip_planner.grasp import grasp_family as GF
         h, tilt = self.grasp_site(scenario)
+        if p_W_target is not None:
+            tilt = GF.tilt_for_target(tilt, p_W_target)
         return GF.grasp_release_options(GF.X_GB(GF.GraspSite('cap', h, tilt)))
 
     def release_call_options(self, attempt) -> dict:

@@ -127,8 +127,9 @@ class PlannerNode(Node):
 
     def on_plan_grasp(self, req, resp):
         def run():
+            target = mc.np3(req.target) if req.use_target else None   # checked by plan_grasp
             g = self.core.plan_grasp(mc.workspace_pose_stamped_to_X(req.cap_pose, 'cap_pose'),
-                                    mc.joint_state_to_q(req.start))
+                                    mc.joint_state_to_q(req.start), target)
             resp.trajectory = mc.traj_to_msg(g.traj)
             resp.gripper_events = mc.gripper_events_to_msgs(g.gripper_events)
             resp.post_grasp = mc.q_to_joint_state(g.q_post_grasp)

@@ -196,7 +196,7 @@ def release_stage(scenario, config: PlannerConfig, p_W_target, flips: int, use_e
     (check_throw_envelope; the executive's target check).
     Raises RequestError, TargetError, OutsideEnvelope or ReleaseInfeasible."""
     flips = check_flips(flips)
-    grasp = config.grasp_release_options(scenario)
+    grasp = config.grasp_release_options(scenario, p_W_target)
     if grasp:
         # a tilted grasp (planner.yaml `grasp.tilt_rad`): the envelope tables hold the top-down
         # grasp's reach, so only the NLP answers (and the physical bound inside it)
@@ -283,11 +283,17 @@ class PlannerServices:
         return SwingOptions(velocity_fraction=a.swing_velocity_fraction,
                             release_configuration_search=self.config.release_configuration == 'search', **budget)
 
-    def plan_grasp(self, X_W_cap: np.ndarray, q_start=None) -> GraspPlan:
+    def plan_grasp(self, X_W_cap: np.ndarray, q_start=None, p_W_target=None) -> GraspPlan:
         """Approach, grasp and lift for the cap pose X_W_cap (4x4, W; position =
-        cap top centre, z axis = bottle axis) from q_start (None = home_q)."""
+        cap top centre, z axis = bottle axis) from q_start (None = home_q);
+        p_W_target: the throw target the grasp is for (a tilted grasp leans
+        towards it, PlannerConfig.grasp_call_options; None: as configured)."""
+        if p_W_target is not None:
+            p_W_target = np.asarray(p_W_target, float).reshape(-1)
+            if p_W_target.shape != (3,) or not np.all(np.isfinite(p_W_target)):
+                raise RequestError(f'target: must be a finite point (m), got {p_W_target.tolist()}')
         return plan_grasp(self.scenario, X_W_cap[:3, 3], self.scenario.home_q if q_start is None else q_start,
-                          axis_W=X_W_cap[:3, 2], options=self.config.grasp_call_options())
+                          axis_W=X_W_cap[:3, 2], options=self.config.grasp_call_options(p_W_target))
 
     def _q(self, q_start):
         return self.start.q if q_start is None else q_start

@@ -110,3 +110,11 @@ def test_the_tilted_capacity_holds_the_flip_by_pressure():
     assert u[2] == pytest.approx(0.0, abs=1e-12)
     # the top-down grasp is the model as it was: C = G
     assert GraspCapacity.from_scenario(sc, default_X_GB()).R_GC is None
+
+
+def test_the_tilt_leans_to_the_targets_side():
+    t = math.radians(48.0)
+    assert GF.tilt_for_target(t, (2.0, -0.5, 0.0)) == pytest.approx(t)
+    assert GF.tilt_for_target(-t, (2.0, -0.5, 0.0)) == pytest.approx(t)
+    assert GF.tilt_for_target(t, (2.0, 0.5, 0.0)) == pytest.approx(-t)
+    assert GF.tilt_for_target(t, (2.0, 0.0, 0.0)) == pytest.approx(t)      # azimuth 0: as at negative

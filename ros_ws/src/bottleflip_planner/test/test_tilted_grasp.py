@@ -120,3 +120,15 @@ def test_a_bad_tilt_is_refused_by_name(bad):
     p_cap = np.asarray(sc.p_W_start, float) + [0.0, 0.0, sc.bottle.cap_top_z_m]
     with pytest.raises(GraspInfeasible, match='tilt_rad'):
         plan_grasp(sc, p_cap, sc.home_q, options={'tilt_rad': bad})
+
+
+def test_the_configured_grasp_leans_towards_the_target(tmp_path):
+    path = tmp_path / 'tilted.yaml'
+    path.write_text(f'grasp:\n  tilt_rad: {TILT!r}\n')
+    cfg = load_planner_config(str(path))
+    assert cfg.grasp_call_options()['tilt_rad'] == pytest.approx(TILT)
+    assert cfg.grasp_call_options((2.0, 0.4, 0.0))['tilt_rad'] == pytest.approx(-TILT)
+    sc = load_scenario()
+    assert cfg.grasp_release_options(sc, (2.0, 0.4, 0.0))['grasp_tilt_rad'] == pytest.approx(-TILT)
+    # the top-down grasp stays top-down whatever the target
+    assert default_planner_config().grasp_call_options((2.0, 0.4, 0.0)) is None

@@ -123,6 +123,20 @@ def grasp_release_options(X_GB_in) -> dict:
     return {'grasp_tilt_rad': tilt, 'p_GB_z_m': h, 'bound_seeds_first': True}
 
 
+def tilt_for_target(tilt_rad: float, p_W_target) -> float:
+    """The tilt's sign for a throw to p_W_target (world, m): |tilt| for a target
+    at negative azimuth, -|tilt| at positive azimuth. The scene is mirror
+    symmetric about the base-start platform plane (y = 0), and a tilted grasp's
+    releases mirror with the target only with the tilt negated (the mirrored arm
+    holds -tilt, frontier.rotate_solution); planned as grasp_plan plans it (x_G
+    along -x at the start platform), +|tilt| leans the gripper from the -y side
+    and planned whole throws at negative azimuths only (the iiwa 14, seed 920:
+    2 of 2 at -16..-15 deg, 0 of 6 at +8..+38 deg)."""
+    p = np.asarray(p_W_target, float).reshape(-1)
+    side = 1.0 if math.atan2(float(p[1]), float(p[0])) <= 0.0 else -1.0
+    return side * abs(float(tilt_rad))
+
+
 def flip_axis_G(tilt_rad: float) -> np.ndarray:
     """The flip axis the pads hold by pressure, y_B, in G (the top-down grasp: -y_G)."""
     return R_x(tilt_rad) @ np.array([0.0, -1.0, 0.0])
