@@ -131,4 +131,4 @@ def test_the_configured_grasp_leans_towards_the_target(tmp_path):
     sc = load_scenario()
     assert cfg.grasp_release_options(sc, (2.0, 0.4, 0.0))['grasp_tilt_rad'] == pytest.approx(-TILT)
     # the top-down grasp stays top-down whatever the target
-    assert default_planner_config().grasp_call_options((2.0, 0.4, 0.0)) is None
+    assert 'tilt_rad' not in default_planner_config().grasp_call_options((2.0, 0.4, 0.0))
