@@ -147,6 +147,9 @@ def test_dask_and_pool_give_the_same_outcomes(dask_cluster, tmp_path):
     for p, d in zip(pool, dask):
         assert set(p) == set(d), set(p) ^ set(d)  # the same record layout
         assert p['plan_digest'] and p['outcome'] and p['placement']
+        # the grasp as planned: the packaged top-down cap grasp, TCP 10 mm below the cap top
+        assert p['grasp']['tcp_height_m'] == pytest.approx(0.18, abs=1e-9)
+        assert abs(p['grasp']['tilt_deg']) < 1e-6
         assert _stable(p) == _stable(d), (_stable(p), _stable(d))
         assert d['worker']['pid'] in dask_pids and p['worker']['pid'] not in dask_pids
         assert p['sim_time_s'] > 1.0 and d['sim_time_s'] > 1.0
