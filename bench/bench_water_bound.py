@@ -25,7 +25,7 @@ U(0.3, 0.7): the share of fills that can land at all, an upper bound on its
 success.
 
     nice -n 10 python bench/bench_water_bound.py [--fills 0.3 0.35 ...] [--distances 2.0 2.15 2.3]
-        [--heights 0] [--grasps cap free] [--free-variants physical] [--planner]
+        [--heights 0] [--grasps cap free tilted] [--free-variants physical] [--planner]
         [--out bench/results/water_bound.json]
 """
 from __future__ import annotations
@@ -67,6 +67,14 @@ def ceiling(fills, ratios, limit):
     return float(fills[-1])
 
 
+def _grasp(sc, name):
+    """The bound's grasp for a --grasps name: 'tilted' is the cap site 5 mm above the
+    planner's grasp (frontier.site_grasps), the others frontier.GRASPS as they are."""
+    if name != 'tilted':
+        return name
+    return next(s for s in F.site_grasps(sc) if s.kind == 'cap' and s.tcp_height_m > F.P_GB_Z_M + 1e-6)
+
+
 def planner_cell(sc, cfg, D, z, fill):
     import bench_water_reach
     return bench_water_reach.cell(sc, cfg, D, z, fill, 0.0)
@@ -77,8 +85,9 @@ def main(argv=None):
     ap.add_argument('--fills', type=float, nargs='+', default=[round(0.3 + 0.05 * i, 2) for i in range(9)])
     ap.add_argument('--distances', type=float, nargs='+', default=[2.0, 2.15, 2.3])
     ap.add_argument('--heights', type=float, nargs='+', default=[0.0])
-    ap.add_argument('--grasps', nargs='+', default=['cap', 'free'], choices=F.GRASPS,
-                    help="'free' runs the --free-variants only")
+    ap.add_argument('--grasps', nargs='+', default=['cap', 'free'], choices=F.GRASPS + ('tilted',),
+                    help="'free' runs the --free-variants only; 'tilted': the cap held 5 mm higher, "
+                         "tilted within the range its fingers allow (frontier.site_grasps)")
     ap.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument('--free-variants', nargs='+', default=['physical'], choices=list(VARIANTS),
                     help="the variants the 'free' grasp runs (of --variants)")
@@ -101,7 +110,7 @@ def main(argv=None):
                     warm = []
                     for fill in fills:
                         t = time.perf_counter()
-                        r = F.min_velocity_ratio(sc, D, z, grasp, n_random=args.n_random,
+                        r = F.min_velocity_ratio(sc, D, z, _grasp(sc, grasp), n_random=args.n_random,
                                                  margins=margins, warm=warm[-1:], fill=fill)
                         dt = time.perf_counter() - t
                         if r.q is not None:
