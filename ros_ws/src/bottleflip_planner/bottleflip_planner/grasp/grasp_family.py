@@ -129,9 +129,11 @@ def tilt_for_target(tilt_rad: float, p_W_target) -> float:
     symmetric about the base-start platform plane (y = 0), and a tilted grasp's
     releases mirror with the target only with the tilt negated (the mirrored arm
     holds -tilt, frontier.rotate_solution); planned as grasp_plan plans it (x_G
-    along -x at the start platform), +|tilt| leans the gripper from the -y side
-    and planned whole throws at negative azimuths only (the iiwa 14, seed 920:
-    2 of 2 at -16..-15 deg, 0 of 6 at +8..+38 deg)."""
+    along -x at the start platform), +|tilt| leans the gripper from the -y side.
+    Measured (the iiwa 14, bench/results/tilted_grasp/): +|tilt| landed 5 of 10
+    throws at azimuth <= 0 (seed 925) and planned none of 6 at positive azimuth
+    (seed 920); the mirrored -|tilt| landed none of 10 at positive azimuth (seed
+    925), for a reason not yet found."""
     p = np.asarray(p_W_target, float).reshape(-1)
     side = 1.0 if math.atan2(float(p[1]), float(p[0])) <= 0.0 else -1.0
     return side * abs(float(tilt_rad))
