@@ -37,11 +37,11 @@ from bottleflip_planner.release import frontier as F  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def _best_site(sc, D, z, warm_by_site):
-    """The least ratio over the grasp family's sites (frontier.site_grasps):
-    (BoundResult, site, {site name: ratio})."""
+def _best_site(sc, D, z, sites, warm_by_site):
+    """The least ratio over the grasp family's sites (frontier.site_grasps, computed
+    once per profile: their tilt ranges take ~1 s): (BoundResult, site, {site name: ratio})."""
     best, best_site, by_site = None, None, {}
-    for site in F.site_grasps(sc):
+    for site in sites:
         warm = warm_by_site.setdefault(site.name, [])
         r = F.min_velocity_ratio(sc, D, z, site, n_random=12, warm=warm[-2:])
         if r.q is not None:
@@ -54,6 +54,7 @@ def _best_site(sc, D, z, warm_by_site):
 
 def bound_rows(sc, heights, distances, azimuths, grasps, log=print):
     rows = []
+    sites = F.site_grasps(sc) if 'sites' in grasps else None
     for grasp in grasps:
         for z in heights:
             warm, warm_by_site = [], {}
@@ -61,7 +62,7 @@ def bound_rows(sc, heights, distances, azimuths, grasps, log=print):
                 t = time.perf_counter()
                 site, by_site = None, None
                 if grasp == 'sites':
-                    r, site, by_site = _best_site(sc, D, z, warm_by_site)
+                    r, site, by_site = _best_site(sc, D, z, sites, warm_by_site)
                 else:
                     r = F.min_velocity_ratio(sc, D, z, grasp, n_random=12, warm=warm[-2:])
                 dt = time.perf_counter() - t

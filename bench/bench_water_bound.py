@@ -67,11 +67,9 @@ def ceiling(fills, ratios, limit):
     return float(fills[-1])
 
 
-def _grasp(sc, name):
-    """The bound's grasp for a --grasps name: 'tilted' is the cap site 5 mm above the
-    planner's grasp (frontier.site_grasps), the others frontier.GRASPS as they are."""
-    if name != 'tilted':
-        return name
+def _tilted_site(sc):
+    """The cap site 5 mm above the planner's grasp (frontier.site_grasps; its tilt range
+    takes ~1 s to find, so main finds it once)."""
     return next(s for s in F.site_grasps(sc) if s.kind == 'cap' and s.tcp_height_m > F.P_GB_Z_M + 1e-6)
 
 
@@ -98,6 +96,7 @@ def main(argv=None):
     fills = sorted(args.fills)
     sc = load_scenario()
     rows, t_all = [], time.perf_counter()
+    tilted = _tilted_site(sc) if 'tilted' in args.grasps else None
     print(f"{'variant':16s} {'grasp':5s} {'z':>5s} {'D':>5s} {'fill':>5s} {'ratio':>6s} {'ok':>3s} "
           f"{'T s':>6s} {'|w|T':>6s} {'flip':>6s} {'s':>5s}")
     for grasp in args.grasps:
@@ -110,7 +109,8 @@ def main(argv=None):
                     warm = []
                     for fill in fills:
                         t = time.perf_counter()
-                        r = F.min_velocity_ratio(sc, D, z, _grasp(sc, grasp), n_random=args.n_random,
+                        r = F.min_velocity_ratio(sc, D, z, tilted if grasp == 'tilted' else grasp,
+                                                 n_random=args.n_random,
                                                  margins=margins, warm=warm[-1:], fill=fill)
                         dt = time.perf_counter() - t
                         if r.q is not None:
